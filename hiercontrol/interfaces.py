@@ -1,0 +1,94 @@
+"""The four pluggable layers. Each is a small abstract class over batched numpy arrays."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+
+from hiercontrol.types import Command, LawParams, Measurement, Reference, RobotState
+
+
+class StateEstimator(ABC):
+    """Turns sensor measurements into the robot state the policy and joint laws see."""
+
+    def reset(self, meas: Measurement) -> None:  # noqa: B027 - optional hook
+        """Re-initialise from a measurement (episode start)."""
+
+    @abstractmethod
+    def update(self, meas: Measurement, ref: Reference | None = None) -> RobotState:
+        """Advance one control tick and return the state estimate.
+
+        ``ref`` gives access to the reference's stance flags (contact prior) when available.
+        """
+
+
+class ReferenceGenerator(ABC):
+    """Produces the reference joint trajectory, independent of the robot's state (eq. 1)."""
+
+    @abstractmethod
+    def query(self, t: np.ndarray, command: Command) -> Reference:
+        """Reference at times ``t`` (N,) seconds for commands ``command`` (N envs)."""
+
+
+@dataclass
+class AffineForm:
+    """A torque law written as tau = bias - kp * q - kd * qd (all (N, 12)), before clamping.
+
+    A law that exposes this form can be run inside MuJoCo by three actuators per joint.
+    """
+
+    kp: np.ndarray
+    kd: np.ndarray
+    bias: np.ndarray
+
+
+class JointLaw(ABC):
+    """A joint-level control law run at the control rate (1 kHz) with parameters from the policy."""
+
+    #: size of the policy action this law decodes
+    action_dim: int
+
+    def __init__(self, torque_limits: np.ndarray):
+        torque_limits = np.asarray(torque_limits, dtype=float)
+        if torque_limits.shape != (12,) or np.any(torque_limits <= 0):
+            raise ValueError(
+                f"torque_limits must be 12 positive values, got shape {torque_limits.shape}"
+            )
+        self.torque_limits = torque_limits
+
+    @abstractmethod
+    def decode(self, action: np.ndarray) -> LawParams:
+        """Map a policy action (N, action_dim) in [-1, 1] to law parameters."""
+
+    def nominal(self, num_envs: int) -> LawParams:
+        """Parameters of the zero action: what the law runs before the first policy output."""
+        return self.decode(np.zeros((num_envs, self.action_dim)))
+
+    @abstractmethod
+    def torque(
+        self, q: np.ndarray, qd: np.ndarray, ref: Reference, params: LawParams
+    ) -> np.ndarray:
+        """Joint torques (N, 12), clamped to ``torque_limits``."""
+
+    def affine(self, ref: Reference, params: LawParams) -> AffineForm | None:
+        """The law as :class:`AffineForm` at this reference sample, or ``None`` if not affine."""
+        return None
+
+    def clamp(self, tau: np.ndarray) -> np.ndarray:
+        return np.clip(tau, -self.torque_limits, self.torque_limits)
+
+
+class Policy(ABC):
+    """Maps observations (N, obs_dim) to actions (N, action_dim) in [-1, 1]."""
+
+    obs_dim: int
+    action_dim: int
+
+    @abstractmethod
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """Deterministic action for a batch of observations."""
+
+    def reset(self, env_ids: np.ndarray | None = None) -> None:  # noqa: B027 - optional hook
+        """Clear any internal state (recurrent policies) for ``env_ids`` (all when None)."""

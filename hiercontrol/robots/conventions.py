@@ -1,0 +1,65 @@
+"""Quaternion, velocity-frame and joint-order conversions between MuJoCo and Pinocchio.
+
+MuJoCo: quaternion (w, x, y, z); free-joint linear velocity in the world frame, angular in the
+body frame. Pinocchio: quaternion (x, y, z, w); free-flyer velocity (linear and angular) in the
+body frame. Joint arrays inside hiercontrol use the canonical order (``Robot.joint_names``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def quat_wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
+    return q[..., [1, 2, 3, 0]]
+
+
+def quat_xyzw_to_wxyz(q: np.ndarray) -> np.ndarray:
+    return q[..., [3, 0, 1, 2]]
+
+
+def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices (N, 3, 3) world-from-body from unit quaternions (N, 4) (w, x, y, z)."""
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    r = np.empty(q.shape[:-1] + (3, 3))
+    r[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    r[..., 0, 1] = 2 * (x * y - w * z)
+    r[..., 0, 2] = 2 * (x * z + w * y)
+    r[..., 1, 0] = 2 * (x * y + w * z)
+    r[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    r[..., 1, 2] = 2 * (y * z - w * x)
+    r[..., 2, 0] = 2 * (x * z - w * y)
+    r[..., 2, 1] = 2 * (y * z + w * x)
+    r[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return r
+
+
+def rotate_inverse(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Express world vectors ``v`` (N, 3) in the body frame of orientations ``q`` (N, 4)."""
+    return np.einsum("nji,nj->ni", quat_to_matrix(q), v)
+
+
+def quat_to_rpy(q: np.ndarray) -> np.ndarray:
+    """Roll, pitch, yaw (N, 3) (ZYX convention) from quaternions (N, 4) (w, x, y, z)."""
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
+    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return np.stack([roll, pitch, yaw], axis=-1)
+
+
+def mj_to_pin_q(qpos: np.ndarray, pin_from_mj: np.ndarray) -> np.ndarray:
+    """MuJoCo qpos (N, 7 + nj) to Pinocchio q (N, 7 + nj)."""
+    return np.concatenate(
+        [qpos[:, :3], quat_wxyz_to_xyzw(qpos[:, 3:7]), qpos[:, 7:][:, pin_from_mj]], axis=1
+    )
+
+
+def mj_to_pin_v(qpos: np.ndarray, qvel: np.ndarray, pin_from_mj: np.ndarray) -> np.ndarray:
+    """MuJoCo qvel (N, 6 + nj) to Pinocchio v (N, 6 + nj): linear velocity into the body frame."""
+    lin_body = rotate_inverse(qpos[:, 3:7], qvel[:, :3])
+    return np.concatenate([lin_body, qvel[:, 3:6], qvel[:, 6:][:, pin_from_mj]], axis=1)
+
+
+def pin_to_mj_q(q: np.ndarray, mj_from_pin: np.ndarray) -> np.ndarray:
+    return np.concatenate([q[:, :3], quat_xyzw_to_wxyz(q[:, 3:7]), q[:, 7:][:, mj_from_pin]], axis=1)

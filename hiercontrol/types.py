@@ -1,0 +1,178 @@
+"""Typed, batched containers that flow between the four layers.
+
+Every array carries a leading env dimension ``N`` (one robot is a batch of one). Joint arrays use
+the library's canonical order FR, FL, RR, RL x hip, thigh, calf; leg arrays use FR, FL, RR, RL.
+Quaternions are (w, x, y, z); velocities are expressed in the body (torso) frame.
+Shapes are checked on construction and a mismatch names the field.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+NUM_JOINTS = 12
+NUM_LEGS = 4
+LEG_NAMES = ("FR", "FL", "RR", "RL")
+JOINT_KINDS = ("hip", "thigh", "calf")
+
+
+def check_shape(owner: str, name: str, value: np.ndarray, shape: tuple[int | None, ...]) -> None:
+    """Raise ``ValueError`` naming ``owner.name`` when ``value`` does not have ``shape``.
+
+    ``None`` in ``shape`` matches any size (used for the env dimension).
+    """
+    if not isinstance(value, np.ndarray):
+        raise TypeError(f"{owner}.{name} must be a numpy array, got {type(value).__name__}")
+    if value.ndim != len(shape) or any(
+        s is not None and s != v for s, v in zip(shape, value.shape, strict=False)
+    ):
+        want = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
+        raise ValueError(f"{owner}.{name} must have shape {want}, got {value.shape}")
+
+
+class _Batched:
+    """Shape checking and env-dimension helpers shared by the containers."""
+
+    _shapes: dict[str, tuple[int | None, ...]] = {}
+
+    def __post_init__(self) -> None:
+        owner = type(self).__name__
+        n = None
+        for f in fields(self):  # type: ignore[arg-type]
+            value = getattr(self, f.name)
+            if value is None:
+                continue
+            check_shape(owner, f.name, value, self._shapes[f.name])
+            if n is None:
+                n = value.shape[0]
+            elif value.shape[0] != n:
+                raise ValueError(
+                    f"{owner}.{f.name} has {value.shape[0]} envs, expected {n} like the other fields"
+                )
+
+    @property
+    def num_envs(self) -> int:
+        return getattr(self, fields(self)[0].name).shape[0]  # type: ignore[arg-type]
+
+    def index(self, env_ids: np.ndarray | slice):
+        """The same container restricted to ``env_ids`` (arrays are views where numpy allows)."""
+        kwargs = {}
+        for f in fields(self):  # type: ignore[arg-type]
+            value = getattr(self, f.name)
+            kwargs[f.name] = None if value is None else value[env_ids]
+        return type(self)(**kwargs)
+
+
+@dataclass
+class RobotState(_Batched):
+    """Estimated (or true) state of N robots."""
+
+    base_pos: np.ndarray  # (N, 3) world frame, m
+    base_quat: np.ndarray  # (N, 4) world-from-body, (w, x, y, z)
+    base_lin_vel: np.ndarray  # (N, 3) body frame, m/s
+    base_ang_vel: np.ndarray  # (N, 3) body frame, rad/s
+    gravity: np.ndarray  # (N, 3) unit gravity direction in the body frame
+    q: np.ndarray  # (N, 12) joint positions, rad
+    qd: np.ndarray  # (N, 12) joint velocities, rad/s
+    contacts: np.ndarray  # (N, 4) bool, foot in contact
+
+    _shapes = {
+        "base_pos": (None, 3),
+        "base_quat": (None, 4),
+        "base_lin_vel": (None, 3),
+        "base_ang_vel": (None, 3),
+        "gravity": (None, 3),
+        "q": (None, NUM_JOINTS),
+        "qd": (None, NUM_JOINTS),
+        "contacts": (None, NUM_LEGS),
+    }
+
+
+@dataclass
+class Reference(_Batched):
+    """Reference joint trajectory sample for N robots at one instant."""
+
+    q: np.ndarray  # (N, 12) q_ref, rad
+    qd: np.ndarray  # (N, 12) q̇_ref, rad/s
+    stance: np.ndarray  # (N, 4) bool, the leg's reference is in stance
+    phase: np.ndarray  # (N, 4) gait phase ϕ_k in [0, 1)
+
+    _shapes = {
+        "q": (None, NUM_JOINTS),
+        "qd": (None, NUM_JOINTS),
+        "stance": (None, NUM_LEGS),
+        "phase": (None, NUM_LEGS),
+    }
+
+
+@dataclass
+class Command(_Batched):
+    """Locomotion command: planar velocity in the torso (heading) frame, yaw rate and yaw target.
+
+    ``yaw`` is the commanded heading, integrated from ``yaw_rate`` by whoever owns the command.
+    """
+
+    v_xy: np.ndarray  # (N, 2) m/s
+    yaw_rate: np.ndarray  # (N,) rad/s
+    yaw: np.ndarray  # (N,) rad
+
+    _shapes = {"v_xy": (None, 2), "yaw_rate": (None,), "yaw": (None,)}
+
+    @classmethod
+    def forward(cls, v: float | np.ndarray, num_envs: int = 1) -> Command:
+        """Straight-ahead command ``v`` m/s with zero yaw rate and heading 0."""
+        vx = np.broadcast_to(np.asarray(v, dtype=float), (num_envs,))
+        v_xy = np.stack([vx, np.zeros(num_envs)], axis=1)
+        return cls(v_xy=v_xy, yaw_rate=np.zeros(num_envs), yaw=np.zeros(num_envs))
+
+
+@dataclass
+class LawParams(_Batched):
+    """Parameters of a joint law for N robots: one set for stance (index 0), one for swing (1).
+
+    The law picks the set per leg from the reference's stance flag at every control tick.
+    ``q_offset`` is added to q_ref (the fixed-PD baseline's action); it is zero for eq. 3.
+    """
+
+    kp: np.ndarray  # (N, 2, 12) Nm/rad
+    kd: np.ndarray  # (N, 2, 12) Nms/rad
+    tau_ff: np.ndarray  # (N, 2, 12) Nm
+    q_offset: np.ndarray  # (N, 2, 12) rad
+
+    _shapes = {k: (None, 2, NUM_JOINTS) for k in ("kp", "kd", "tau_ff", "q_offset")}
+
+
+@dataclass
+class Measurement(_Batched):
+    """What the robot's sensors report at one tick, plus the simulator's truth when available.
+
+    ``qpos``/``qvel`` are privileged MuJoCo-convention states (free joint first, world-frame
+    linear velocity); only the ground-truth estimator may read them.
+    """
+
+    imu_quat: np.ndarray  # (N, 4) IMU orientation (w, x, y, z)
+    gyro: np.ndarray  # (N, 3) body angular velocity, rad/s
+    accel: np.ndarray  # (N, 3) specific force in the IMU frame, m/s²
+    q: np.ndarray  # (N, 12) encoder positions
+    qd: np.ndarray  # (N, 12) encoder velocities
+    foot_force: np.ndarray  # (N, 4) normal contact force per foot, N
+    qpos: np.ndarray | None = None  # (N, 19)
+    qvel: np.ndarray | None = None  # (N, 18)
+
+    _shapes = {
+        "imu_quat": (None, 4),
+        "gyro": (None, 3),
+        "accel": (None, 3),
+        "q": (None, NUM_JOINTS),
+        "qd": (None, NUM_JOINTS),
+        "foot_force": (None, NUM_LEGS),
+        "qpos": (None, 19),
+        "qvel": (None, 18),
+    }
+
+
+def leg_to_joint(leg_values: np.ndarray) -> np.ndarray:
+    """Expand a per-leg array (N, 4) to per-joint (N, 12) in canonical order."""
+    return np.repeat(leg_values, 3, axis=1)
