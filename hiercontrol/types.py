@@ -98,12 +98,16 @@ class Reference(_Batched):
     qd: np.ndarray  # (N, 12) q̇_ref, rad/s
     stance: np.ndarray  # (N, 4) bool, the leg's reference is in stance
     phase: np.ndarray  # (N, 4) gait phase ϕ_k in [0, 1)
+    #: (N, 12) model-based feed-forward torque along the reference (static gravity share of the
+    #: stance legs), added by the joint law; ``None`` for the paper's law without it.
+    tau_ff: np.ndarray | None = None
 
     _shapes = {
         "q": (None, NUM_JOINTS),
         "qd": (None, NUM_JOINTS),
         "stance": (None, NUM_LEGS),
         "phase": (None, NUM_LEGS),
+        "tau_ff": (None, NUM_JOINTS),
     }
 
 

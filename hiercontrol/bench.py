@@ -1,0 +1,94 @@
+"""``hiercontrol bench control``: cost of one 1 kHz tick and of one policy inference.
+
+The baseline measured in the same run is one ``mj_step`` of the same model, so the ratios are
+comparable across machines.
+"""
+
+from __future__ import annotations
+
+import time
+
+import mujoco
+import numpy as np
+import torch
+
+from hiercontrol.estimators import GroundTruthEstimator
+from hiercontrol.joint_laws import make_law
+from hiercontrol.policies import MLPPolicy, build_observation
+from hiercontrol.references import TrotConfig, TrotReference
+from hiercontrol.robots import load_robot
+from hiercontrol.sim import Simulation
+from hiercontrol.types import Command
+
+TARGET_TICK_US = 50.0
+TARGET_POLICY_US = 500.0
+
+
+def _stats(ns: np.ndarray) -> tuple[float, float]:
+    us = ns / 1000.0
+    return round(float(np.median(us)), 2), round(float(np.percentile(us, 99)), 2)
+
+
+def bench_control(ticks: int = 10000, law_name: str = "variable-impedance", seed: int = 0) -> dict:
+    """Median and p99 (µs) of estimator + reference + law per tick, policy inference at batch 1."""
+    if ticks < 10000:
+        raise ValueError(f"ticks must be >= 10000 for a stable p99, got {ticks}")
+    torch.set_num_threads(1)
+    robot = load_robot("a1")
+    cfg = TrotConfig()
+    est, ref_gen = GroundTruthEstimator(), TrotReference(robot, cfg)
+    law = make_law(law_name, robot.torque_limits)
+    rng = np.random.default_rng(seed)
+    params = law.decode(rng.uniform(-1, 1, (1, law.action_dim)))
+    cmd = Command.forward(1.0)
+    sim = Simulation(robot)
+    meas = sim.reset(ref_gen.query(np.zeros(1), cmd).q[0], np.array([0, 0, cfg.h_torso_ref]))
+    tick_ns = np.empty(ticks, np.int64)
+    step_ns = np.empty(ticks, np.int64)
+    t = np.zeros(1)
+    clock = time.perf_counter_ns
+    for i in range(ticks):
+        t[0] = i * 1e-3
+        t0 = clock()
+        state = est.update(meas)
+        ref = ref_gen.query(t, cmd)
+        tau = law.torque(state.q, state.qd, ref, params)
+        t1 = clock()
+        sim.data.ctrl[:12] = tau[0]
+        t2 = clock()
+        mujoco.mj_step(sim.model, sim.data)
+        t3 = clock()
+        tick_ns[i], step_ns[i] = t1 - t0, t3 - t2
+        meas = sim.measure()
+        if sim.data.qpos[2] < 0.15:  # keep the inputs realistic: re-stand a fallen robot
+            meas = sim.reset(ref.q[0], np.array([0, 0, cfg.h_torso_ref]))
+
+    policy = MLPPolicy(law.action_dim)
+    obs = build_observation(state, ref, cmd, cfg.period, cfg.stance_ratio, cfg.h_torso_ref)
+    n_inf = 2000
+    inf_ns = np.empty(n_inf, np.int64)
+    for _ in range(100):
+        policy.act(obs)
+    for i in range(n_inf):
+        t0 = clock()
+        policy.act(obs)
+        inf_ns[i] = clock() - t0
+
+    tick_med, tick_p99 = _stats(tick_ns)
+    step_med, step_p99 = _stats(step_ns)
+    pol_med, pol_p99 = _stats(inf_ns)
+    return {
+        "law": law_name,
+        "ticks": ticks,
+        "tick_median_us": tick_med,
+        "tick_p99_us": tick_p99,
+        "policy_inference_median_us": pol_med,
+        "policy_inference_p99_us": pol_p99,
+        "mj_step_median_us": step_med,
+        "tick_to_mj_step_ratio": round(tick_med / step_med, 3),
+        "policy_to_policy_period_ratio": round(pol_med / 20000.0, 5),
+        "tick_target_us": TARGET_TICK_US,
+        "policy_target_us": TARGET_POLICY_US,
+        "tick_target_met": tick_med <= TARGET_TICK_US,
+        "policy_target_met": pol_med <= TARGET_POLICY_US,
+    }

@@ -1,0 +1,126 @@
+"""``hiercontrol`` command line: run, reference, bench."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from pydantic import ValidationError
+
+
+def _add_run(sub) -> None:
+    p = sub.add_parser("run", help="run the composed controller on one simulated robot")
+    p.add_argument("--robot", default="a1")
+    p.add_argument("--policy", default="nominal", help="'nominal' or an rsl-rl checkpoint path")
+    p.add_argument("--law", default="fixed-pd", help="fixed-pd | variable-impedance | cubic-spring")
+    p.add_argument("--reference", default="auto", help="auto (stand at 0 m/s) | trot | stand")
+    p.add_argument("--course", default="flat", choices=["flat"])
+    p.add_argument("--cmd-vel", type=float, default=0.5, help="forward command, m/s")
+    p.add_argument("--duration", type=float, default=10.0, help="simulated seconds")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--latency-ms", type=float, default=20.0)
+    p.add_argument("--torque-limits", default="default", choices=["default", "paper", "urdf"])
+    p.add_argument("--no-gravity-ff", action="store_true",
+                   help="the paper's law exactly: no model feed-forward along the reference")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def _run(args) -> int:
+    from hiercontrol.controller import Rates
+    from hiercontrol.estimators import GroundTruthEstimator
+    from hiercontrol.factory import make_law, make_policy, make_reference
+    from hiercontrol.references import TrotConfig
+    from hiercontrol.robots import load_robot
+    from hiercontrol.sim.runner import run_episode
+
+    robot = load_robot(args.robot, args.torque_limits)
+    cfg = TrotConfig(gravity_feedforward=not args.no_gravity_ff)
+    law = make_law(args.law, robot.torque_limits)
+    policy = make_policy(args.policy, law)
+    reference = make_reference(robot, args.reference, args.cmd_vel, cfg)
+    rates = Rates(latency_s=args.latency_ms / 1000.0)
+    res = run_episode(
+        robot, GroundTruthEstimator(), reference, law, policy,
+        (cfg.period, cfg.stance_ratio, cfg.h_torso_ref), args.cmd_vel, args.duration,
+        seed=args.seed, rates=rates,
+    )
+    out = {
+        "robot": args.robot, "law": args.law, "policy": args.policy, "course": args.course,
+        "reference": type(reference).__name__, "cmd_vel": args.cmd_vel,
+        "latency_ms": args.latency_ms, "seed": args.seed, **res.summary(),
+    }
+    if args.json:
+        print(json.dumps(out))
+    else:
+        for k, v in out.items():
+            print(f"{k:>22}: {v}")
+    return 0
+
+
+def _add_reference(sub) -> None:
+    p = sub.add_parser("reference", help="properties of the trot reference (eq. 1)")
+    p.add_argument("--robot", default="a1")
+    p.add_argument("--cmd-vel", type=float, default=2.0)
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--plot", metavar="FILE.png", help="draw the Fig. 2 foot trajectory")
+
+
+def _reference(args) -> int:
+    from hiercontrol.references import TrotConfig, plot_foot_trajectory, reference_report
+    from hiercontrol.robots import load_robot
+
+    robot = load_robot(args.robot)
+    cfg = TrotConfig()
+    rep = reference_report(robot, cfg, args.cmd_vel)
+    if args.plot:
+        plot_foot_trajectory(robot, cfg, args.cmd_vel, args.plot)
+        rep["plot"] = args.plot
+    if args.json:
+        print(json.dumps(rep))
+    else:
+        for k, v in rep.items():
+            print(f"{k:>20}: {v}")
+    return 0
+
+
+def _add_bench(sub) -> None:
+    p = sub.add_parser("bench", help="benchmarks")
+    bsub = p.add_subparsers(dest="bench", required=True)
+    c = bsub.add_parser("control", help="the 1 kHz tick and one policy inference")
+    c.add_argument("--ticks", type=int, default=10000)
+    c.add_argument("--law", default="variable-impedance")
+    c.add_argument("--json", action="store_true")
+
+
+def _bench(args) -> int:
+    from hiercontrol.bench import bench_control
+
+    res = bench_control(ticks=args.ticks, law_name=args.law)
+    if args.json:
+        print(json.dumps(res))
+    else:
+        for k, v in res.items():
+            print(f"{k:>26}: {v}")
+    return 0
+
+
+COMMANDS = {"run": (_add_run, _run), "reference": (_add_reference, _reference),
+            "bench": (_add_bench, _bench)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="hiercontrol", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    for add, _ in COMMANDS.values():
+        add(sub)
+    args = parser.parse_args(argv)
+    try:
+        return COMMANDS[args.command][1](args)
+    except (ValueError, ValidationError) as e:
+        print(f"hiercontrol {args.command}: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,137 @@
+"""The multi-rate controller: estimator -> policy (low rate, delayed) -> reference + joint law."""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from hiercontrol.interfaces import JointLaw, Policy, ReferenceGenerator, StateEstimator
+from hiercontrol.policies.observation import OBS_DIM, build_observation
+from hiercontrol.types import Command, LawParams, Measurement, Reference, RobotState
+
+
+class Rates(BaseModel):
+    """Rates of the layers. Each must divide the physics rate; the latency is whole physics steps.
+
+    Estimator, reference generator and joint law run at ``control_hz``; the policy at
+    ``policy_hz``; an action computed from the observation at t acts from t + ``latency_s``.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    physics_hz: int = Field(1000, gt=0)
+    control_hz: int = Field(1000, gt=0)
+    policy_hz: int = Field(50, gt=0)
+    latency_s: float = Field(0.02, ge=0.0, le=1.0)
+
+    @model_validator(mode="after")
+    def _divides(self) -> Rates:
+        if self.physics_hz % self.control_hz:
+            raise ValueError(
+                f"control_hz={self.control_hz} must divide physics_hz={self.physics_hz}"
+            )
+        if self.control_hz % self.policy_hz:
+            raise ValueError(
+                f"policy_hz={self.policy_hz} must divide control_hz={self.control_hz}"
+            )
+        steps = self.latency_s * self.physics_hz
+        if abs(steps - round(steps)) > 1e-6:
+            raise ValueError(
+                f"latency_s={self.latency_s} must be a multiple of the physics step "
+                f"1/{self.physics_hz} s"
+            )
+        return self
+
+    @property
+    def physics_dt(self) -> float:
+        return 1.0 / self.physics_hz
+
+    @property
+    def control_decimation(self) -> int:
+        return self.physics_hz // self.control_hz
+
+    @property
+    def policy_decimation(self) -> int:
+        return self.physics_hz // self.policy_hz
+
+    @property
+    def latency_steps(self) -> int:
+        return round(self.latency_s * self.physics_hz)
+
+
+class MultiRateController:
+    """Composes the four layers under explicit rates and a policy latency.
+
+    Call :meth:`step` once per physics step with that step's measurement; it returns the joint
+    torques to apply until the next call. Every field of the law's parameters (gains included)
+    is delayed together by ``rates.latency_s``; until the first action arrives the law runs its
+    nominal parameters (those of action 0).
+    """
+
+    def __init__(
+        self,
+        estimator: StateEstimator,
+        reference: ReferenceGenerator,
+        law: JointLaw,
+        policy: Policy,
+        gait: tuple[float, float, float],
+        rates: Rates | None = None,
+    ):
+        if policy.action_dim != law.action_dim:
+            raise ValueError(
+                f"policy.action_dim={policy.action_dim} does not match the law's "
+                f"action_dim={law.action_dim} ({type(law).__name__})"
+            )
+        if policy.obs_dim != OBS_DIM:
+            raise ValueError(f"policy.obs_dim={policy.obs_dim}, the observation has {OBS_DIM}")
+        self.estimator, self.reference, self.law, self.policy = estimator, reference, law, policy
+        self.period, self.stance_ratio, self.h_torso_ref = gait
+        self.rates = rates or Rates()
+        self._step = 0
+        self.params: LawParams | None = None
+        self._pending: deque[tuple[int, LawParams]] = deque()
+        self.state: RobotState | None = None
+        self.ref: Reference | None = None
+        self.last_obs: np.ndarray | None = None
+        self.last_action: np.ndarray | None = None
+        self._tau: np.ndarray | None = None
+
+    @property
+    def time(self) -> float:
+        """Controller time of the next step, seconds since reset."""
+        return self._step * self.rates.physics_dt
+
+    def reset(self, meas: Measurement) -> None:
+        self.estimator.reset(meas)
+        self.policy.reset()
+        self._step = 0
+        self._pending.clear()
+        self.params = self.law.nominal(meas.num_envs)
+        self._t = np.zeros(meas.num_envs)
+
+    def step(self, meas: Measurement, command: Command) -> np.ndarray:
+        """Torques (N, 12) for this physics step."""
+        if self.params is None:
+            raise RuntimeError("MultiRateController.reset() must be called before step()")
+        r, i = self.rates, self._step
+        if i % r.control_decimation == 0:
+            self._t.fill(i * r.physics_dt)
+            self.state = self.estimator.update(meas, self.ref)
+            self.ref = self.reference.query(self._t, command)
+            if i % r.policy_decimation == 0:
+                self._run_policy(command, activate_at=i + r.latency_steps)
+            while self._pending and self._pending[0][0] <= i:
+                self.params = self._pending.popleft()[1]
+            self._tau = self.law.torque(self.state.q, self.state.qd, self.ref, self.params)
+        self._step += 1
+        return self._tau
+
+    def _run_policy(self, command: Command, activate_at: int) -> None:
+        obs = build_observation(
+            self.state, self.ref, command, self.period, self.stance_ratio, self.h_torso_ref
+        )
+        action = self.policy.act(obs)
+        self.last_obs, self.last_action = obs, action
+        self._pending.append((activate_at, self.law.decode(action)))

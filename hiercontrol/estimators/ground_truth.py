@@ -1,0 +1,39 @@
+"""The simulator's truth as the state estimate (what training uses, per the paper)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hiercontrol.interfaces import StateEstimator
+from hiercontrol.robots.conventions import quat_to_matrix
+from hiercontrol.types import Measurement, Reference, RobotState
+
+
+class GroundTruthEstimator(StateEstimator):
+    """Reads the privileged ``qpos``/``qvel`` of a :class:`Measurement`.
+
+    Contacts come from the foot touch sensors: force above ``contact_threshold`` newtons.
+    """
+
+    def __init__(self, contact_threshold: float = 1.0):
+        if contact_threshold < 0:
+            raise ValueError(f"contact_threshold must be >= 0, got {contact_threshold}")
+        self.contact_threshold = contact_threshold
+
+    def update(self, meas: Measurement, ref: Reference | None = None) -> RobotState:
+        if meas.qpos is None or meas.qvel is None:
+            raise ValueError("GroundTruthEstimator needs Measurement.qpos and .qvel (simulator truth)")
+        quat = meas.qpos[:, 3:7]
+        rot = quat_to_matrix(quat)
+        # Body-frame vectors are R^T v; R^T e_z is the third row of R.
+        lin_body = np.einsum("nji,nj->ni", rot, meas.qvel[:, :3])
+        return RobotState(
+            base_pos=meas.qpos[:, :3],
+            base_quat=quat,
+            base_lin_vel=lin_body,
+            base_ang_vel=meas.qvel[:, 3:6],
+            gravity=-rot[:, 2, :],
+            q=meas.q,
+            qd=meas.qd,
+            contacts=meas.foot_force > self.contact_threshold,
+        )

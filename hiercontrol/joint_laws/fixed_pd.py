@@ -1,0 +1,42 @@
+"""The paper's baseline: fixed PD gains, the policy offsets the joint targets."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hiercontrol.joint_laws.pd_family import PDFamilyLaw, both_phases
+from hiercontrol.types import LawParams, check_shape
+
+
+class FixedPD(PDFamilyLaw):
+    """tau = kp (q_ref + s·a - q) + kd (qd_ref - qd), a in [-1, 1]^12 (SPEC: kp 28, kd 0.7).
+
+    ``offset_scale`` (rad) maps the 12-D action to joint-target offsets (SPEC choice: 0.25).
+    """
+
+    action_dim = 12
+
+    def __init__(
+        self,
+        torque_limits: np.ndarray,
+        kp: float = 28.0,
+        kd: float = 0.7,
+        offset_scale: float = 0.25,
+    ):
+        super().__init__(torque_limits)
+        for name, value in (("kp", kp), ("kd", kd), ("offset_scale", offset_scale)):
+            if not np.isfinite(value) or value < 0:
+                raise ValueError(f"FixedPD.{name} must be finite and >= 0, got {value}")
+        self.kp, self.kd, self.offset_scale = float(kp), float(kd), float(offset_scale)
+
+    def decode(self, action: np.ndarray) -> LawParams:
+        check_shape("FixedPD", "action", action, (None, 12))
+        a = np.clip(action, -1.0, 1.0)
+        n = a.shape[0]
+        full = np.ones((n, 2, 12))
+        return LawParams(
+            kp=self.kp * full,
+            kd=self.kd * full,
+            tau_ff=np.zeros((n, 2, 12)),
+            q_offset=both_phases(self.offset_scale * a),
+        )

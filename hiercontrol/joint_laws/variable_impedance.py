@@ -1,0 +1,49 @@
+"""The paper's law: the policy sets stiffness, damping and feed-forward per joint and phase."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from hiercontrol.joint_laws.pd_family import PDFamilyLaw
+from hiercontrol.types import LawParams, check_shape
+
+
+class ImpedanceScaling(BaseModel):
+    """Eq. 3 constants: kp = kp0 exp(alpha_p kp^), kd = kd0 exp(alpha_d kd^), tau = tau0 tau^."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    kp0: float = Field(12.0, gt=0, description="Nm/rad")
+    alpha_p: float = Field(1.5, ge=0)
+    kd0: float = Field(1.0, gt=0, description="Nms/rad")
+    alpha_d: float = Field(1.0, ge=0)
+    tau0: float = Field(15.0, ge=0, description="Nm")
+
+
+def scale_action(action: np.ndarray, s: ImpedanceScaling) -> tuple[np.ndarray, ...]:
+    """Eq. 3: a 72-D action (N, 72) in [-1, 1] to (kp, kd, tau_ff), each (N, 2, 12).
+
+    Layout: kp^, kd^, tau^ for stance (3 x 12), then the same for swing. Values outside
+    [-1, 1] are clipped first, so the gains stay within [kp0 e^-alpha, kp0 e^alpha].
+    """
+    check_shape("VariableImpedance", "action", action, (None, 72))
+    a = np.clip(action, -1.0, 1.0).reshape(-1, 2, 3, 12)  # (N, phase, field, joint)
+    kp = s.kp0 * np.exp(s.alpha_p * a[:, :, 0])
+    kd = s.kd0 * np.exp(s.alpha_d * a[:, :, 1])
+    tau = s.tau0 * a[:, :, 2]
+    return kp, kd, tau
+
+
+class VariableImpedance(PDFamilyLaw):
+    """Eq. 2 with eq. 3 parameters: one (kp, kd, tau_ff) set for stance, one for swing."""
+
+    action_dim = 72
+
+    def __init__(self, torque_limits: np.ndarray, scaling: ImpedanceScaling | None = None):
+        super().__init__(torque_limits)
+        self.scaling = scaling or ImpedanceScaling()
+
+    def decode(self, action: np.ndarray) -> LawParams:
+        kp, kd, tau = scale_action(action, self.scaling)
+        return LawParams(kp=kp, kd=kd, tau_ff=tau, q_offset=np.zeros_like(kp))

@@ -1,0 +1,7 @@
+"""Policies and the Table 1 observation builder."""
+
+from hiercontrol.policies.mlp import MLPPolicy
+from hiercontrol.policies.nominal import NominalPolicy
+from hiercontrol.policies.observation import OBS_DIM, OBS_LAYOUT, build_observation, obs_slices
+
+__all__ = ["OBS_DIM", "OBS_LAYOUT", "MLPPolicy", "NominalPolicy", "build_observation", "obs_slices"]

@@ -1,0 +1,102 @@
+"""One robot in MuJoCo, stepped at the physics rate with joint torques as input."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from hiercontrol.robots import Robot
+from hiercontrol.types import Measurement
+
+
+class SimulationDiverged(RuntimeError):
+    """MuJoCo produced a non-finite state or raised a warning (instability)."""
+
+
+class Simulation:
+    """A :class:`Robot` on a course; reads sensors into a batch-of-one :class:`Measurement`.
+
+    Torques go to the ``motor_*`` actuators; the ``kp_*``/``kd_*`` actuators stay at 0 here
+    (they serve the batched in-MuJoCo path). Falls are contacts of the world with any robot geom
+    other than a foot or a calf (the paper's termination).
+    """
+
+    def __init__(self, robot: Robot, spec: mujoco.MjSpec | None = None):
+        self.robot = robot
+        self.spec = spec if spec is not None else robot.mj_spec()
+        self.model = self.spec.compile()
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self._sensor = {
+            name: slice(m.sensor(name).adr[0], m.sensor(name).adr[0] + m.sensor(name).dim[0])
+            for name in ("imu_quat", "gyro", "accel")
+        }
+        q0 = m.sensor(f"q_{robot.joint_names[0]}").adr[0]
+        qd0 = m.sensor(f"qd_{robot.joint_names[0]}").adr[0]
+        t0 = m.sensor(f"touch_{robot.foot_names[0]}").adr[0]
+        self._q, self._qd, self._touch = slice(q0, q0 + 12), slice(qd0, qd0 + 12), slice(t0, t0 + 4)
+        # qpos/qvel addresses of the canonical joints (the free joint comes first)
+        self.qpos_adr = np.array([m.joint(j).qposadr[0] for j in robot.joint_names])
+        self.qvel_adr = np.array([m.joint(j).dofadr[0] for j in robot.joint_names])
+        robot_body = np.zeros(m.nbody, bool)
+        base = m.body("base").id
+        for b in range(m.nbody):
+            robot_body[b] = m.body_rootid[b] == m.body_rootid[base] and b != 0
+        allowed = np.zeros(m.nbody, bool)
+        for leg in ("FR", "FL", "RR", "RL"):
+            allowed[m.body(f"{leg}_foot").id] = allowed[m.body(f"{leg}_calf").id] = True
+        self._bad_geom = (robot_body & ~allowed)[m.geom_bodyid]
+        self._robot_geom = robot_body[m.geom_bodyid]
+        self.diverged_count = 0
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    def reset(
+        self, q: np.ndarray, base_pos: np.ndarray, base_quat: np.ndarray | None = None
+    ) -> Measurement:
+        """Place the robot at rest: joints ``q`` (12,) canonical, base at ``base_pos``."""
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[:3] = base_pos
+        self.data.qpos[3:7] = (1.0, 0.0, 0.0, 0.0) if base_quat is None else base_quat
+        self.data.qpos[self.qpos_adr] = q
+        mujoco.mj_forward(self.model, self.data)
+        return self.measure()
+
+    def measure(self) -> Measurement:
+        d, s = self.data, self.data.sensordata
+        return Measurement(
+            imu_quat=s[self._sensor["imu_quat"]][None].copy(),
+            gyro=s[self._sensor["gyro"]][None].copy(),
+            accel=s[self._sensor["accel"]][None].copy(),
+            q=s[self._q][None].copy(),
+            qd=s[self._qd][None].copy(),
+            foot_force=s[self._touch][None].copy(),
+            qpos=d.qpos[None].copy(),
+            qvel=d.qvel[None].copy(),
+        )
+
+    def step(self, tau: np.ndarray) -> None:
+        """One physics step with torques ``tau`` (1, 12) or (12,)."""
+        self.data.ctrl[:12] = np.reshape(tau, 12)
+        mujoco.mj_step(self.model, self.data)
+
+    def check_diverged(self) -> None:
+        """Raise :class:`SimulationDiverged` on a non-finite state or a MuJoCo warning."""
+        d = self.data
+        bad = not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all())
+        warned = any(w.number > 0 for w in d.warning[[mujoco.mjtWarning.mjWARN_BADQACC]])
+        if bad or warned:
+            self.diverged_count += 1
+            raise SimulationDiverged(f"simulation diverged at t={d.time:.3f} s")
+
+    def fell(self) -> bool:
+        """Any robot part other than a foot or calf touches the world."""
+        c = self.data.contact
+        if self.data.ncon == 0:
+            return False
+        g = c.geom[: self.data.ncon]
+        g1, g2 = g[:, 0], g[:, 1]
+        hit = (self._bad_geom[g1] & ~self._robot_geom[g2]) | (self._bad_geom[g2] & ~self._robot_geom[g1])
+        return bool(hit.any())
