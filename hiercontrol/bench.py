@@ -15,7 +15,7 @@ import torch
 from hiercontrol.estimators import GroundTruthEstimator
 from hiercontrol.joint_laws import make_law
 from hiercontrol.policies import MLPPolicy, build_observation
-from hiercontrol.references import TrotConfig, TrotReference
+from hiercontrol.references.trot import TrotConfig, TrotReference
 from hiercontrol.robots import load_robot
 from hiercontrol.sim import Simulation
 from hiercontrol.types import Command

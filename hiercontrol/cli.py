@@ -12,7 +12,11 @@ from pydantic import ValidationError
 def _add_run(sub) -> None:
     p = sub.add_parser("run", help="run the composed controller on one simulated robot")
     p.add_argument("--robot", default="a1")
-    p.add_argument("--policy", default="nominal", help="'nominal' or an rsl-rl checkpoint path")
+    p.add_argument(
+        "--policy",
+        default="nominal",
+        help="nominal (action 0) | baseline-gains (eq. 3 at kp 28, kd 0.7) | checkpoint",
+    )
     p.add_argument("--law", default="fixed-pd", help="fixed-pd | variable-impedance | cubic-spring")
     p.add_argument("--reference", default="auto", help="auto (stand at 0 m/s) | trot | stand")
     p.add_argument("--course", default="flat", choices=["flat"])
@@ -21,8 +25,11 @@ def _add_run(sub) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--latency-ms", type=float, default=20.0)
     p.add_argument("--torque-limits", default="default", choices=["default", "paper", "urdf"])
-    p.add_argument("--no-gravity-ff", action="store_true",
-                   help="the paper's law exactly: no model feed-forward along the reference")
+    p.add_argument(
+        "--no-gravity-ff",
+        action="store_true",
+        help="the paper's law exactly: no model feed-forward along the reference",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -41,14 +48,27 @@ def _run(args) -> int:
     reference = make_reference(robot, args.reference, args.cmd_vel, cfg)
     rates = Rates(latency_s=args.latency_ms / 1000.0)
     res = run_episode(
-        robot, GroundTruthEstimator(), reference, law, policy,
-        (cfg.period, cfg.stance_ratio, cfg.h_torso_ref), args.cmd_vel, args.duration,
-        seed=args.seed, rates=rates,
+        robot,
+        GroundTruthEstimator(),
+        reference,
+        law,
+        policy,
+        (cfg.period, cfg.stance_ratio, cfg.h_torso_ref),
+        args.cmd_vel,
+        args.duration,
+        seed=args.seed,
+        rates=rates,
     )
     out = {
-        "robot": args.robot, "law": args.law, "policy": args.policy, "course": args.course,
-        "reference": type(reference).__name__, "cmd_vel": args.cmd_vel,
-        "latency_ms": args.latency_ms, "seed": args.seed, **res.summary(),
+        "robot": args.robot,
+        "law": args.law,
+        "policy": args.policy,
+        "course": args.course,
+        "reference": type(reference).__name__,
+        "cmd_vel": args.cmd_vel,
+        "latency_ms": args.latency_ms,
+        "seed": args.seed,
+        **res.summary(),
     }
     if args.json:
         print(json.dumps(out))
@@ -105,8 +125,11 @@ def _bench(args) -> int:
     return 0
 
 
-COMMANDS = {"run": (_add_run, _run), "reference": (_add_reference, _reference),
-            "bench": (_add_bench, _bench)}
+COMMANDS = {
+    "run": (_add_run, _run),
+    "reference": (_add_reference, _reference),
+    "bench": (_add_bench, _bench),
+}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -33,9 +33,7 @@ class Rates(BaseModel):
                 f"control_hz={self.control_hz} must divide physics_hz={self.physics_hz}"
             )
         if self.control_hz % self.policy_hz:
-            raise ValueError(
-                f"policy_hz={self.policy_hz} must divide control_hz={self.control_hz}"
-            )
+            raise ValueError(f"policy_hz={self.policy_hz} must divide control_hz={self.control_hz}")
         steps = self.latency_s * self.physics_hz
         if abs(steps - round(steps)) > 1e-6:
             raise ValueError(

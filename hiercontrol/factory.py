@@ -5,8 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 
 from hiercontrol.interfaces import JointLaw, Policy, ReferenceGenerator
-from hiercontrol.joint_laws import make_law
+from hiercontrol.joint_laws import FixedPD, VariableImpedance, make_law
 from hiercontrol.policies import MLPPolicy, NominalPolicy
+from hiercontrol.policies.nominal import gains_action
 from hiercontrol.references import StandReference, TrotConfig, TrotReference
 from hiercontrol.robots import Robot
 
@@ -25,14 +26,30 @@ def make_reference(
     return TrotReference(robot, config)
 
 
+POLICIES = ("nominal", "baseline-gains")
+
+
 def make_policy(name: str, law: JointLaw) -> Policy:
-    """``nominal`` (action 0) or the path of an rsl-rl checkpoint."""
+    """``nominal`` (action 0), ``baseline-gains`` or the path of an rsl-rl checkpoint.
+
+    ``baseline-gains`` is the constant action that gives an eq. 3 law the fixed-PD baseline's
+    gains (kp 28, kd 0.7); for the fixed-PD law itself it is the nominal policy.
+    """
     if name == "nominal":
         return NominalPolicy(law.action_dim)
+    if name == "baseline-gains":
+        if isinstance(law, FixedPD):
+            return NominalPolicy(law.action_dim)
+        if not isinstance(law, VariableImpedance):
+            raise ValueError(f"baseline-gains needs an eq. 3 law, not {type(law).__name__}")
+        pd = FixedPD(law.torque_limits)
+        return NominalPolicy(law.action_dim, action=gains_action(law.scaling, pd.kp, pd.kd))
     path = Path(name)
     if not path.is_file():
-        raise ValueError(f"policy must be 'nominal' or an existing checkpoint file, got {name!r}")
+        raise ValueError(
+            f"policy must be one of {', '.join(POLICIES)} or a checkpoint file, got {name!r}"
+        )
     return MLPPolicy.from_checkpoint(path, law.action_dim)
 
 
-__all__ = ["REFERENCES", "make_law", "make_policy", "make_reference"]
+__all__ = ["POLICIES", "REFERENCES", "make_law", "make_policy", "make_reference"]

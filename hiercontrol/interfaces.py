@@ -57,6 +57,7 @@ class JointLaw(ABC):
                 f"torque_limits must be 12 positive values, got shape {torque_limits.shape}"
             )
         self.torque_limits = torque_limits
+        self._neg_limits = -torque_limits
 
     @abstractmethod
     def decode(self, action: np.ndarray) -> LawParams:
@@ -77,7 +78,8 @@ class JointLaw(ABC):
         return None
 
     def clamp(self, tau: np.ndarray) -> np.ndarray:
-        return np.clip(tau, -self.torque_limits, self.torque_limits)
+        """Clamp to ±torque_limits (two ufuncs: np.clip costs more at batch 1)."""
+        return np.minimum(np.maximum(tau, self._neg_limits), self.torque_limits)
 
 
 class Policy(ABC):

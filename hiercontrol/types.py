@@ -37,24 +37,42 @@ class _Batched:
 
     _shapes: dict[str, tuple[int | None, ...]] = {}
 
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        # (name, trailing shape) pairs, precomputed: the check runs at 1 kHz.
+        cls._trailing = tuple((k, tuple(v[1:])) for k, v in cls._shapes.items())
+
     def __post_init__(self) -> None:
-        owner = type(self).__name__
         n = None
-        for f in fields(self):  # type: ignore[arg-type]
-            value = getattr(self, f.name)
+        for name, trailing in self._trailing:
+            value = getattr(self, name)
             if value is None:
                 continue
-            check_shape(owner, f.name, value, self._shapes[f.name])
+            shape = getattr(value, "shape", None)
+            if shape is None or shape[1:] != trailing or len(shape) != len(trailing) + 1:
+                check_shape(type(self).__name__, name, value, self._shapes[name])
             if n is None:
-                n = value.shape[0]
-            elif value.shape[0] != n:
+                n = shape[0]
+            elif shape[0] != n:
                 raise ValueError(
-                    f"{owner}.{f.name} has {value.shape[0]} envs, expected {n} like the other fields"
+                    f"{type(self).__name__}.{name} has {shape[0]} envs, expected {n} like the "
+                    "other fields"
                 )
+
+    @classmethod
+    def trusted(cls, **fields_):
+        """Build without the shape check, for producers whose shapes hold by construction
+        (estimators and references on the 1 kHz path). Missing optional fields are None."""
+        obj = object.__new__(cls)
+        for name, _ in cls._trailing:
+            obj.__dict__[name] = fields_.pop(name, None)
+        if fields_:
+            raise TypeError(f"{cls.__name__}.trusted: unknown fields {sorted(fields_)}")
+        return obj
 
     @property
     def num_envs(self) -> int:
-        return getattr(self, fields(self)[0].name).shape[0]  # type: ignore[arg-type]
+        return getattr(self, self._trailing[0][0]).shape[0]
 
     def index(self, env_ids: np.ndarray | slice):
         """The same container restricted to ``env_ids`` (arrays are views where numpy allows)."""

@@ -21,8 +21,10 @@ class ConstRef(ReferenceGenerator):
         self.calls += 1
         n = t.shape[0]
         return Reference(
-            q=np.tile(Q0, (n, 1)), qd=np.zeros((n, 12)),
-            stance=np.ones((n, 4), bool), phase=np.zeros((n, 4)),
+            q=np.tile(Q0, (n, 1)),
+            qd=np.zeros((n, 12)),
+            stance=np.ones((n, 4), bool),
+            phase=np.zeros((n, 4)),
         )
 
 
@@ -45,16 +47,25 @@ def meas(n=1):
     qpos = np.zeros((n, 19))
     qpos[:, 2], qpos[:, 3], qpos[:, 7:] = 0.3, 1.0, Q0
     return Measurement(
-        imu_quat=qpos[:, 3:7], gyro=np.zeros((n, 3)), accel=np.zeros((n, 3)),
-        q=qpos[:, 7:], qd=np.zeros((n, 12)), foot_force=np.full((n, 4), 30.0),
-        qpos=qpos, qvel=np.zeros((n, 18)),
+        imu_quat=qpos[:, 3:7],
+        gyro=np.zeros((n, 3)),
+        accel=np.zeros((n, 3)),
+        q=qpos[:, 7:],
+        qd=np.zeros((n, 12)),
+        foot_force=np.full((n, 4), 30.0),
+        qpos=qpos,
+        qvel=np.zeros((n, 18)),
     )
 
 
 def make(policy, rates, law=None):
     c = MultiRateController(
-        GroundTruthEstimator(), ConstRef(), law or VariableImpedance(LIMITS), policy,
-        (0.25, 0.3, 0.3), rates,
+        GroundTruthEstimator(),
+        ConstRef(),
+        law or VariableImpedance(LIMITS),
+        policy,
+        (0.25, 0.3, 0.3),
+        rates,
     )
     c.reset(meas())
     return c
@@ -122,7 +133,10 @@ def test_policy_and_law_sizes_must_match():
 
 def test_step_before_reset_is_an_error():
     c = MultiRateController(
-        GroundTruthEstimator(), ConstRef(), VariableImpedance(LIMITS), NominalPolicy(72),
+        GroundTruthEstimator(),
+        ConstRef(),
+        VariableImpedance(LIMITS),
+        NominalPolicy(72),
         (0.25, 0.3, 0.3),
     )
     with pytest.raises(RuntimeError, match="reset"):

@@ -40,8 +40,12 @@ def test_contacts_when_standing(a1):
 
 def test_ground_truth_needs_privileged_state():
     m = Measurement(
-        imu_quat=np.zeros((1, 4)), gyro=np.zeros((1, 3)), accel=np.zeros((1, 3)),
-        q=np.zeros((1, 12)), qd=np.zeros((1, 12)), foot_force=np.zeros((1, 4)),
+        imu_quat=np.zeros((1, 4)),
+        gyro=np.zeros((1, 3)),
+        accel=np.zeros((1, 3)),
+        q=np.zeros((1, 12)),
+        qd=np.zeros((1, 12)),
+        foot_force=np.zeros((1, 4)),
     )
     with pytest.raises(ValueError, match="qpos"):
         GroundTruthEstimator().update(m)
@@ -49,11 +53,19 @@ def test_ground_truth_needs_privileged_state():
 
 def test_shapes_are_checked_and_name_the_field():
     with pytest.raises(ValueError, match=r"Reference\.q must have shape \(N, 12\)"):
-        Reference(q=np.zeros((1, 11)), qd=np.zeros((1, 12)), stance=np.zeros((1, 4), bool),
-                  phase=np.zeros((1, 4)))
+        Reference(
+            q=np.zeros((1, 11)),
+            qd=np.zeros((1, 12)),
+            stance=np.zeros((1, 4), bool),
+            phase=np.zeros((1, 4)),
+        )
     with pytest.raises(ValueError, match="LawParams.kd"):
-        LawParams(kp=np.zeros((2, 2, 12)), kd=np.zeros((2, 12)), tau_ff=np.zeros((2, 2, 12)),
-                  q_offset=np.zeros((2, 2, 12)))
+        LawParams(
+            kp=np.zeros((2, 2, 12)),
+            kd=np.zeros((2, 12)),
+            tau_ff=np.zeros((2, 2, 12)),
+            q_offset=np.zeros((2, 2, 12)),
+        )
     with pytest.raises(ValueError, match="envs"):
         Command(v_xy=np.zeros((2, 2)), yaw_rate=np.zeros(3), yaw=np.zeros(2))
     with pytest.raises(TypeError, match="numpy"):
@@ -62,9 +74,14 @@ def test_shapes_are_checked_and_name_the_field():
 
 def test_index_selects_envs():
     st = RobotState(
-        base_pos=np.arange(9.0).reshape(3, 3), base_quat=np.zeros((3, 4)),
-        base_lin_vel=np.zeros((3, 3)), base_ang_vel=np.zeros((3, 3)), gravity=np.zeros((3, 3)),
-        q=np.zeros((3, 12)), qd=np.zeros((3, 12)), contacts=np.zeros((3, 4), bool),
+        base_pos=np.arange(9.0).reshape(3, 3),
+        base_quat=np.zeros((3, 4)),
+        base_lin_vel=np.zeros((3, 3)),
+        base_ang_vel=np.zeros((3, 3)),
+        gravity=np.zeros((3, 3)),
+        q=np.zeros((3, 12)),
+        qd=np.zeros((3, 12)),
+        contacts=np.zeros((3, 4), bool),
     )
     sub = st.index(np.array([2]))
     assert sub.num_envs == 1 and np.allclose(sub.base_pos, [[6, 7, 8]])

@@ -11,13 +11,20 @@ def state_and_ref(rng, n=2):
     yaw = 0.3
     quat = np.tile([np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)], (n, 1))
     st = RobotState(
-        base_pos=rng.normal(size=(n, 3)), base_quat=quat, base_lin_vel=rng.normal(size=(n, 3)),
-        base_ang_vel=rng.normal(size=(n, 3)), gravity=np.tile([0, 0, -1.0], (n, 1)),
-        q=rng.normal(size=(n, 12)), qd=rng.normal(size=(n, 12)), contacts=np.ones((n, 4), bool),
+        base_pos=rng.normal(size=(n, 3)),
+        base_quat=quat,
+        base_lin_vel=rng.normal(size=(n, 3)),
+        base_ang_vel=rng.normal(size=(n, 3)),
+        gravity=np.tile([0, 0, -1.0], (n, 1)),
+        q=rng.normal(size=(n, 12)),
+        qd=rng.normal(size=(n, 12)),
+        contacts=np.ones((n, 4), bool),
     )
     ref = Reference(
-        q=rng.normal(size=(n, 12)), qd=rng.normal(size=(n, 12)),
-        stance=np.tile([True, False, False, True], (n, 1)), phase=np.zeros((n, 4)),
+        q=rng.normal(size=(n, 12)),
+        qd=rng.normal(size=(n, 12)),
+        stance=np.tile([True, False, False, True], (n, 1)),
+        phase=np.zeros((n, 4)),
     )
     return st, ref
 
@@ -64,8 +71,13 @@ def test_loads_an_rsl_rl_actor(tmp_path):
     torch.manual_seed(0)
     obs = TensorDict({"policy": torch.zeros(1, 67)}, batch_size=[1])
     actor = MLPModel(
-        obs, {"actor": ["policy"]}, "actor", 72, hidden_dims=[256, 256, 128, 128],
-        activation="elu", obs_normalization=True,
+        obs,
+        {"actor": ["policy"]},
+        "actor",
+        72,
+        hidden_dims=[256, 256, 128, 128],
+        activation="elu",
+        obs_normalization=True,
         distribution_cfg={"class_name": "GaussianDistribution", "init_std": 1.0},
     )
     x = torch.randn(64, 67) * 3 + 1

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from hiercontrol.interfaces import StateEstimator
 from hiercontrol.robots.conventions import quat_to_matrix
 from hiercontrol.types import Measurement, Reference, RobotState
@@ -21,18 +19,20 @@ class GroundTruthEstimator(StateEstimator):
         self.contact_threshold = contact_threshold
 
     def update(self, meas: Measurement, ref: Reference | None = None) -> RobotState:
-        if meas.qpos is None or meas.qvel is None:
-            raise ValueError("GroundTruthEstimator needs Measurement.qpos and .qvel (simulator truth)")
-        quat = meas.qpos[:, 3:7]
+        qpos, qvel = meas.qpos, meas.qvel
+        if qpos is None or qvel is None:
+            raise ValueError(
+                "GroundTruthEstimator needs Measurement.qpos and .qvel (simulator truth)"
+            )
+        quat = qpos[:, 3:7]
         rot = quat_to_matrix(quat)
-        # Body-frame vectors are R^T v; R^T e_z is the third row of R.
-        lin_body = np.einsum("nji,nj->ni", rot, meas.qvel[:, :3])
-        return RobotState(
-            base_pos=meas.qpos[:, :3],
+        # Body-frame vectors are R^T v (row vector v R); R^T (0, 0, -1) is minus R's third row.
+        return RobotState.trusted(
+            base_pos=qpos[:, :3],
             base_quat=quat,
-            base_lin_vel=lin_body,
-            base_ang_vel=meas.qvel[:, 3:6],
-            gravity=-rot[:, 2, :],
+            base_lin_vel=(qvel[:, None, :3] @ rot)[:, 0],
+            base_ang_vel=qvel[:, 3:6],
+            gravity=-rot[:, 2],
             q=meas.q,
             qd=meas.qd,
             contacts=meas.foot_force > self.contact_threshold,

@@ -3,7 +3,11 @@
 from hiercontrol.joint_laws.cubic_spring import CubicSpring
 from hiercontrol.joint_laws.fixed_pd import FixedPD
 from hiercontrol.joint_laws.pd_family import PDFamilyLaw, select
-from hiercontrol.joint_laws.variable_impedance import ImpedanceScaling, VariableImpedance, scale_action
+from hiercontrol.joint_laws.variable_impedance import (
+    ImpedanceScaling,
+    VariableImpedance,
+    scale_action,
+)
 
 LAWS = {"fixed-pd": FixedPD, "variable-impedance": VariableImpedance, "cubic-spring": CubicSpring}
 

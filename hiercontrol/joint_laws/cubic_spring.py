@@ -26,7 +26,9 @@ class CubicSpring(VariableImpedance):
             raise ValueError(f"CubicSpring.e0 must be > 0, got {e0}")
         self.e0 = float(e0)
 
-    def torque(self, q: np.ndarray, qd: np.ndarray, ref: Reference, params: LawParams) -> np.ndarray:
+    def torque(
+        self, q: np.ndarray, qd: np.ndarray, ref: Reference, params: LawParams
+    ) -> np.ndarray:
         kp, kd, tau_ff, dq = select(params, ref.stance)
         e = ref.q + dq - q
         tau = kp * e * (1.0 + (e / self.e0) ** 2) + kd * (ref.qd - qd) + tau_ff

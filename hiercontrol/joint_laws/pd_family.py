@@ -19,26 +19,48 @@ def select(params: LawParams, stance: np.ndarray) -> tuple[np.ndarray, ...]:
     Index 0 of the set axis is stance, 1 is swing.
     """
     swing = ~stance[:, _LEG_OF_JOINT]  # (N, 12) bool
-    idx = swing.astype(np.intp)[:, None, :]
     return tuple(
-        np.take_along_axis(a, idx, axis=1)[:, 0]
+        np.where(swing, a[:, 1], a[:, 0])
         for a in (params.kp, params.kd, params.tau_ff, params.q_offset)
     )
 
 
 class PDFamilyLaw(JointLaw):
-    """Base for laws that are affine in (q, qd): eq. 2 with per-phase parameter sets."""
+    """Base for laws that are affine in (q, qd): eq. 2 with per-phase parameter sets.
 
-    def torque(self, q: np.ndarray, qd: np.ndarray, ref: Reference, params: LawParams) -> np.ndarray:
-        kp, kd, tau_ff, dq = select(params, ref.stance)
-        tau = kp * (ref.q + dq - q) + kd * (ref.qd - qd) + tau_ff
+    The per-joint selection only changes when the parameters (50 Hz) or a stance flag change,
+    so it is cached; a 1 kHz tick is then a handful of array operations.
+    """
+
+    def __init__(self, torque_limits: np.ndarray):
+        super().__init__(torque_limits)
+        self._key: tuple | None = None
+        self._sel: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    def _selected(self, params: LawParams, stance: np.ndarray) -> tuple[np.ndarray, ...]:
+        key = (id(params), stance.tobytes())
+        if key != self._key or self._sel_params is not params:
+            kp, kd, tau_ff, dq = select(params, stance)
+            self._sel = (kp, kd, kp * dq + tau_ff)
+            self._key, self._sel_params = key, params
+        return self._sel
+
+    _sel_params: LawParams | None = None
+
+    def torque(
+        self, q: np.ndarray, qd: np.ndarray, ref: Reference, params: LawParams
+    ) -> np.ndarray:
+        kp, kd, const = self._selected(params, ref.stance)
+        tau = kp * (ref.q - q)
+        tau += kd * (ref.qd - qd)
+        tau += const
         if ref.tau_ff is not None:
             tau += ref.tau_ff
         return self.clamp(tau)
 
     def affine(self, ref: Reference, params: LawParams) -> AffineForm:
-        kp, kd, tau_ff, dq = select(params, ref.stance)
-        bias = kp * (ref.q + dq) + kd * ref.qd + tau_ff
+        kp, kd, const = self._selected(params, ref.stance)
+        bias = kp * ref.q + kd * ref.qd + const
         if ref.tau_ff is not None:
             bias += ref.tau_ff
         return AffineForm(kp=kp, kd=kd, bias=bias)

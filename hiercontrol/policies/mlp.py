@@ -31,7 +31,9 @@ class MLPPolicy(Policy, torch.nn.Module):
     ):
         torch.nn.Module.__init__(self)
         if action_dim <= 0 or obs_dim <= 0:
-            raise ValueError(f"MLPPolicy needs positive sizes, got obs {obs_dim}, action {action_dim}")
+            raise ValueError(
+                f"MLPPolicy needs positive sizes, got obs {obs_dim}, action {action_dim}"
+            )
         self.obs_dim, self.action_dim = obs_dim, action_dim
         self.obs_normalizer = EmpiricalNormalization(obs_dim)
         self.mlp = MLP(obs_dim, action_dim, list(hidden_dims), activation)
@@ -42,7 +44,9 @@ class MLPPolicy(Policy, torch.nn.Module):
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         if obs.ndim != 2 or obs.shape[1] != self.obs_dim:
-            raise ValueError(f"MLPPolicy.act: obs must have shape (N, {self.obs_dim}), got {obs.shape}")
+            raise ValueError(
+                f"MLPPolicy.act: obs must have shape (N, {self.obs_dim}), got {obs.shape}"
+            )
         with torch.no_grad():
             out = self.forward(torch.from_numpy(obs.astype(np.float32, copy=False)))
         return out.numpy().astype(np.float64)

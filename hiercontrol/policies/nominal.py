@@ -1,4 +1,4 @@
-"""The policy that always outputs 0: eq. 3's nominal gains, or zero target offsets for fixed PD."""
+"""Constant-action policies: eq. 3's nominal gains, or zero target offsets for fixed PD."""
 
 from __future__ import annotations
 
@@ -9,12 +9,35 @@ from hiercontrol.policies.observation import OBS_DIM
 
 
 class NominalPolicy(Policy):
-    """Action 0 for every env: the open-loop baseline (reference tracked with nominal gains)."""
+    """The same action for every env and step: 0 by default (open loop around the reference).
 
-    def __init__(self, action_dim: int, obs_dim: int = OBS_DIM):
+    ``action`` (action_dim,) sets another constant, e.g. :func:`gains_action`.
+    """
+
+    def __init__(self, action_dim: int, obs_dim: int = OBS_DIM, action: np.ndarray | None = None):
         if action_dim <= 0:
             raise ValueError(f"NominalPolicy.action_dim must be > 0, got {action_dim}")
         self.action_dim, self.obs_dim = action_dim, obs_dim
+        if action is None:
+            action = np.zeros(action_dim)
+        action = np.asarray(action, dtype=float)
+        if action.shape != (action_dim,) or np.any(np.abs(action) > 1):
+            raise ValueError(f"NominalPolicy.action must be {action_dim} values in [-1, 1]")
+        self.action = action
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        return np.zeros((obs.shape[0], self.action_dim))
+        return np.repeat(self.action[None], obs.shape[0], axis=0)
+
+
+def gains_action(scaling, kp: float, kd: float) -> np.ndarray:
+    """The eq. 3 action (72,) whose stance and swing gains are ``kp``, ``kd`` and tau_ff 0.
+
+    ``gains_action(ImpedanceScaling(), 28, 0.7)`` runs the variable-impedance law at the fixed-PD
+    baseline's gains.
+    """
+    kp_hat = np.log(kp / scaling.kp0) / scaling.alpha_p
+    kd_hat = np.log(kd / scaling.kd0) / scaling.alpha_d
+    if abs(kp_hat) > 1 or abs(kd_hat) > 1:
+        raise ValueError(f"kp={kp}, kd={kd} lie outside the eq. 3 range of these constants")
+    one_phase = np.concatenate([np.full(12, kp_hat), np.full(12, kd_hat), np.zeros(12)])
+    return np.concatenate([one_phase, one_phase])

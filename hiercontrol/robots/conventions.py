@@ -7,6 +7,7 @@ body frame. Joint arrays inside hiercontrol use the canonical order (``Robot.joi
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 
 
@@ -18,25 +19,44 @@ def quat_xyzw_to_wxyz(q: np.ndarray) -> np.ndarray:
     return q[..., [3, 0, 1, 2]]
 
 
+def _quat_matrix_basis() -> np.ndarray:
+    """C (16, 9) with R.ravel() = kron(q, q) @ C for a unit quaternion q = (w, x, y, z)."""
+    c = np.zeros((4, 4, 3, 3))
+    w, x, y, z = range(4)
+    for a, b, i, j, s in [
+        (w, w, 0, 0, 1), (x, x, 0, 0, 1), (y, y, 0, 0, -1), (z, z, 0, 0, -1),
+        (w, w, 1, 1, 1), (x, x, 1, 1, -1), (y, y, 1, 1, 1), (z, z, 1, 1, -1),
+        (w, w, 2, 2, 1), (x, x, 2, 2, -1), (y, y, 2, 2, -1), (z, z, 2, 2, 1),
+        (x, y, 0, 1, 2), (w, z, 0, 1, -2), (x, z, 0, 2, 2), (w, y, 0, 2, 2),
+        (x, y, 1, 0, 2), (w, z, 1, 0, 2), (y, z, 1, 2, 2), (w, x, 1, 2, -2),
+        (x, z, 2, 0, 2), (w, y, 2, 0, -2), (y, z, 2, 1, 2), (w, x, 2, 1, 2),
+    ]:  # fmt: skip
+        c[a, b, i, j] += s
+    return c.reshape(16, 9)
+
+
+_QUAT_BASIS = _quat_matrix_basis()
+
+
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     """Rotation matrices (N, 3, 3) world-from-body from unit quaternions (N, 4) (w, x, y, z)."""
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    r = np.empty(q.shape[:-1] + (3, 3))
-    r[..., 0, 0] = 1 - 2 * (y * y + z * z)
-    r[..., 0, 1] = 2 * (x * y - w * z)
-    r[..., 0, 2] = 2 * (x * z + w * y)
-    r[..., 1, 0] = 2 * (x * y + w * z)
-    r[..., 1, 1] = 1 - 2 * (x * x + z * z)
-    r[..., 1, 2] = 2 * (y * z - w * x)
-    r[..., 2, 0] = 2 * (x * z - w * y)
-    r[..., 2, 1] = 2 * (y * z + w * x)
-    r[..., 2, 2] = 1 - 2 * (x * x + y * y)
-    return r
+    if q.shape[0] == 1:  # the deployment case: one C call beats any numpy expression
+        r = np.empty((1, 3, 3))
+        mujoco.mju_quat2Mat(r.reshape(9), q[0])
+        return r
+    # One outer product and one matmul: cheap at batch 1, where numpy call overhead dominates.
+    qq = (q[:, :, None] * q[:, None, :]).reshape(q.shape[0], 16)
+    return (qq @ _QUAT_BASIS).reshape(q.shape[0], 3, 3)
 
 
 def rotate_inverse(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Express world vectors ``v`` (N, 3) in the body frame of orientations ``q`` (N, 4)."""
-    return np.einsum("nji,nj->ni", quat_to_matrix(q), v)
+    if q.shape[0] == 1:  # deployment: two C calls instead of building the matrix
+        out, qc = np.empty((1, 3)), np.empty(4)
+        mujoco.mju_negQuat(qc, q[0])
+        mujoco.mju_rotVecQuat(out[0], np.ascontiguousarray(v[0]), qc)
+        return out
+    return np.matmul(v[:, None, :], quat_to_matrix(q))[:, 0]
 
 
 def quat_to_rpy(q: np.ndarray) -> np.ndarray:
@@ -62,4 +82,6 @@ def mj_to_pin_v(qpos: np.ndarray, qvel: np.ndarray, pin_from_mj: np.ndarray) -> 
 
 
 def pin_to_mj_q(q: np.ndarray, mj_from_pin: np.ndarray) -> np.ndarray:
-    return np.concatenate([q[:, :3], quat_xyzw_to_wxyz(q[:, 3:7]), q[:, 7:][:, mj_from_pin]], axis=1)
+    return np.concatenate(
+        [q[:, :3], quat_xyzw_to_wxyz(q[:, 3:7]), q[:, 7:][:, mj_from_pin]], axis=1
+    )

@@ -147,7 +147,6 @@ def build_mj_spec(robot: Robot) -> mujoco.MjSpec:
     base = spec.body("base")
     base.add_freejoint(name="root")
     # Robot geoms collide with the world only (contype 1, conaffinity 0): no self-collision.
-    leg_bodies = {b.name for b in spec.bodies}
     for g in spec.geoms:
         g.contype, g.conaffinity = 1, 0
     for body_name in ("base", "imu_link"):
@@ -181,20 +180,27 @@ def build_mj_spec(robot: Robot) -> mujoco.MjSpec:
             act.gaintype = mujoco.mjtGain.mjGAIN_AFFINE
             act.gainprm[:3] = prm
 
-    S, O = mujoco.mjtSensor, mujoco.mjtObj
-    spec.add_sensor(name="imu_quat", type=S.mjSENS_FRAMEQUAT, objtype=O.mjOBJ_SITE, objname="imu")
-    spec.add_sensor(name="gyro", type=S.mjSENS_GYRO, objtype=O.mjOBJ_SITE, objname="imu")
-    spec.add_sensor(name="accel", type=S.mjSENS_ACCELEROMETER, objtype=O.mjOBJ_SITE, objname="imu")
+    S, OBJ = mujoco.mjtSensor, mujoco.mjtObj
+    spec.add_sensor(name="imu_quat", type=S.mjSENS_FRAMEQUAT, objtype=OBJ.mjOBJ_SITE, objname="imu")
+    spec.add_sensor(name="gyro", type=S.mjSENS_GYRO, objtype=OBJ.mjOBJ_SITE, objname="imu")
+    spec.add_sensor(
+        name="accel", type=S.mjSENS_ACCELEROMETER, objtype=OBJ.mjOBJ_SITE, objname="imu"
+    )
     for jname in robot.joint_names:
-        spec.add_sensor(name=f"q_{jname}", type=S.mjSENS_JOINTPOS, objtype=O.mjOBJ_JOINT,
-                        objname=jname)
+        spec.add_sensor(
+            name=f"q_{jname}", type=S.mjSENS_JOINTPOS, objtype=OBJ.mjOBJ_JOINT, objname=jname
+        )
     for jname in robot.joint_names:
-        spec.add_sensor(name=f"qd_{jname}", type=S.mjSENS_JOINTVEL, objtype=O.mjOBJ_JOINT,
-                        objname=jname)
+        spec.add_sensor(
+            name=f"qd_{jname}", type=S.mjSENS_JOINTVEL, objtype=OBJ.mjOBJ_JOINT, objname=jname
+        )
     for fname in robot.foot_names:
-        spec.add_sensor(name=f"touch_{fname}", type=S.mjSENS_TOUCH, objtype=O.mjOBJ_SITE,
-                        objname=f"{fname}_site")
-    del leg_bodies
+        spec.add_sensor(
+            name=f"touch_{fname}",
+            type=S.mjSENS_TOUCH,
+            objtype=OBJ.mjOBJ_SITE,
+            objname=f"{fname}_site",
+        )
     return spec
 
 

@@ -86,7 +86,7 @@ class Simulation:
         """Raise :class:`SimulationDiverged` on a non-finite state or a MuJoCo warning."""
         d = self.data
         bad = not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all())
-        warned = any(w.number > 0 for w in d.warning[[mujoco.mjtWarning.mjWARN_BADQACC]])
+        warned = d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0
         if bad or warned:
             self.diverged_count += 1
             raise SimulationDiverged(f"simulation diverged at t={d.time:.3f} s")
@@ -98,5 +98,7 @@ class Simulation:
             return False
         g = c.geom[: self.data.ncon]
         g1, g2 = g[:, 0], g[:, 1]
-        hit = (self._bad_geom[g1] & ~self._robot_geom[g2]) | (self._bad_geom[g2] & ~self._robot_geom[g1])
+        hit = (self._bad_geom[g1] & ~self._robot_geom[g2]) | (
+            self._bad_geom[g2] & ~self._robot_geom[g1]
+        )
         return bool(hit.any())
