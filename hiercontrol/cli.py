@@ -20,7 +20,7 @@ def _add_run(sub) -> None:
     p.add_argument("--law", default="fixed-pd", help="fixed-pd | variable-impedance | cubic-spring")
     p.add_argument("--reference", default="auto", help="auto (stand at 0 m/s) | trot | stand")
     p.add_argument("--course", default="flat", choices=["flat"])
-    p.add_argument("--cmd-vel", type=float, default=0.5, help="forward command, m/s")
+    p.add_argument("--cmd-vel", type=float, default=0.0, help="forward command, m/s (0: stand)")
     p.add_argument("--duration", type=float, default=10.0, help="simulated seconds")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--latency-ms", type=float, default=20.0)

@@ -62,12 +62,10 @@ class _Batched:
     @classmethod
     def trusted(cls, **fields_):
         """Build without the shape check, for producers whose shapes hold by construction
-        (estimators and references on the 1 kHz path). Missing optional fields are None."""
+        (estimators and references on the 1 kHz path, where the check costs more than the work).
+        Omitted optional fields read as their defaults."""
         obj = object.__new__(cls)
-        for name, _ in cls._trailing:
-            obj.__dict__[name] = fields_.pop(name, None)
-        if fields_:
-            raise TypeError(f"{cls.__name__}.trusted: unknown fields {sorted(fields_)}")
+        obj.__dict__.update(fields_)
         return obj
 
     @property
@@ -170,8 +168,9 @@ class LawParams(_Batched):
 class Measurement(_Batched):
     """What the robot's sensors report at one tick, plus the simulator's truth when available.
 
-    ``qpos``/``qvel`` are privileged MuJoCo-convention states (free joint first, world-frame
-    linear velocity); only the ground-truth estimator may read them.
+    The privileged fields, for the ground-truth estimator only: ``qpos``/``qvel`` in MuJoCo's
+    convention (free joint first, world-frame linear velocity), and the base's true body-frame
+    linear velocity and gravity direction (computed by MuJoCo's sensors, optional).
     """
 
     imu_quat: np.ndarray  # (N, 4) IMU orientation (w, x, y, z)
@@ -182,6 +181,8 @@ class Measurement(_Batched):
     foot_force: np.ndarray  # (N, 4) normal contact force per foot, N
     qpos: np.ndarray | None = None  # (N, 19)
     qvel: np.ndarray | None = None  # (N, 18)
+    true_lin_vel: np.ndarray | None = None  # (N, 3) body frame
+    true_gravity: np.ndarray | None = None  # (N, 3) body frame, unit
 
     _shapes = {
         "imu_quat": (None, 4),
@@ -192,6 +193,8 @@ class Measurement(_Batched):
         "foot_force": (None, NUM_LEGS),
         "qpos": (None, 19),
         "qvel": (None, 18),
+        "true_lin_vel": (None, 3),
+        "true_gravity": (None, 3),
     }
 
 

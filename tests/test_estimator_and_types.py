@@ -27,6 +27,11 @@ def test_ground_truth_matches_mujoco(a1, rng):
     # the gyro sensor agrees with the body angular velocity: same frame convention
     assert np.allclose(sim.measure().gyro[0], st.base_ang_vel[0])
     assert not st.contacts.any()  # 0.5 m up in the air
+    # without the simulator's body-frame sensors the estimator rotates qpos/qvel itself
+    m = sim.measure()
+    m.true_lin_vel = m.true_gravity = None
+    st2 = GroundTruthEstimator().update(m)
+    assert np.allclose(st2.base_lin_vel, st.base_lin_vel) and np.allclose(st2.gravity, st.gravity)
 
 
 def test_contacts_when_standing(a1):

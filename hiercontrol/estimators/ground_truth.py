@@ -8,8 +8,10 @@ from hiercontrol.types import Measurement, Reference, RobotState
 
 
 class GroundTruthEstimator(StateEstimator):
-    """Reads the privileged ``qpos``/``qvel`` of a :class:`Measurement`.
+    """Reads the privileged fields of a :class:`Measurement`.
 
+    Body-frame velocity and gravity come from the simulator's sensors when present, else they
+    are rotated out of ``qpos``/``qvel``.
     Contacts come from the foot touch sensors: force above ``contact_threshold`` newtons.
     """
 
@@ -25,14 +27,16 @@ class GroundTruthEstimator(StateEstimator):
                 "GroundTruthEstimator needs Measurement.qpos and .qvel (simulator truth)"
             )
         quat = qpos[:, 3:7]
-        rot = quat_to_matrix(quat)
-        # Body-frame vectors are R^T v (row vector v R); R^T (0, 0, -1) is minus R's third row.
+        lin_body, gravity = meas.true_lin_vel, meas.true_gravity
+        if lin_body is None or gravity is None:
+            rot = quat_to_matrix(quat)  # body-frame vectors are R^T v, the row vector v R
+            lin_body, gravity = (qvel[:, None, :3] @ rot)[:, 0], -rot[:, 2]
         return RobotState.trusted(
             base_pos=qpos[:, :3],
             base_quat=quat,
-            base_lin_vel=(qvel[:, None, :3] @ rot)[:, 0],
+            base_lin_vel=lin_body,
             base_ang_vel=qvel[:, 3:6],
-            gravity=-rot[:, 2],
+            gravity=gravity,
             q=meas.q,
             qd=meas.qd,
             contacts=meas.foot_force > self.contact_threshold,

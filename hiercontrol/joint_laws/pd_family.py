@@ -34,18 +34,17 @@ class PDFamilyLaw(JointLaw):
 
     def __init__(self, torque_limits: np.ndarray):
         super().__init__(torque_limits)
-        self._key: tuple | None = None
+        self._key: bytes | None = None
+        self._sel_params: LawParams | None = None
         self._sel: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def _selected(self, params: LawParams, stance: np.ndarray) -> tuple[np.ndarray, ...]:
-        key = (id(params), stance.tobytes())
-        if key != self._key or self._sel_params is not params:
+        key = stance.tobytes()
+        if key != self._key or params is not self._sel_params:
             kp, kd, tau_ff, dq = select(params, stance)
             self._sel = (kp, kd, kp * dq + tau_ff)
             self._key, self._sel_params = key, params
         return self._sel
-
-    _sel_params: LawParams | None = None
 
     def torque(
         self, q: np.ndarray, qd: np.ndarray, ref: Reference, params: LawParams

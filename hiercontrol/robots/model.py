@@ -159,6 +159,9 @@ def build_mj_spec(robot: Robot) -> mujoco.MjSpec:
         foot = spec.body(fname)
         foot.add_site(name=f"{fname}_site", size=[robot.foot_radius * 1.2, 0, 0])
     spec.body("imu_link").add_site(name="imu", size=[0.005, 0, 0])
+    # Ground-truth sensors read at the base origin, so the simulator hands body-frame values over.
+    spec.body("base").add_site(name="base_origin", size=[0.005, 0, 0])
+    spec.worldbody.add_site(name="world_origin", size=[0.005, 0, 0])
 
     floor = spec.worldbody.add_geom(
         name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05], contype=1, conaffinity=1
@@ -185,6 +188,20 @@ def build_mj_spec(robot: Robot) -> mujoco.MjSpec:
     spec.add_sensor(name="gyro", type=S.mjSENS_GYRO, objtype=OBJ.mjOBJ_SITE, objname="imu")
     spec.add_sensor(
         name="accel", type=S.mjSENS_ACCELEROMETER, objtype=OBJ.mjOBJ_SITE, objname="imu"
+    )
+    spec.add_sensor(
+        name="true_lin_vel",
+        type=S.mjSENS_VELOCIMETER,
+        objtype=OBJ.mjOBJ_SITE,
+        objname="base_origin",
+    )
+    spec.add_sensor(
+        name="true_up",
+        type=S.mjSENS_FRAMEZAXIS,
+        objtype=OBJ.mjOBJ_SITE,
+        objname="world_origin",
+        reftype=OBJ.mjOBJ_SITE,
+        refname="base_origin",
     )
     for jname in robot.joint_names:
         spec.add_sensor(

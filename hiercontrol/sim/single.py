@@ -27,14 +27,21 @@ class Simulation:
         self.model = self.spec.compile()
         self.data = mujoco.MjData(self.model)
         m = self.model
-        self._sensor = {
-            name: slice(m.sensor(name).adr[0], m.sensor(name).adr[0] + m.sensor(name).dim[0])
-            for name in ("imu_quat", "gyro", "accel")
+
+        def span(name: str, count: int = 1) -> slice:
+            adr = m.sensor(name).adr[0]
+            return slice(adr, adr + m.sensor(name).dim[0] * count)
+
+        self._spans = {
+            "imu_quat": span("imu_quat"),
+            "gyro": span("gyro"),
+            "accel": span("accel"),
+            "q": span(f"q_{robot.joint_names[0]}", 12),
+            "qd": span(f"qd_{robot.joint_names[0]}", 12),
+            "foot_force": span(f"touch_{robot.foot_names[0]}", 4),
+            "true_lin_vel": span("true_lin_vel"),
         }
-        q0 = m.sensor(f"q_{robot.joint_names[0]}").adr[0]
-        qd0 = m.sensor(f"qd_{robot.joint_names[0]}").adr[0]
-        t0 = m.sensor(f"touch_{robot.foot_names[0]}").adr[0]
-        self._q, self._qd, self._touch = slice(q0, q0 + 12), slice(qd0, qd0 + 12), slice(t0, t0 + 4)
+        self._up = span("true_up")
         # qpos/qvel addresses of the canonical joints (the free joint comes first)
         self.qpos_adr = np.array([m.joint(j).qposadr[0] for j in robot.joint_names])
         self.qvel_adr = np.array([m.joint(j).dofadr[0] for j in robot.joint_names])
@@ -65,14 +72,12 @@ class Simulation:
         return self.measure()
 
     def measure(self) -> Measurement:
-        d, s = self.data, self.data.sensordata
-        return Measurement(
-            imu_quat=s[self._sensor["imu_quat"]][None].copy(),
-            gyro=s[self._sensor["gyro"]][None].copy(),
-            accel=s[self._sensor["accel"]][None].copy(),
-            q=s[self._q][None].copy(),
-            qd=s[self._qd][None].copy(),
-            foot_force=s[self._touch][None].copy(),
+        d = self.data
+        s = d.sensordata[None].copy()  # one copy; the fields are views of it
+        fields = {k: s[:, v] for k, v in self._spans.items()}
+        return Measurement.trusted(
+            **fields,
+            true_gravity=-s[:, self._up],
             qpos=d.qpos[None].copy(),
             qvel=d.qvel[None].copy(),
         )
