@@ -1,0 +1,120 @@
+"""Reproduce the numbers of docs/results.md (core library): standing, open-loop trot, reference,
+speed. Each row is the `hiercontrol` command shown beside it.
+
+    .venv/bin/python examples/core_results.py > /tmp/core_results.md
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import shlex
+
+from hiercontrol.cli import main
+
+RUNS = [
+    "run --law fixed-pd --cmd-vel 0 --duration 10",
+    "run --law variable-impedance --policy baseline-gains --cmd-vel 0 --duration 10",
+    "run --law variable-impedance --cmd-vel 0 --duration 10",
+    "run --law fixed-pd --cmd-vel 0 --duration 10 --no-gravity-ff",
+    "run --law fixed-pd --cmd-vel 0.5 --duration 10",
+    "run --law fixed-pd --cmd-vel 1.0 --duration 10",
+    "run --law variable-impedance --cmd-vel 0.5 --duration 10",
+    "run --law variable-impedance --cmd-vel 1.0 --duration 10",
+    "run --robot go1 --law fixed-pd --cmd-vel 0 --duration 10",
+]
+REFS = [f"reference --cmd-vel {v}" for v in (0.5, 1.0, 2.0, 3.0)]
+BENCH = ["bench control --law variable-impedance", "bench control --law fixed-pd"]
+
+
+def call(cmd: str) -> dict:
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        rc = main([*shlex.split(cmd), "--json"])
+    if rc != 0:
+        raise SystemExit(f"hiercontrol {cmd} failed with {rc}")
+    return json.loads(buf.getvalue())
+
+
+def table(header: list[str], rows: list[list]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
+    lines += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def main_() -> None:
+    rows = []
+    for cmd in RUNS:
+        r = call(cmd)
+        rows.append(
+            [
+                f"`hiercontrol {cmd}`",
+                r["fell"],
+                f"{r['sim_time']:.2f}",
+                f"{r['distance']:.3f}",
+                f"{r['mean_forward_velocity']:.3f}",
+                f"{r['min_torso_height']:.3f}",
+                f"{r['real_time_factor']:.1f}",
+            ]
+        )
+    print(
+        table(
+            [
+                "command",
+                "fell",
+                "sim time s",
+                "distance m",
+                "mean v m/s",
+                "min height m",
+                "real-time factor",
+            ],
+            rows,
+        )
+    )
+    print()
+    rows = []
+    for cmd in REFS:
+        r = call(cmd)
+        rows.append(
+            [
+                f"`hiercontrol {cmd}`",
+                f"{r['max_joint_velocity']:.2f}",
+                f"{r['max_foot_raise']:.4f}",
+                f"{r['ik_max_error']:.1e}",
+            ]
+        )
+    print(table(["command", "max joint velocity rad/s", "max foot raise m", "IK error m"], rows))
+    print()
+    rows = []
+    for cmd in BENCH:
+        r = call(cmd)
+        rows.append(
+            [
+                f"`hiercontrol {cmd}`",
+                r["tick_median_us"],
+                r["tick_p99_us"],
+                r["policy_inference_median_us"],
+                r["policy_inference_p99_us"],
+                r["mj_step_median_us"],
+                r["tick_to_mj_step_ratio"],
+            ]
+        )
+    print(
+        table(
+            [
+                "command",
+                "tick median µs",
+                "tick p99 µs",
+                "policy median µs",
+                "policy p99 µs",
+                "mj_step median µs",
+                "tick / mj_step",
+            ],
+            rows,
+        )
+    )
+
+
+if __name__ == "__main__":
+    main_()
