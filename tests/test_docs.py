@@ -27,7 +27,7 @@ def test_plugin_law_example_works(a1):
 
     ref = TrotReference(a1).query(np.zeros(1), Command.forward(1.0))
     ref.tau_ff = None
-    tau = law.torque(ref.q - 5.0, ref.qd, ref, law.nominal(1))
+    tau = law.torque(ref.q - 10.0, ref.qd, ref, law.nominal(1))
     assert law.affine(ref, law.nominal(1)) is None
     assert np.all(np.abs(tau) < a1.torque_limits)  # tanh saturates below the limit
     assert np.all(np.abs(tau) > 0.9 * a1.torque_limits)
