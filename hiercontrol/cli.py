@@ -9,6 +9,17 @@ import sys
 from pydantic import ValidationError
 
 
+def _emit(out: dict, as_json: bool) -> int:
+    """One JSON object, or aligned ``key: value`` lines for people."""
+    if as_json:
+        print(json.dumps(out))
+    else:
+        width = max(map(len, out))
+        for k, v in out.items():
+            print(f"{k:>{width}}: {v}")
+    return 0
+
+
 def _add_run(sub) -> None:
     p = sub.add_parser("run", help="run the composed controller on one simulated robot")
     p.add_argument("--robot", default="a1")
@@ -70,12 +81,7 @@ def _run(args) -> int:
         "seed": args.seed,
         **res.summary(),
     }
-    if args.json:
-        print(json.dumps(out))
-    else:
-        for k, v in out.items():
-            print(f"{k:>22}: {v}")
-    return 0
+    return _emit(out, args.json)
 
 
 def _add_reference(sub) -> None:
@@ -96,12 +102,7 @@ def _reference(args) -> int:
     if args.plot:
         plot_foot_trajectory(robot, cfg, args.cmd_vel, args.plot)
         rep["plot"] = args.plot
-    if args.json:
-        print(json.dumps(rep))
-    else:
-        for k, v in rep.items():
-            print(f"{k:>20}: {v}")
-    return 0
+    return _emit(rep, args.json)
 
 
 def _add_bench(sub) -> None:
@@ -117,12 +118,7 @@ def _bench(args) -> int:
     from hiercontrol.bench import bench_control
 
     res = bench_control(ticks=args.ticks, law_name=args.law)
-    if args.json:
-        print(json.dumps(res))
-    else:
-        for k, v in res.items():
-            print(f"{k:>26}: {v}")
-    return 0
+    return _emit(res, args.json)
 
 
 COMMANDS = {
