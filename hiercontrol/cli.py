@@ -129,6 +129,7 @@ COMMANDS = {
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``hiercontrol`` console script; returns the exit code."""
     parser = argparse.ArgumentParser(prog="hiercontrol", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     for add, _ in COMMANDS.values():

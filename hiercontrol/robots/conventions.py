@@ -12,10 +12,12 @@ import numpy as np
 
 
 def quat_wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
+    """MuJoCo (w, x, y, z) to Pinocchio (x, y, z, w)."""
     return q[..., [1, 2, 3, 0]]
 
 
 def quat_xyzw_to_wxyz(q: np.ndarray) -> np.ndarray:
+    """Pinocchio (x, y, z, w) to MuJoCo (w, x, y, z)."""
     return q[..., [3, 0, 1, 2]]
 
 
@@ -82,6 +84,7 @@ def mj_to_pin_v(qpos: np.ndarray, qvel: np.ndarray, pin_from_mj: np.ndarray) -> 
 
 
 def pin_to_mj_q(q: np.ndarray, mj_from_pin: np.ndarray) -> np.ndarray:
+    """Pinocchio q (N, 7 + nj) to MuJoCo qpos (N, 7 + nj)."""
     return np.concatenate(
         [q[:, :3], quat_xyzw_to_wxyz(q[:, 3:7]), q[:, 7:][:, mj_from_pin]], axis=1
     )

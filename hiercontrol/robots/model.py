@@ -34,6 +34,7 @@ ROBOTS: dict[str, RobotInfo] = {
 
 
 def available_robots() -> list[str]:
+    """Names ``load_robot`` accepts."""
     return sorted(ROBOTS)
 
 
@@ -44,6 +45,7 @@ def erd_share() -> Path:
 
 
 def joint_name(leg: str, kind: str) -> str:
+    """URDF joint name of ``kind`` (hip, thigh, calf) on ``leg`` (FR, FL, RR, RL)."""
     return f"{leg}_{kind}_joint"
 
 
@@ -140,6 +142,7 @@ def _strip_meshes(urdf_xml: str) -> str:
 
 
 def build_mj_spec(robot: Robot) -> mujoco.MjSpec:
+    """The MuJoCo spec described in :meth:`Robot.mj_spec`."""
     spec = mujoco.MjSpec.from_string(_strip_meshes(robot.urdf_xml))
     spec.option.timestep = 0.001
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
