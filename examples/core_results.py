@@ -96,8 +96,8 @@ def main_() -> None:
                 r["tick_p99_us"],
                 r["policy_inference_median_us"],
                 r["policy_inference_p99_us"],
-                r["mj_step_median_us"],
-                r["tick_to_mj_step_ratio"],
+                r["physics_step_median_us"],
+                r["tick_to_physics_step_ratio"],
             ]
         )
     print(
@@ -108,8 +108,8 @@ def main_() -> None:
                 "tick p99 µs",
                 "policy median µs",
                 "policy p99 µs",
-                "mj_step median µs",
-                "tick / mj_step",
+                "physics step median µs",
+                "tick / physics step",
             ],
             rows,
         )

@@ -1,14 +1,13 @@
 """``hiercontrol bench control``: cost of one 1 kHz tick and of one policy inference.
 
-The baseline measured in the same run is one ``mj_step`` of the same model, so the ratios are
-comparable across machines.
+The baseline measured in the same run is one physics step of the same model (``mj_step2`` +
+``mj_step1``, what ``mj_step`` does), so the ratios are comparable across machines.
 """
 
 from __future__ import annotations
 
 import time
 
-import mujoco
 import numpy as np
 import torch
 
@@ -54,9 +53,8 @@ def bench_control(ticks: int = 10000, law_name: str = "variable-impedance", seed
         ref = ref_gen.query(t, cmd)
         tau = law.torque(state.q, state.qd, ref, params)
         t1 = clock()
-        sim.data.ctrl[:12] = tau[0]
         t2 = clock()
-        mujoco.mj_step(sim.model, sim.data)
+        sim.step(tau)
         t3 = clock()
         tick_ns[i], step_ns[i] = t1 - t0, t3 - t2
         meas = sim.measure()
@@ -84,8 +82,8 @@ def bench_control(ticks: int = 10000, law_name: str = "variable-impedance", seed
         "tick_p99_us": tick_p99,
         "policy_inference_median_us": pol_med,
         "policy_inference_p99_us": pol_p99,
-        "mj_step_median_us": step_med,
-        "tick_to_mj_step_ratio": round(tick_med / step_med, 3),
+        "physics_step_median_us": step_med,
+        "tick_to_physics_step_ratio": round(tick_med / step_med, 3),
         "policy_to_policy_period_ratio": round(pol_med / 20000.0, 5),
         "tick_target_us": TARGET_TICK_US,
         "policy_target_us": TARGET_POLICY_US,

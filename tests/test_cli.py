@@ -24,8 +24,8 @@ def test_bench_control_json(capsys):
         "tick_p99_us",
         "policy_inference_median_us",
         "policy_inference_p99_us",
-        "mj_step_median_us",
-        "tick_to_mj_step_ratio",
+        "physics_step_median_us",
+        "tick_to_physics_step_ratio",
     ):
         assert out[key] > 0
     assert out["tick_p99_us"] >= out["tick_median_us"]

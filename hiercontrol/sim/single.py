@@ -83,9 +83,16 @@ class Simulation:
         )
 
     def step(self, tau: np.ndarray) -> None:
-        """One physics step with torques ``tau`` (1, 12) or (12,)."""
+        """One physics step with torques ``tau`` (1, 12) or (12,).
+
+        Split as ``mj_step2`` then ``mj_step1`` so that afterwards the position and velocity
+        sensors describe the new state: after a plain ``mj_step`` they would still describe the
+        state before it, a hidden 1 ms encoder delay. Touch and accelerometer readings come from
+        the step just taken.
+        """
         self.data.ctrl[:12] = np.reshape(tau, 12)
-        mujoco.mj_step(self.model, self.data)
+        mujoco.mj_step2(self.model, self.data)
+        mujoco.mj_step1(self.model, self.data)
 
     def check_diverged(self) -> None:
         """Raise :class:`SimulationDiverged` on a non-finite state or a MuJoCo warning."""
