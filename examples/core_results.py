@@ -87,33 +87,21 @@ def main_() -> None:
     print(table(["command", "max joint velocity rad/s", "max foot raise m", "IK error m"], rows))
     print()
     rows = []
+    keys = [
+        "tick_median_us",
+        "tick_p99_us",
+        "policy_inference_median_us",
+        "policy_inference_p99_us",
+        "physics_step_median_us",
+        "tick_to_physics_step_ratio",
+        "measure_median_us",
+        "controller_step_median_us",
+        "controller_policy_step_median_us",
+    ]
     for cmd in BENCH:
         r = call(cmd)
-        rows.append(
-            [
-                f"`hiercontrol {cmd}`",
-                r["tick_median_us"],
-                r["tick_p99_us"],
-                r["policy_inference_median_us"],
-                r["policy_inference_p99_us"],
-                r["physics_step_median_us"],
-                r["tick_to_physics_step_ratio"],
-            ]
-        )
-    print(
-        table(
-            [
-                "command",
-                "tick median µs",
-                "tick p99 µs",
-                "policy median µs",
-                "policy p99 µs",
-                "physics step median µs",
-                "tick / physics step",
-            ],
-            rows,
-        )
-    )
+        rows.append([f"`hiercontrol {cmd}`"] + [r[k] for k in keys])
+    print(table(["command"] + keys, rows))
 
 
 if __name__ == "__main__":

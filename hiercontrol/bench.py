@@ -11,6 +11,7 @@ import time
 import numpy as np
 import torch
 
+from hiercontrol.controller import MultiRateController, Rates
 from hiercontrol.estimators import GroundTruthEstimator
 from hiercontrol.joint_laws import make_law
 from hiercontrol.policies import MLPPolicy, build_observation
@@ -29,52 +30,78 @@ def _stats(ns: np.ndarray) -> tuple[float, float]:
 
 
 def bench_control(ticks: int = 10000, law_name: str = "variable-impedance", seed: int = 0) -> dict:
-    """Median and p99 (µs) of estimator + reference + law per tick, policy inference at batch 1."""
+    """Median and p99 (µs) of estimator + reference + law per tick, policy inference at batch 1.
+
+    Also reported, for a full picture of the loop: the simulator's sensor read
+    (``Simulation.measure``) and the whole ``MultiRateController.step`` on ticks without and
+    with a policy evaluation (MLP policy, 20 ms latency).
+    """
     if ticks < 10000:
         raise ValueError(f"ticks must be >= 10000 for a stable p99, got {ticks}")
     torch.set_num_threads(1)
+    torch.manual_seed(seed)
     robot = load_robot("a1")
-    cfg = TrotConfig()
-    est, ref_gen = GroundTruthEstimator(), TrotReference(robot, cfg)
+    rates = Rates()
+    est, ref_gen = GroundTruthEstimator(), TrotReference(robot, TrotConfig())
     law = make_law(law_name, robot.torque_limits)
-    rng = np.random.default_rng(seed)
-    params = law.decode(rng.uniform(-1, 1, (1, law.action_dim)))
+    params = law.decode(np.random.default_rng(seed).uniform(-1, 1, (1, law.action_dim)))
     cmd = Command.forward(1.0)
     sim = Simulation(robot)
-    meas = sim.reset(ref_gen.query(np.zeros(1), cmd).q[0], np.array([0, 0, cfg.h_torso_ref]))
-    tick_ns = np.empty(ticks, np.int64)
-    step_ns = np.empty(ticks, np.int64)
+    h = ref_gen.gait[2]
+
+    def restand():
+        return sim.reset(ref_gen.query(np.zeros(1), cmd).q[0], np.array([0, 0, h]))
+
+    meas = restand()
+    tick_ns, step_ns, meas_ns = (np.empty(ticks, np.int64) for _ in range(3))
     t = np.zeros(1)
     clock = time.perf_counter_ns
     for i in range(ticks):
-        t[0] = i * 1e-3
+        t[0] = i * rates.physics_dt
         t0 = clock()
         state = est.update(meas)
         ref = ref_gen.query(t, cmd)
         tau = law.torque(state.q, state.qd, ref, params)
         t1 = clock()
-        t2 = clock()
         sim.step(tau)
-        t3 = clock()
-        tick_ns[i], step_ns[i] = t1 - t0, t3 - t2
+        t2 = clock()
         meas = sim.measure()
+        t3 = clock()
+        tick_ns[i], step_ns[i], meas_ns[i] = t1 - t0, t2 - t1, t3 - t2
         if sim.data.qpos[2] < 0.15:  # keep the inputs realistic: re-stand a fallen robot
-            meas = sim.reset(ref.q[0], np.array([0, 0, cfg.h_torso_ref]))
+            meas = restand()
 
     policy = MLPPolicy(law.action_dim)
-    obs = build_observation(state, ref, cmd, cfg.period, cfg.stance_ratio, cfg.h_torso_ref)
-    n_inf = 2000
-    inf_ns = np.empty(n_inf, np.int64)
+    obs = build_observation(state, ref, cmd, *ref_gen.gait)
+    inf_ns = np.empty(ticks, np.int64)
     for _ in range(100):
         policy.act(obs)
-    for i in range(n_inf):
+    for i in range(ticks):
         t0 = clock()
         policy.act(obs)
         inf_ns[i] = clock() - t0
 
+    ctrl = MultiRateController(est, ref_gen, law, policy, rates)
+    meas = restand()
+    ctrl.reset(meas)
+    ctrl_ns = np.empty(ticks, np.int64)
+    policy_tick = np.zeros(ticks, bool)
+    for i in range(ticks):
+        policy_tick[i] = ctrl.step_count % rates.policy_decimation == 0
+        t0 = clock()
+        tau = ctrl.step(meas, cmd)
+        ctrl_ns[i] = clock() - t0
+        sim.step(tau)
+        meas = sim.measure()
+        if sim.data.qpos[2] < 0.15:
+            meas = restand()
+            ctrl.reset(meas)
+
     tick_med, tick_p99 = _stats(tick_ns)
-    step_med, step_p99 = _stats(step_ns)
+    step_med, _ = _stats(step_ns)
     pol_med, pol_p99 = _stats(inf_ns)
+    ctrl_med, ctrl_p99 = _stats(ctrl_ns[~policy_tick])
+    ctrl_pol_med, _ = _stats(ctrl_ns[policy_tick])
     return {
         "law": law_name,
         "ticks": ticks,
@@ -83,8 +110,12 @@ def bench_control(ticks: int = 10000, law_name: str = "variable-impedance", seed
         "policy_inference_median_us": pol_med,
         "policy_inference_p99_us": pol_p99,
         "physics_step_median_us": step_med,
+        "measure_median_us": _stats(meas_ns)[0],
+        "controller_step_median_us": ctrl_med,
+        "controller_step_p99_us": ctrl_p99,
+        "controller_policy_step_median_us": ctrl_pol_med,
         "tick_to_physics_step_ratio": round(tick_med / step_med, 3),
-        "policy_to_policy_period_ratio": round(pol_med / 20000.0, 5),
+        "policy_to_policy_period_ratio": round(pol_med * 1e-6 * rates.policy_hz, 5),
         "tick_target_us": TARGET_TICK_US,
         "policy_target_us": TARGET_POLICY_US,
         "tick_target_met": tick_med <= TARGET_TICK_US,

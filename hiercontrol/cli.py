@@ -56,6 +56,7 @@ def _run(args) -> int:
     cfg = TrotConfig(gravity_feedforward=not args.no_gravity_ff)
     law = make_law(args.law, robot.torque_limits)
     policy = make_policy(args.policy, law)
+    cfg.check_command(args.cmd_vel)
     reference = make_reference(robot, args.reference, args.cmd_vel, cfg)
     rates = Rates(latency_s=args.latency_ms / 1000.0)
     res = run_episode(
@@ -64,7 +65,6 @@ def _run(args) -> int:
         reference,
         law,
         policy,
-        (cfg.period, cfg.stance_ratio, cfg.h_torso_ref),
         args.cmd_vel,
         args.duration,
         seed=args.seed,

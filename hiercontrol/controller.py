@@ -34,11 +34,12 @@ class Rates(BaseModel):
             )
         if self.control_hz % self.policy_hz:
             raise ValueError(f"policy_hz={self.policy_hz} must divide control_hz={self.control_hz}")
-        steps = self.latency_s * self.physics_hz
+        # New parameters are picked up on control ticks, so the latency is whole control periods.
+        steps = self.latency_s * self.control_hz
         if abs(steps - round(steps)) > 1e-6:
             raise ValueError(
-                f"latency_s={self.latency_s} must be a multiple of the physics step "
-                f"1/{self.physics_hz} s"
+                f"latency_s={self.latency_s} must be a multiple of the control period "
+                f"1/{self.control_hz} s"
             )
         return self
 
@@ -74,7 +75,6 @@ class MultiRateController:
         reference: ReferenceGenerator,
         law: JointLaw,
         policy: Policy,
-        gait: tuple[float, float, float],
         rates: Rates | None = None,
     ):
         if policy.action_dim != law.action_dim:
@@ -85,7 +85,8 @@ class MultiRateController:
         if policy.obs_dim != OBS_DIM:
             raise ValueError(f"policy.obs_dim={policy.obs_dim}, the observation has {OBS_DIM}")
         self.estimator, self.reference, self.law, self.policy = estimator, reference, law, policy
-        self.period, self.stance_ratio, self.h_torso_ref = gait
+        # T, mu and h_torso_ref enter the observation; the reference owns them (one source).
+        self.period, self.stance_ratio, self.h_torso_ref = reference.gait
         self.rates = rates or Rates()
         self._step = 0
         self.params: LawParams | None = None
@@ -95,6 +96,12 @@ class MultiRateController:
         self.last_obs: np.ndarray | None = None
         self.last_action: np.ndarray | None = None
         self._tau: np.ndarray | None = None
+
+    @property
+    def step_count(self) -> int:
+        """Physics steps since reset; the next step runs the policy when it is a multiple of
+        ``rates.policy_decimation``."""
+        return self._step
 
     @property
     def time(self) -> float:
@@ -108,6 +115,7 @@ class MultiRateController:
         self._pending.clear()
         self.params = self.law.nominal(meas.num_envs)
         self._t = np.zeros(meas.num_envs)
+        self.state = self.ref = self.last_obs = self.last_action = self._tau = None
 
     def step(self, meas: Measurement, command: Command) -> np.ndarray:
         """Torques (N, 12) for this physics step."""
@@ -115,6 +123,11 @@ class MultiRateController:
             raise RuntimeError("MultiRateController.reset() must be called before step()")
         r, i = self.rates, self._step
         if i % r.control_decimation == 0:
+            if command.v_xy.shape[0] != self._t.shape[0]:
+                raise ValueError(
+                    f"command has {command.v_xy.shape[0]} envs, the controller was reset with "
+                    f"{self._t.shape[0]}"
+                )
             self._t.fill(i * r.physics_dt)
             self.state = self.estimator.update(meas, self.ref)
             self.ref = self.reference.query(self._t, command)

@@ -27,6 +27,11 @@ class StateEstimator(ABC):
 class ReferenceGenerator(ABC):
     """Produces the reference joint trajectory, independent of the robot's state (eq. 1)."""
 
+    @property
+    @abstractmethod
+    def gait(self) -> tuple[float, float, float]:
+        """(period T s, stance ratio mu, torso height h_torso_ref m): observed by the policy."""
+
     @abstractmethod
     def query(self, t: np.ndarray, command: Command) -> Reference:
         """Reference at times ``t`` (N,) seconds for commands ``command`` (N envs)."""

@@ -36,6 +36,8 @@ class _Batched:
     """Shape checking and env-dimension helpers shared by the containers."""
 
     _shapes: dict[str, tuple[int | None, ...]] = {}
+    #: fields that must hold booleans (a 0/1 int array would invert wrongly under ``~``)
+    _bool_fields: tuple[str, ...] = ()
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
@@ -51,6 +53,10 @@ class _Batched:
             shape = getattr(value, "shape", None)
             if shape is None or shape[1:] != trailing or len(shape) != len(trailing) + 1:
                 check_shape(type(self).__name__, name, value, self._shapes[name])
+            if name in self._bool_fields and value.dtype != np.bool_:
+                raise TypeError(
+                    f"{type(self).__name__}.{name} must be a bool array, got {value.dtype}"
+                )
             if n is None:
                 n = shape[0]
             elif shape[0] != n:
@@ -104,6 +110,7 @@ class RobotState(_Batched):
         "qd": (None, NUM_JOINTS),
         "contacts": (None, NUM_LEGS),
     }
+    _bool_fields = ("contacts",)
 
 
 @dataclass
@@ -125,6 +132,7 @@ class Reference(_Batched):
         "phase": (None, NUM_LEGS),
         "tau_ff": (None, NUM_JOINTS),
     }
+    _bool_fields = ("stance",)
 
 
 @dataclass
@@ -196,8 +204,3 @@ class Measurement(_Batched):
         "true_lin_vel": (None, 3),
         "true_gravity": (None, 3),
     }
-
-
-def leg_to_joint(leg_values: np.ndarray) -> np.ndarray:
-    """Expand a per-leg array (N, 4) to per-joint (N, 12) in canonical order."""
-    return np.repeat(leg_values, 3, axis=1)

@@ -2,19 +2,18 @@
 
 import json
 
-import numpy as np
 import pytest
 
 from hiercontrol.cli import main
 from hiercontrol.controller import Rates
 from hiercontrol.estimators import GroundTruthEstimator
 from hiercontrol.factory import make_policy, make_reference
-from hiercontrol.joint_laws import make_law
-from hiercontrol.references import TrotConfig
+from hiercontrol.joint_laws import FixedPD, make_law
+from hiercontrol.policies import NominalPolicy
+from hiercontrol.references import TrotConfig, TrotReference
 from hiercontrol.sim.runner import run_episode
 
 CFG = TrotConfig()
-GAIT = (CFG.period, CFG.stance_ratio, CFG.h_torso_ref)
 
 
 def episode(robot, law_name, cmd, duration, policy="nominal", seed=0, **kw):
@@ -26,7 +25,6 @@ def episode(robot, law_name, cmd, duration, policy="nominal", seed=0, **kw):
         ref,
         law,
         make_policy(policy, law),
-        GAIT,
         cmd,
         duration,
         seed=seed,
@@ -60,10 +58,22 @@ def test_same_seed_same_run(a1):
     assert a.trace != c.trace
 
 
-def test_trot_runs_through_the_whole_stack(a1):
-    res = episode(a1, "fixed-pd", 1.0, 1.0, rates=Rates(latency_s=0.0))
-    assert res.sim_time > 0.1 and np.isfinite(res.distance)
-    assert len(res.trace) == round(res.sim_time * 50)
+def test_stiff_open_loop_trot_walks_forwards(a1):
+    """The trot reference moves the robot the commanded way when tracked stiffly enough."""
+    ref = TrotReference(a1, CFG)
+    law = FixedPD(a1.torque_limits, kp=100.0, kd=3.0)
+    res = run_episode(
+        a1, GroundTruthEstimator(), ref, law, NominalPolicy(12), 0.5, 3.0, rates=Rates(latency_s=0)
+    )
+    assert not res.fell and res.sim_time == pytest.approx(3.0)
+    assert 0.2 < res.mean_forward_velocity < 0.7
+    assert len(res.trace) == 150  # one sample per policy step
+
+
+@pytest.mark.xfail(strict=True, reason="eq. 3 at action 0 (kp 12, kd 1) is too soft for the A1")
+def test_variable_impedance_nominal_stands_for_10_s(a1):
+    res = episode(a1, "variable-impedance", 0.0, 10.0)
+    assert not res.fell
 
 
 def test_run_command_json(capsys):

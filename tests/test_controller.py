@@ -14,6 +14,8 @@ Q0 = np.tile([0.0, 0.8, -1.6], 4)
 
 
 class ConstRef(ReferenceGenerator):
+    gait = (0.25, 0.3, 0.3)
+
     def __init__(self):
         self.calls = 0
 
@@ -64,7 +66,6 @@ def make(policy, rates, law=None):
         ConstRef(),
         law or VariableImpedance(LIMITS),
         policy,
-        (0.25, 0.3, 0.3),
         rates,
     )
     c.reset(meas())
@@ -115,6 +116,7 @@ def test_control_rate_holds_torque_between_ticks():
         ({"control_hz": 300}, "control_hz"),
         ({"policy_hz": 30}, "policy_hz"),
         ({"latency_s": 0.0005}, "latency_s"),
+        ({"control_hz": 500, "latency_s": 0.001}, "latency_s"),  # not whole control periods
         ({"latency_s": -0.01}, "latency_s"),
         ({"physics_hz": 0}, "physics_hz"),
     ],
@@ -137,7 +139,43 @@ def test_step_before_reset_is_an_error():
         ConstRef(),
         VariableImpedance(LIMITS),
         NominalPolicy(72),
-        (0.25, 0.3, 0.3),
     )
     with pytest.raises(RuntimeError, match="reset"):
         c.step(meas(), Command.forward(0.0))
+
+
+class FlipRef(ConstRef):
+    """All legs in stance before t = 5 ms, in swing after."""
+
+    def query(self, t, command):
+        ref = super().query(t, command)
+        ref.stance[:] = t[:, None] < 0.005
+        return ref
+
+
+def test_stance_and_swing_sets_switch_between_policy_updates():
+    c = MultiRateController(
+        GroundTruthEstimator(), FlipRef(), VariableImpedance(LIMITS), CountingPolicy(), Rates()
+    )
+    c.reset(meas())
+    c.policy.calls = 50  # the first action: stance tau^ = 0.5, swing tau^ = 0
+    cmd = Command.forward(0.0)
+    c.rates = Rates(latency_s=0.0)
+    taus = [c.step(meas(), cmd)[0, 0] for _ in range(10)]
+    assert taus[:5] == [pytest.approx(7.5)] * 5  # stance set
+    assert taus[5:] == [pytest.approx(0.0)] * 5  # swing set, same params, no policy update
+    assert c.policy.calls == 51
+
+
+def test_command_must_match_the_reset_batch():
+    c = make(NominalPolicy(72), Rates())
+    with pytest.raises(ValueError, match="command has 2 envs"):
+        c.step(meas(), Command.forward(1.0, num_envs=2))
+
+
+def test_reset_forgets_the_previous_episode():
+    c = make(CountingPolicy(), Rates())
+    c.step(meas(), Command.forward(0.0))
+    assert c.ref is not None
+    c.reset(meas())
+    assert c.ref is None and c.state is None

@@ -91,3 +91,33 @@ def test_index_selects_envs():
     sub = st.index(np.array([2]))
     assert sub.num_envs == 1 and np.allclose(sub.base_pos, [[6, 7, 8]])
     assert Command.forward(1.5, num_envs=4).v_xy[:, 0].tolist() == [1.5] * 4
+
+
+def test_flags_must_be_bool():
+    """0/1 integers would select the wrong stance/swing set under ``~``."""
+    with pytest.raises(TypeError, match="Reference.stance must be a bool array"):
+        Reference(
+            q=np.zeros((1, 12)),
+            qd=np.zeros((1, 12)),
+            stance=np.ones((1, 4), int),
+            phase=np.zeros((1, 4)),
+        )
+
+
+def test_fell_detects_body_contacts_only(a1):
+    sim = Simulation(a1)
+    sim.reset(STAND, np.array([0, 0, 0.28]))
+    for _ in range(20):
+        sim.step(np.zeros(12))
+    assert sim.data.ncon > 0 and not sim.fell()  # standing on feet
+    sim.reset(STAND, np.array([0, 0, 0.05]), np.array([0.0, 1.0, 0.0, 0.0]))  # upside down
+    for _ in range(20):
+        sim.step(np.zeros(12))
+    assert sim.fell()
+
+
+def test_simulation_step_checks_the_torque_shape(a1):
+    sim = Simulation(a1)
+    sim.reset(STAND, np.array([0, 0, 0.3]))
+    with pytest.raises(ValueError, match="tau"):
+        sim.step(np.zeros((2, 12)))

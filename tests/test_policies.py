@@ -3,7 +3,14 @@ import pytest
 import torch
 from tensordict import TensorDict
 
-from hiercontrol.policies import OBS_DIM, MLPPolicy, NominalPolicy, build_observation, obs_slices
+from hiercontrol.policies import (
+    OBS_DIM,
+    OBS_LAYOUT,
+    MLPPolicy,
+    NominalPolicy,
+    build_observation,
+    obs_slices,
+)
 from hiercontrol.types import Command, Reference, RobotState
 
 
@@ -33,13 +40,19 @@ def test_table1_layout(rng):
     assert OBS_DIM == 67
     st, ref = state_and_ref(rng)
     cmd = Command(v_xy=np.array([[2.2, 0.1]] * 2), yaw_rate=np.array([0.5, 0.5]), yaw=np.zeros(2))
-    obs = build_observation(st, ref, cmd, period=0.25, stance_ratio=0.3, h_torso_ref=0.3)
+    obs = build_observation(st, ref, cmd, period=0.25, stance_ratio=0.35, h_torso_ref=0.3)
     s = obs_slices()
     assert obs.shape == (2, 67)
+    assert list(s) == [name for name, _ in OBS_LAYOUT]
     assert np.allclose(obs[:, s["base_lin_vel"]], st.base_lin_vel)
+    assert np.allclose(obs[:, s["base_ang_vel"]], st.base_ang_vel)
+    assert np.allclose(obs[:, s["gravity"]], st.gravity)
+    assert np.allclose(obs[:, s["cmd_yaw_rate"]], 0.5)
+    assert np.allclose(obs[:, s["h_torso_ref"]], 0.3)
+    assert np.allclose(obs[:, s["q_ref"]], ref.q) and np.allclose(obs[:, s["qd_ref"]], ref.qd)
     assert np.allclose(obs[:, s["cmd_v_xy"]], [2.2, 0.1])
     assert np.allclose(obs[:, s["sin_cos_dyaw"]], [np.sin(-0.3), np.cos(-0.3)])
-    assert np.allclose(obs[:, s["period"]], 0.25) and np.allclose(obs[:, s["stance_ratio"]], 0.3)
+    assert np.allclose(obs[:, s["period"]], 0.25) and np.allclose(obs[:, s["stance_ratio"]], 0.35)
     assert np.allclose(obs[:, s["q_err"]], ref.q - st.q)
     assert np.allclose(obs[:, s["qd_err"]], ref.qd - st.qd)
     assert np.allclose(obs[:, s["stance_pairs"]], [1.0, 0.0])  # FR+RL in stance, FL+RR not

@@ -18,5 +18,10 @@ def public_objects():
 
 
 def test_public_api_is_documented():
-    missing = [name for name, obj in public_objects() if not inspect.getdoc(obj)]
+    def own_doc(obj) -> str:
+        doc = obj.__dict__.get("__doc__") if inspect.isclass(obj) else obj.__doc__
+        # dataclasses without a docstring get their signature as __doc__
+        return "" if not doc or doc.startswith(f"{obj.__name__}(") else doc
+
+    missing = [name for name, obj in public_objects() if not own_doc(obj)]
     assert not missing, f"undocumented: {missing}"

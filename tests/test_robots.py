@@ -4,7 +4,13 @@ import pinocchio as pin
 import pytest
 
 from hiercontrol.robots import available_robots, load_robot
-from hiercontrol.robots.conventions import mj_to_pin_q, mj_to_pin_v, quat_to_matrix, quat_to_rpy
+from hiercontrol.robots.conventions import (
+    mj_to_pin_q,
+    mj_to_pin_v,
+    pin_to_mj_q,
+    quat_to_matrix,
+    quat_to_rpy,
+)
 from hiercontrol.sim import Simulation
 
 STAND = np.tile([0.0, 0.8, -1.6], 4)
@@ -126,3 +132,10 @@ def test_unknown_robot_lists_available():
     with pytest.raises(ValueError, match="available: a1, go1"):
         load_robot("spot")
     assert available_robots() == ["a1", "go1"]
+
+
+def test_q_conversion_round_trip(a1, rng):
+    qpos = rng.normal(size=(3, 19))
+    pq = mj_to_pin_q(qpos, a1.pin_from_canonical)
+    assert np.allclose(pin_to_mj_q(pq, a1.canonical_from_pin), qpos)
+    assert np.allclose(pq[:, 3:7], qpos[:, [4, 5, 6, 3]])

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from hiercontrol.robots.conventions import quat_to_rpy
 from hiercontrol.types import Command, Reference, RobotState
 
 #: (name, size) in the order the policy sees them (Table 1).
@@ -50,25 +49,25 @@ def build_observation(
     stance_1 is the FR+RL pair's reference stance flag, stance_2 the FL+RR pair's (SPEC choice).
     """
     n = state.num_envs
-    dyaw = command.yaw - quat_to_rpy(state.base_quat)[:, 2]
-    ones = np.ones((n, 1))
-    return np.concatenate(
-        [
-            state.base_lin_vel,
-            state.base_ang_vel,
-            state.gravity,
-            command.v_xy,
-            command.yaw_rate[:, None],
-            np.sin(dyaw)[:, None],
-            np.cos(dyaw)[:, None],
-            period * ones,
-            stance_ratio * ones,
-            h_torso_ref * ones,
-            ref.q,
-            ref.qd,
-            ref.q - state.q,
-            ref.qd - state.qd,
-            ref.stance[:, [0, 1]].astype(float),
-        ],
-        axis=1,
-    )
+    w, x, y, z = state.base_quat.T
+    dyaw = command.yaw - np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    out = np.empty((n, OBS_DIM))
+    sl = _SLICES
+    out[:, sl["base_lin_vel"]] = state.base_lin_vel
+    out[:, sl["base_ang_vel"]] = state.base_ang_vel
+    out[:, sl["gravity"]] = state.gravity
+    out[:, sl["cmd_v_xy"]] = command.v_xy
+    out[:, sl["cmd_yaw_rate"]] = command.yaw_rate[:, None]
+    out[:, sl["sin_cos_dyaw"]] = np.stack([np.sin(dyaw), np.cos(dyaw)], axis=1)
+    out[:, sl["period"]] = period
+    out[:, sl["stance_ratio"]] = stance_ratio
+    out[:, sl["h_torso_ref"]] = h_torso_ref
+    out[:, sl["q_ref"]] = ref.q
+    out[:, sl["qd_ref"]] = ref.qd
+    np.subtract(ref.q, state.q, out=out[:, sl["q_err"]])
+    np.subtract(ref.qd, state.qd, out=out[:, sl["qd_err"]])
+    out[:, sl["stance_pairs"]] = ref.stance[:, :2]  # FR (+RL), FL (+RR)
+    return out
+
+
+_SLICES = obs_slices()

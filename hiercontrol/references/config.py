@@ -48,6 +48,18 @@ class TrotConfig(BaseModel):
             raise ValueError(f"vx_min ({self.vx_min}) must not exceed vx_max ({self.vx_max})")
         return self
 
+    @property
+    def gait(self) -> tuple[float, float, float]:
+        """(T, mu, h_torso_ref): the gait parameters the policy observes (Table 1)."""
+        return (self.period, self.stance_ratio, self.h_torso_ref)
+
+    def check_command(self, v: float) -> None:
+        """Raise if a forward command lies outside the table (queries would clip it)."""
+        if not self.vx_min <= v <= self.vx_max:
+            raise ValueError(
+                f"cmd_vel={v} m/s is outside the reference table [{self.vx_min}, {self.vx_max}]"
+            )
+
     def vx_grid(self) -> np.ndarray:
         """Table velocities in x, uniform from vx_min to vx_max."""
         n = int(np.ceil((self.vx_max - self.vx_min) / self.vx_step - 1e-9)) + 1

@@ -23,12 +23,13 @@ def _table(robot: Robot, config: TrotConfig, cmd_vel: float) -> tuple[LegKinemat
 
 
 def reference_report(robot: Robot, config: TrotConfig, cmd_vel: float) -> dict:
-    """Numbers of the reference at forward command ``cmd_vel`` m/s (not clipped to the table).
+    """Numbers of the reference at forward command ``cmd_vel`` m/s (inside the table's range).
 
     ``ik_max_error`` is the FK(IK) error over the Cartesian parts (stance, lift-off,
     touch-down); ``stance_velocity_error`` the largest deviation of the stance foot's velocity
     (torso frame) from ``-cmd_vel`` over the inner 80 % of the stance.
     """
+    config.check_command(cmd_vel)
     kin, tab = _table(robot, config, cmd_vel)
     q, qd = tab.q[0], tab.qd[0]
     feet = kin.fk(q)  # (P, 4, 3)
@@ -74,6 +75,7 @@ def plot_foot_trajectory(
     from matplotlib.figure import Figure
 
     k = LEG_NAMES.index(leg)
+    config.check_command(cmd_vel)
     kin, tab = _table(robot, config, cmd_vel)
     P, T = config.phase_samples, config.period
     rel = kin.fk(tab.q[0])[:, k] - kin.hip[k]  # (P, 3), leg-local phase

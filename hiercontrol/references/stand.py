@@ -32,8 +32,17 @@ class StandReference(ReferenceGenerator):
         else:
             self.tau_ff = None
 
+    @property
+    def gait(self) -> tuple[float, float, float]:
+        """(T, mu, h_torso_ref) of the config (observed by the policy even while standing)."""
+        return self.config.gait
+
     def query(self, t: np.ndarray, command: Command) -> Reference:
         n = t.shape[0]
+        if t.shape != (command.num_envs,):
+            raise ValueError(
+                f"t must have shape ({command.num_envs},) like the command, got {t.shape}"
+            )
         return Reference(
             q=np.repeat(self.q, n, axis=0),
             qd=np.zeros((n, 12)),

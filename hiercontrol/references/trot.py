@@ -9,8 +9,6 @@ cell and weights (a slice is 116 kB per env).
 
 from __future__ import annotations
 
-from dataclasses import MISSING, fields
-
 import numpy as np
 
 from hiercontrol.interfaces import ReferenceGenerator
@@ -24,16 +22,6 @@ from hiercontrol.types import Command, Reference
 __all__ = ["TrotConfig", "TrotReference", "nominal_feet"]
 
 _C = 9  # lookup channels per leg: q (3), qd (3), support torque per newton of foot force (3)
-
-
-_REF_DEFAULTS = {f.name: f.default for f in fields(Reference) if f.default is not MISSING}
-
-
-def _reference(q, qd, stance, phase, tau_ff) -> Reference:
-    # Shapes hold by construction; Reference's validation alone costs more than a 1 kHz tick.
-    ref = object.__new__(Reference)
-    ref.__dict__.update(_REF_DEFAULTS, q=q, qd=qd, stance=stance, phase=phase, tau_ff=tau_ff)
-    return ref
 
 
 def _cell_coefficients(store: np.ndarray) -> np.ndarray:
@@ -200,6 +188,11 @@ class TrotReference(ReferenceGenerator):
             sparse[g, 2, :, 2, k] = leg[:, 2] * weight / 4  # the two groups hold all 4 legs
         return sparse.reshape(2 * 3 * P2, 36)
 
+    @property
+    def gait(self) -> tuple[float, float, float]:
+        """(T, mu, h_torso_ref) of the config."""
+        return self.config.gait
+
     # -- query -------------------------------------------------------------------------------
     def query(self, t: np.ndarray, command: Command) -> Reference:
         """Reference at times ``t`` (N,) s for per-env commands (N envs)."""
@@ -229,7 +222,7 @@ class TrotReference(ReferenceGenerator):
             force = self._leg_force[stance.dot(self._bits)]  # (N, 4)
             tau = (res[..., 6:9] * force[..., None]).reshape(n, 12)
         q, qd = res[..., 0:3].reshape(n, 12), res[..., 3:6].reshape(n, 12)
-        return _reference(q, qd, stance, phase, tau)
+        return Reference.trusted(q=q, qd=qd, stance=stance, phase=phase, tau_ff=tau)
 
     def _query_one(self, t: np.ndarray) -> Reference:
         # Batch-of-one fast path (1 kHz): numpy calls cost ~1 us each, so the phase arithmetic
@@ -259,4 +252,6 @@ class TrotReference(ReferenceGenerator):
         out = arr[:4].dot(self._sparse.take((i0, i0 + 1, i1, i1 + 1), 0)).reshape(3, 1, 12)
         mask = (b0 if st0 else 0) | (b1 if st1 else 0)
         tau = out[2] if ff else None
-        return _reference(out[0], out[1], patterns[mask], arr[None, 4:], tau)
+        return Reference.trusted(
+            q=out[0], qd=out[1], stance=patterns[mask], phase=arr[None, 4:], tau_ff=tau
+        )

@@ -164,7 +164,8 @@ def build_mj_spec(robot: Robot) -> mujoco.MjSpec:
     spec.body("imu_link").add_site(name="imu", size=[0.005, 0, 0])
     # Ground-truth sensors read at the base origin, so the simulator hands body-frame values over.
     spec.body("base").add_site(name="base_origin", size=[0.005, 0, 0])
-    spec.worldbody.add_site(name="world_origin", size=[0.005, 0, 0])
+    # upside down (z axis pointing at the floor): its z axis seen from the base is gravity's
+    spec.worldbody.add_site(name="world_down", size=[0.005, 0, 0], quat=[0, 1, 0, 0])
 
     floor = spec.worldbody.add_geom(
         name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05], contype=1, conaffinity=1
@@ -199,10 +200,10 @@ def build_mj_spec(robot: Robot) -> mujoco.MjSpec:
         objname="base_origin",
     )
     spec.add_sensor(
-        name="true_up",
+        name="true_gravity",
         type=S.mjSENS_FRAMEZAXIS,
         objtype=OBJ.mjOBJ_SITE,
-        objname="world_origin",
+        objname="world_down",
         reftype=OBJ.mjOBJ_SITE,
         refname="base_origin",
     )

@@ -16,6 +16,8 @@ from hiercontrol.types import Command
 
 @dataclass
 class RunResult:
+    """Summary of one run; ``mean_forward_velocity`` is the x displacement over the run time."""
+
     mean_forward_velocity: float
     distance: float
     fell: bool
@@ -38,7 +40,6 @@ def run_episode(
     reference: ReferenceGenerator,
     law: JointLaw,
     policy: Policy,
-    gait: tuple[float, float, float],
     cmd_vel: float,
     duration: float,
     seed: int = 0,
@@ -61,8 +62,8 @@ def run_episode(
     command = Command.forward(cmd_vel)
     ref0 = reference.query(np.zeros(1), command)
     q0 = ref0.q[0] + rng.uniform(-init_joint_noise, init_joint_noise, 12)
-    meas = sim.reset(q0, np.array([0.0, 0.0, gait[2]]))
-    ctrl = MultiRateController(estimator, reference, law, policy, gait, rates)
+    meas = sim.reset(q0, np.array([0.0, 0.0, reference.gait[2]]))
+    ctrl = MultiRateController(estimator, reference, law, policy, rates)
     ctrl.reset(meas)
 
     steps = round(duration * rates.physics_hz)
@@ -77,16 +78,16 @@ def run_episode(
         meas = sim.measure()
         h = float(sim.data.qpos[2])
         min_h = min(min_h, h)
+        if sim.fell():  # every step: a short trunk contact still ends the run
+            fell = True
         if (i + 1) % dec == 0:
             trace.append((sim.time, float(sim.data.qvel[0])))
             try:
                 sim.check_diverged()
             except SimulationDiverged:
                 diverged = fell = True
-                break
-            if sim.fell():
-                fell = True
-                break
+        if fell:
+            break
     wall = time.perf_counter() - wall0
     t = sim.time
     dist = float(sim.data.qpos[0]) - x0 if not diverged else float("nan")

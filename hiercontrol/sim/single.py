@@ -32,16 +32,20 @@ class Simulation:
             adr = m.sensor(name).adr[0]
             return slice(adr, adr + m.sensor(name).dim[0] * count)
 
-        self._spans = {
-            "imu_quat": span("imu_quat"),
-            "gyro": span("gyro"),
-            "accel": span("accel"),
-            "q": span(f"q_{robot.joint_names[0]}", 12),
-            "qd": span(f"qd_{robot.joint_names[0]}", 12),
-            "foot_force": span(f"touch_{robot.foot_names[0]}", 4),
-            "true_lin_vel": span("true_lin_vel"),
-        }
-        self._up = span("true_up")
+        # measure() copies sensordata, qpos and qvel into one buffer; the fields are its views
+        ns = m.nsensordata
+        self._spans = (
+            ("imu_quat", span("imu_quat")),
+            ("gyro", span("gyro")),
+            ("accel", span("accel")),
+            ("q", span(f"q_{robot.joint_names[0]}", 12)),
+            ("qd", span(f"qd_{robot.joint_names[0]}", 12)),
+            ("foot_force", span(f"touch_{robot.foot_names[0]}", 4)),
+            ("true_lin_vel", span("true_lin_vel")),
+            ("true_gravity", span("true_gravity")),
+            ("qpos", slice(ns, ns + m.nq)),
+            ("qvel", slice(ns + m.nq, ns + m.nq + m.nv)),
+        )
         # qpos/qvel addresses of the canonical joints (the free joint comes first)
         self.qpos_adr = np.array([m.joint(j).qposadr[0] for j in robot.joint_names])
         self.qvel_adr = np.array([m.joint(j).dofadr[0] for j in robot.joint_names])
@@ -54,7 +58,6 @@ class Simulation:
             allowed[m.body(f"{leg}_foot").id] = allowed[m.body(f"{leg}_calf").id] = True
         self._bad_geom = (robot_body & ~allowed)[m.geom_bodyid]
         self._robot_geom = robot_body[m.geom_bodyid]
-        self.diverged_count = 0
 
     @property
     def time(self) -> float:
@@ -72,15 +75,10 @@ class Simulation:
         return self.measure()
 
     def measure(self) -> Measurement:
+        """Sensors now (batch of one), with the privileged truth for the ground-truth estimator."""
         d = self.data
-        s = d.sensordata[None].copy()  # one copy; the fields are views of it
-        fields = {k: s[:, v] for k, v in self._spans.items()}
-        return Measurement.trusted(
-            **fields,
-            true_gravity=-s[:, self._up],
-            qpos=d.qpos[None].copy(),
-            qvel=d.qvel[None].copy(),
-        )
+        buf = np.concatenate((d.sensordata, d.qpos, d.qvel))[None]
+        return Measurement.trusted(**{name: buf[:, sl] for name, sl in self._spans})
 
     def step(self, tau: np.ndarray) -> None:
         """One physics step with torques ``tau`` (1, 12) or (12,).
@@ -90,7 +88,10 @@ class Simulation:
         state before it, a hidden 1 ms encoder delay. Touch and accelerometer readings come from
         the step just taken.
         """
-        self.data.ctrl[:12] = np.reshape(tau, 12)
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape not in ((12,), (1, 12)):
+            raise ValueError(f"tau must have shape (1, 12) or (12,), got {tau.shape}")
+        self.data.ctrl[:12] = tau.reshape(12)
         mujoco.mj_step2(self.model, self.data)
         mujoco.mj_step1(self.model, self.data)
 
@@ -100,7 +101,6 @@ class Simulation:
         bad = not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all())
         warned = d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0
         if bad or warned:
-            self.diverged_count += 1
             raise SimulationDiverged(f"simulation diverged at t={d.time:.3f} s")
 
     def fell(self) -> bool:
