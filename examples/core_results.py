@@ -20,6 +20,7 @@ RUNS = [
     "run --law fixed-pd --cmd-vel 0 --duration 10 --no-gravity-ff",
     "run --law fixed-pd --cmd-vel 0.5 --duration 10",
     "run --law fixed-pd --cmd-vel 1.0 --duration 10",
+    "run --law fixed-pd --kp 100 --kd 3 --cmd-vel 0.5 --duration 5 --latency-ms 0",
     "run --law variable-impedance --cmd-vel 0.5 --duration 10",
     "run --law variable-impedance --cmd-vel 1.0 --duration 10",
     "run --robot go1 --law fixed-pd --cmd-vel 0 --duration 10",

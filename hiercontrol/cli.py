@@ -29,6 +29,8 @@ def _add_run(sub) -> None:
         help="nominal (action 0) | baseline-gains (eq. 3 at kp 28, kd 0.7) | checkpoint",
     )
     p.add_argument("--law", default="fixed-pd", help="fixed-pd | variable-impedance | cubic-spring")
+    p.add_argument("--kp", type=float, help="fixed-pd stiffness, Nm/rad (default 28)")
+    p.add_argument("--kd", type=float, help="fixed-pd damping, Nms/rad (default 0.7)")
     p.add_argument("--reference", default="auto", help="auto (stand at 0 m/s) | trot | stand")
     p.add_argument("--course", default="flat", choices=["flat"])
     p.add_argument("--cmd-vel", type=float, default=0.0, help="forward command, m/s (0: stand)")
@@ -54,7 +56,12 @@ def _run(args) -> int:
 
     robot = load_robot(args.robot, args.torque_limits)
     cfg = TrotConfig(gravity_feedforward=not args.no_gravity_ff)
-    law = make_law(args.law, robot.torque_limits)
+    gains = {k: v for k, v in (("kp", args.kp), ("kd", args.kd)) if v is not None}
+    if gains and args.law != "fixed-pd":
+        raise ValueError(
+            "--kp/--kd set the fixed-pd law's gains; eq. 3 laws take them from the policy"
+        )
+    law = make_law(args.law, robot.torque_limits, **gains)
     policy = make_policy(args.policy, law)
     cfg.check_command(args.cmd_vel)
     reference = make_reference(robot, args.reference, args.cmd_vel, cfg)
@@ -74,6 +81,7 @@ def _run(args) -> int:
         "robot": args.robot,
         "law": args.law,
         "policy": args.policy,
+        **gains,
         "course": args.course,
         "reference": type(reference).__name__,
         "cmd_vel": args.cmd_vel,

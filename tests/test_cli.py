@@ -41,3 +41,9 @@ def test_help(argv):
     with pytest.raises(SystemExit) as e:
         main(argv)
     assert e.value.code == 0
+
+
+@pytest.mark.parametrize("argv", [["reference", "--cmd-vel", "3.5"], ["run", "--cmd-vel", "5"]])
+def test_commands_outside_the_reference_table_are_errors(argv, capsys):
+    assert main(argv) == 2
+    assert "cmd_vel" in capsys.readouterr().err
