@@ -120,19 +120,61 @@ def _add_bench(sub) -> None:
     c.add_argument("--ticks", type=int, default=10000)
     c.add_argument("--law", default="variable-impedance")
     c.add_argument("--json", action="store_true")
+    e = bsub.add_parser("env", help="batched env throughput against raw and naive rollouts")
+    e.add_argument("--num-envs", type=int, default=256)
+    e.add_argument("--windows", type=int, default=10)
+    e.add_argument("--json", action="store_true")
 
 
 def _bench(args) -> int:
+    if args.bench == "env":
+        from hiercontrol.training.bench_env import bench_env
+
+        return _emit(bench_env(num_envs=args.num_envs, windows=args.windows), args.json)
     from hiercontrol.bench import bench_control
 
     res = bench_control(ticks=args.ticks, law_name=args.law)
     return _emit(res, args.json)
 
 
+def _add_train(sub) -> None:
+    p = sub.add_parser("train", help="PPO training (rsl-rl) in the batched MuJoCo env")
+    p.add_argument("--config", default="configs/a1_vi_lat20.yaml", help="YAML preset")
+    p.add_argument("--num-envs", type=int)
+    p.add_argument("--iterations", type=int, help="iterations to run (more, when resuming)")
+    p.add_argument("--run-dir", help="default: runs/<config name>")
+    p.add_argument("--resume", metavar="CKPT", help="continue from a checkpoint.pt")
+    p.add_argument("--seed", type=int)
+    p.add_argument("--no-progress", action="store_true")
+
+
+def _train(args) -> int:
+    from hiercontrol.training.config import TrainConfig
+    from hiercontrol.training.train import train
+
+    cfg = TrainConfig.from_yaml(args.config)
+    data = cfg.model_dump()
+    if args.num_envs is not None:
+        data["env"]["num_envs"] = args.num_envs
+    if args.iterations is not None:
+        data["runner"]["iterations"] = args.iterations
+    if args.seed is not None:
+        data["seed"] = args.seed
+    cfg = TrainConfig.model_validate(data)
+    run_dir = args.run_dir or f"runs/{cfg.name}"
+    try:
+        row = train(cfg, run_dir, resume=args.resume, progress=not args.no_progress)
+    except KeyboardInterrupt:
+        print(f"interrupted: checkpoint saved in {run_dir}/checkpoint.pt", file=sys.stderr)
+        return 130
+    return _emit({"run_dir": run_dir, **row}, True)
+
+
 COMMANDS = {
     "run": (_add_run, _run),
     "reference": (_add_reference, _reference),
     "bench": (_add_bench, _bench),
+    "train": (_add_train, _train),
 }
 
 

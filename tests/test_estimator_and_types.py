@@ -109,11 +109,14 @@ def test_fell_detects_body_contacts_only(a1):
     sim.reset(STAND, np.array([0, 0, 0.28]))
     for _ in range(20):
         sim.step(np.zeros(12))
+    touch = a1.body_touch_sensors(sim.model)
     assert sim.data.ncon > 0 and not sim.fell()  # standing on feet
+    assert not sim.data.sensordata[touch].any()  # the touch sites agree
     sim.reset(STAND, np.array([0, 0, 0.05]), np.array([0.0, 1.0, 0.0, 0.0]))  # upside down
     for _ in range(20):
         sim.step(np.zeros(12))
     assert sim.fell()
+    assert sim.data.sensordata[touch].max() > 1.0
 
 
 def test_simulation_step_checks_the_torque_shape(a1):

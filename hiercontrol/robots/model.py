@@ -79,6 +79,16 @@ class Robot:
     def canonical_from_pin(self) -> np.ndarray:
         return np.argsort(self.pin_from_canonical)
 
+    def body_touch_sensors(self, model: mujoco.MjModel) -> slice:
+        """Sensordata span of the touch sensors around bodies that must not touch the ground."""
+        ids = [i for i in range(model.nsensor) if model.sensor(i).name.endswith("_touch")]
+        if not ids:
+            raise ValueError("model has no body touch sensors: build it with Robot.mj_spec()")
+        adr = model.sensor_adr[ids]
+        if not np.array_equal(adr, np.arange(adr[0], adr[0] + len(ids))):
+            raise ValueError("body touch sensors are not contiguous in sensordata")
+        return slice(int(adr[0]), int(adr[-1]) + 1)
+
     @cached_property
     def mass(self) -> float:
         return float(sum(i.mass for i in self.pin_model.inertias))
@@ -141,6 +151,37 @@ def _strip_meshes(urdf_xml: str) -> str:
     return ET.tostring(root, encoding="unicode")
 
 
+_SITE_OF_GEOM = {
+    mujoco.mjtGeom.mjGEOM_BOX: mujoco.mjtGeom.mjGEOM_BOX,
+    mujoco.mjtGeom.mjGEOM_CYLINDER: mujoco.mjtGeom.mjGEOM_CYLINDER,
+    mujoco.mjtGeom.mjGEOM_SPHERE: mujoco.mjtGeom.mjGEOM_SPHERE,
+    mujoco.mjtGeom.mjGEOM_CAPSULE: mujoco.mjtGeom.mjGEOM_CAPSULE,
+}
+
+
+def _add_body_touch_sites(spec: mujoco.MjSpec, robot: Robot, pad: float = 0.005) -> list[str]:
+    """A touch site around every colliding geom of a body that must not touch the ground.
+
+    Everything but feet and calves (the paper's "foot or shank"). Touch sensors on these sites
+    let a batched rollout, which returns only states and sensors, detect a fall at every step.
+    """
+    allowed = {f"{leg}_{part}" for leg in ("FR", "FL", "RR", "RL") for part in ("foot", "calf")}
+    names = []
+    for b in spec.bodies:
+        if b.name in allowed or b.name == "world":
+            continue
+        for g in b.geoms:
+            if g.contype == 0 or g.type not in _SITE_OF_GEOM:
+                continue
+            size = np.array(g.size, dtype=float)
+            n = {mujoco.mjtGeom.mjGEOM_SPHERE: 1, mujoco.mjtGeom.mjGEOM_BOX: 3}.get(g.type, 2)
+            size[:n] += pad
+            name = f"{g.name}_touch"
+            b.add_site(name=name, type=_SITE_OF_GEOM[g.type], size=size, pos=g.pos, quat=g.quat)
+            names.append(name)
+    return names
+
+
 def build_mj_spec(robot: Robot) -> mujoco.MjSpec:
     """The MuJoCo spec described in :meth:`Robot.mj_spec`."""
     spec = mujoco.MjSpec.from_string(_strip_meshes(robot.urdf_xml))
@@ -161,6 +202,7 @@ def build_mj_spec(robot: Robot) -> mujoco.MjSpec:
     for fname in robot.foot_names:
         foot = spec.body(fname)
         foot.add_site(name=f"{fname}_site", size=[robot.foot_radius * 1.2, 0, 0])
+    body_touch = _add_body_touch_sites(spec, robot)
     spec.body("imu_link").add_site(name="imu", size=[0.005, 0, 0])
     # Ground-truth sensors read at the base origin, so the simulator hands body-frame values over.
     spec.body("base").add_site(name="base_origin", size=[0.005, 0, 0])
@@ -214,6 +256,10 @@ def build_mj_spec(robot: Robot) -> mujoco.MjSpec:
     for jname in robot.joint_names:
         spec.add_sensor(
             name=f"qd_{jname}", type=S.mjSENS_JOINTVEL, objtype=OBJ.mjOBJ_JOINT, objname=jname
+        )
+    for site in body_touch:  # after the foot touches: the batched env reads them as one block
+        spec.add_sensor(
+            name=f"touch_{site}", type=S.mjSENS_TOUCH, objtype=OBJ.mjOBJ_SITE, objname=site
         )
     for fname in robot.foot_names:
         spec.add_sensor(

@@ -1,0 +1,113 @@
+"""Typed, YAML-loadable training configuration (unknown or out-of-range keys name the key)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from hiercontrol.references.config import TrotConfig
+from hiercontrol.sim.terrain import TerrainConfig
+from hiercontrol.training.curriculum import CurriculumConfig
+from hiercontrol.training.randomization import RandomizationConfig
+from hiercontrol.training.rewards import RewardConfig
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class EnvConfig(_Strict):
+    """The batched environment: robot, law, latency, episode and the managers' configs."""
+
+    robot: Literal["a1", "go1"] = "a1"
+    law: Literal["variable-impedance", "fixed-pd"] = "variable-impedance"
+    latency_ms: int = Field(20, ge=0, le=20, description="policy latency, whole ms, <= one step")
+    num_envs: int = Field(1024, ge=1, le=8192)
+    nthread: int | None = Field(None, ge=1, description="rollout threads (default: all cores)")
+    episode_length_s: float = Field(20.0, gt=0, le=120)
+    init_joint_noise: float = Field(0.05, ge=0, le=0.5, description="rad, at reset")
+    terrain: TerrainConfig = TerrainConfig()
+    reference: TrotConfig = TrotConfig()
+    randomization: RandomizationConfig = RandomizationConfig()
+    reward: RewardConfig = RewardConfig()
+    curriculum: CurriculumConfig = CurriculumConfig()
+    max_joint_speed: float = Field(100.0, gt=0, description="rad/s beyond which a state diverged")
+
+
+class PPOConfig(_Strict):
+    """rsl-rl PPO hyper-parameters (its defaults, legged_gym-style)."""
+
+    num_learning_epochs: int = Field(5, ge=1)
+    num_mini_batches: int = Field(4, ge=1)
+    clip_param: float = Field(0.2, gt=0)
+    gamma: float = Field(0.99, gt=0, le=1)
+    lam: float = Field(0.95, gt=0, le=1)
+    value_loss_coef: float = Field(1.0, ge=0)
+    entropy_coef: float = Field(0.005, ge=0)
+    learning_rate: float = Field(1e-3, gt=0)
+    max_grad_norm: float = Field(1.0, gt=0)
+    schedule: Literal["adaptive", "fixed"] = "adaptive"
+    desired_kl: float = Field(0.01, gt=0)
+    init_std: float = Field(0.5, gt=0, description="initial action std of the Gaussian head")
+
+
+class RunnerConfig(_Strict):
+    """Iterations, rollout length, checkpoints."""
+
+    iterations: int = Field(1000, ge=1)
+    num_steps_per_env: int = Field(24, ge=1)
+    save_interval: int = Field(50, ge=1, description="iterations between checkpoints")
+    hidden_dims: tuple[int, ...] = (256, 256, 128, 128)
+
+
+class TrainConfig(_Strict):
+    """Everything a training run needs; saved resolved in the run directory."""
+
+    name: str = "a1_vi_lat20"
+    seed: int = 0
+    env: EnvConfig = EnvConfig()
+    ppo: PPOConfig = PPOConfig()
+    runner: RunnerConfig = RunnerConfig()
+
+    @model_validator(mode="after")
+    def _steps(self) -> TrainConfig:
+        batch = self.env.num_envs * self.runner.num_steps_per_env
+        if batch < self.ppo.num_mini_batches:
+            raise ValueError(
+                f"ppo.num_mini_batches={self.ppo.num_mini_batches} exceeds the batch of {batch}"
+            )
+        return self
+
+    @classmethod
+    def from_yaml(cls, path: str | Path) -> TrainConfig:
+        data = yaml.safe_load(Path(path).read_text()) or {}
+        return cls.model_validate(data)
+
+    def to_yaml(self, path: str | Path) -> None:
+        Path(path).write_text(yaml.safe_dump(self.model_dump(mode="json"), sort_keys=False))
+
+    def rsl_rl(self) -> dict:
+        """The train_cfg dict of rsl-rl 5.x's runner/algorithm for this config."""
+        model = {
+            "class_name": "MLPModel",
+            "hidden_dims": list(self.runner.hidden_dims),
+            "activation": "elu",
+            "obs_normalization": True,
+        }
+        ppo = self.ppo.model_dump()
+        init_std = ppo.pop("init_std")
+        return {
+            "num_steps_per_env": self.runner.num_steps_per_env,
+            "save_interval": self.runner.save_interval,
+            "obs_groups": {"actor": ["policy"], "critic": ["critic"]},
+            "algorithm": {"class_name": "PPO", **ppo},
+            "actor": {
+                **model,
+                "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": init_std},
+            },
+            "critic": model,
+            "check_for_nan": True,
+        }

@@ -1,0 +1,226 @@
+"""The paper's training environment as an rsl-rl ``VecEnv``: N robots, one policy step = 20 ms.
+
+Per step: decode the action (eq. 3 or fixed-PD offsets), delay it by the latency, build the 20
+control rows of the window from the offline reference (affine laws run inside MuJoCo through
+``mujoco.rollout``), roll out, then rewards (Table 3), terminations (a body other than foot or
+calf touched the ground), time-outs, curriculum (eq. 5, 6) and resets (terrain, randomisation).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from rsl_rl.env import VecEnv
+from tensordict import TensorDict
+
+from hiercontrol.joint_laws import make_law
+from hiercontrol.policies.observation import build_observation
+from hiercontrol.references import TrotReference
+from hiercontrol.robots import load_robot
+from hiercontrol.robots.conventions import quat_to_matrix, quat_to_rpy
+from hiercontrol.sim.batched import BatchedSim
+from hiercontrol.sim.terrain import add_terrain
+from hiercontrol.training.config import EnvConfig
+from hiercontrol.training.curriculum import Curriculum
+from hiercontrol.training.randomization import Randomizer
+from hiercontrol.training.rewards import RewardInputs, compute_reward, soft_limits
+from hiercontrol.training.terrain_bank import TerrainBank
+from hiercontrol.training.window import WindowRunner
+from hiercontrol.types import Command, RobotState
+
+N_SIM = 20  # physics steps per policy step (1 kHz / 50 Hz)
+
+
+class HierEnv(VecEnv):
+    """rsl-rl 5.x environment: observation groups ``policy`` (Table 1) and ``critic`` (+ truth)."""
+
+    def __init__(self, cfg: EnvConfig, seed: int = 0, device: str = "cpu"):
+        self.cfg, self.device = cfg, device
+        self.rng = np.random.default_rng(seed)
+        self.robot = load_robot(cfg.robot)
+        spec = self.robot.mj_spec()
+        add_terrain(spec, cfg.terrain)
+        self.num_envs = n = cfg.num_envs
+        self.sim = BatchedSim(self.robot, n, spec, cfg.nthread)
+        self.law = make_law(cfg.law, self.robot.torque_limits)
+        self.num_actions = self.law.action_dim
+        self.reference = TrotReference(self.robot, cfg.reference)
+        self.window = WindowRunner(
+            self.sim, self.law, self.reference, N_SIM, cfg.latency_ms, cfg.max_joint_speed
+        )
+        self.terrain = TerrainBank(self.sim, cfg.terrain, n)
+        m = self.sim.nominal
+        robot_bodies = [b for b in range(1, m.nbody) if m.body_rootid[b] == m.body("base").id]
+        ground = [m.geom("floor").id, m.geom("terrain").id]
+        self.randomizer = Randomizer(m, robot_bodies, ground, cfg.randomization)
+        self.dr = self.randomizer.sample(n, self.rng)
+        self.curriculum = Curriculum(n, cfg.curriculum, self.rng)
+        self.soft = soft_limits(self.robot.q_lower, self.robot.q_upper, self.robot.qd_limit)
+        self.touch = self.robot.body_touch_sensors(m)
+        f0 = m.sensor(f"touch_{self.robot.foot_names[0]}").adr[0]
+        self.foot_touch = slice(f0, f0 + 4)
+        self.max_episode_length = int(round(cfg.episode_length_s * 1000 / N_SIM))
+        self.episode_length_buf = torch.zeros(n, dtype=torch.long)
+        self.t = np.zeros(n)  # seconds since the env's reset (reference phase)
+        self.distance = np.zeros(n)  # forward distance this episode (wrap-aware)
+        self.diverged_total = 0
+        self._reset(np.arange(n))
+        self._obs = self._observe()
+
+    # -- rsl-rl contract ---------------------------------------------------------------------
+    def get_observations(self) -> TensorDict:
+        return self._obs
+
+    def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        a = np.clip(actions.detach().cpu().numpy().astype(np.float64), -1.0, 1.0)
+        res = self.window.run(a, self.t, self.command())
+        self.t += N_SIM * self.sim.dt
+        self.episode_length_buf += 1
+        x_before = res.x_before
+        diverged = res.diverged
+        shift = self.terrain.wrap(self.sim.state)
+        self.distance += np.where(diverged, 0.0, self.sim.state[:, 1] + shift - x_before)
+
+        state = self._robot_state()
+        ref_now = self.reference.query(self.t, self.command())
+        inputs = self._reward_inputs(state, ref_now, res)
+        rew, terms = compute_reward(self.cfg.reward, inputs)
+        fell = (res.sensordata[:, :, self.touch] > 0).any(axis=(1, 2))
+        terminated = fell | diverged
+        time_out = self.episode_length_buf.numpy() >= self.max_episode_length
+        done = terminated | time_out
+        rew = np.where(diverged, 0.0, rew)
+
+        log = {f"Reward/{k}": float(v.mean()) for k, v in terms.items()}
+        done_ids = np.flatnonzero(done)
+        if len(done_ids):
+            ep_len = self.episode_length_buf.numpy()[done_ids].astype(float)
+            v_mean = self.distance[done_ids] / np.maximum(self.t[done_ids], 1e-9)
+            log["Episode/forward_velocity"] = float(v_mean.mean())
+            log["Episode/length_s"] = float(ep_len.mean() * N_SIM * self.sim.dt)
+            log["Episode/fell_share"] = float(fell[done_ids].mean())
+            self.curriculum.update(done_ids, ep_len, self.max_episode_length, v_mean, self.rng)
+            self._reset(done_ids)
+        self.diverged_total += int(diverged.sum())
+        log["Env/diverged_total"] = float(self.diverged_total)
+        log["Env/forward_velocity"] = float(inputs.v_xy[:, 0].mean())
+        for k, v in self.curriculum.stats().items():
+            log[f"Curriculum/{k}"] = float(v)
+        self._obs = self._observe()
+        extras = {"time_outs": torch.as_tensor(time_out & ~terminated), "log": log}
+        return (
+            self._obs,
+            torch.as_tensor(rew, dtype=torch.float32),
+            torch.as_tensor(done),
+            extras,
+        )
+
+    def reset_all(self) -> None:
+        """Start a new episode in every env (after loading a curriculum state)."""
+        self._reset(np.arange(self.num_envs))
+        self._obs = self._observe()
+
+    # -- pieces ------------------------------------------------------------------------------
+    def command(self) -> Command:
+        """Forward command from the curriculum, zero yaw rate, heading 0."""
+        n = self.num_envs
+        v_xy = np.zeros((n, 2))
+        v_xy[:, 0] = self.curriculum.v_cmd
+        return Command(v_xy=v_xy, yaw_rate=np.zeros(n), yaw=np.zeros(n))
+
+    def _reset(self, ids: np.ndarray) -> None:
+        """New episode for envs ``ids``: terrain at the curriculum height, randomisation, pose."""
+        self.terrain.regenerate(ids, self.curriculum.h[ids], self.rng)
+        new = self.randomizer.sample(len(ids), self.rng)
+        for k, v in new.items():
+            self.dr[k][ids] = v
+        for k, i in enumerate(ids):
+            self.randomizer.apply(self.sim.models[i], new, k)
+        self.t[ids] = 0.0
+        self.distance[ids] = 0.0
+        self.episode_length_buf[torch.as_tensor(ids)] = 0
+        ref0 = self.reference.query(np.zeros(len(ids)), self.command().index(ids))
+        noise = self.cfg.init_joint_noise
+        q = ref0.q + self.rng.uniform(-noise, noise, ref0.q.shape)
+        base = np.zeros((len(ids), 3))
+        base[:, 2] = self.cfg.reference.h_torso_ref + self.terrain.height(
+            ids, base[:, 0], base[:, 1]
+        )
+        self.sim.reset_envs(ids, q, base)
+        self.window.reset(ids)
+
+    def _robot_state(self) -> RobotState:
+        s = self.sim.state
+        qpos, qvel = s[:, self.sim.qpos], s[:, self.sim.qvel]
+        quat = qpos[:, 3:7]
+        rot = quat_to_matrix(quat)
+        g = self.dr["gravity"] / np.linalg.norm(self.dr["gravity"], axis=1, keepdims=True)
+        q, qd = self.sim.joint_state(s)
+        return RobotState(
+            base_pos=qpos[:, :3],
+            base_quat=quat,
+            base_lin_vel=(qvel[:, None, :3] @ rot)[:, 0],
+            base_ang_vel=qvel[:, 3:6],
+            gravity=(g[:, None, :] @ rot)[:, 0],  # the randomised gravity, as an IMU feels it
+            q=q,
+            qd=qd,
+            contacts=self.sim.last_sensordata[:, self.foot_touch] > 1.0,
+        )
+
+    def _reward_inputs(self, state: RobotState, ref, res) -> RewardInputs:
+        rpy = quat_to_rpy(state.base_quat)
+        yaw = rpy[:, 2]
+        c, s = np.cos(yaw), np.sin(yaw)
+        v_world = self.sim.state[:, self.sim.qvel][:, :3]
+        v_heading = np.stack(
+            [c * v_world[:, 0] + s * v_world[:, 1], -s * v_world[:, 0] + c * v_world[:, 1]], axis=1
+        )
+        rot = quat_to_matrix(state.base_quat)
+        yaw_rate = (rot @ state.base_ang_vel[:, :, None])[:, 2, 0]
+        cmd = self.command()
+        height = state.base_pos[:, 2] - self.terrain.height(
+            np.arange(self.num_envs), state.base_pos[:, 0], state.base_pos[:, 1]
+        )
+        return RewardInputs(
+            v_xy=v_heading,
+            yaw_rate=yaw_rate,
+            roll=rpy[:, 0],
+            pitch=rpy[:, 1],
+            yaw=yaw,
+            height=height,
+            cmd_v_xy=cmd.v_xy,
+            cmd_yaw_rate=cmd.yaw_rate,
+            cmd_yaw=cmd.yaw,
+            h_ref=np.full(self.num_envs, self.cfg.reference.h_torso_ref),
+            q_ref=ref.q,
+            q=state.q,
+            tau_sub=res.tau,
+            q_sub=res.q,
+            qd_sub=res.qd,
+            q_soft_lo=self.soft[0],
+            q_soft_hi=self.soft[1],
+            qd_soft=self.soft[2],
+        )
+
+    def _observe(self) -> TensorDict:
+        state = self._robot_state()
+        ref = self.reference.query(self.t, self.command())
+        obs = build_observation(state, ref, self.command(), *self.reference.gait)
+        ids = np.arange(self.num_envs)
+        terrain_h = self.terrain.height(ids, state.base_pos[:, 0], state.base_pos[:, 1])
+        priv = np.concatenate(
+            [
+                self.randomizer.privileged(self.dr),
+                terrain_h[:, None],
+                self.curriculum.h[:, None],  # the terrain's difficulty height
+            ],
+            axis=1,
+        )
+        critic = np.concatenate([obs, priv], axis=1)
+        return TensorDict(
+            {
+                "policy": torch.as_tensor(obs, dtype=torch.float32),
+                "critic": torch.as_tensor(critic, dtype=torch.float32),
+            },
+            batch_size=[self.num_envs],
+        )

@@ -1,0 +1,116 @@
+"""Domain randomization at episode start (Table 2 of the paper), one MjModel per env.
+
+Ground friction ~ U[0.3, 0.7]; gravity rotated by roll ~ U[-0.1, 0.1] rad about X, then pitch
+~ U[-0.2, 0.2] rad about Y (more along x: slopes up and down, the paper says); robot mass
+scaled by ~ U[0.6, 1.4]. Choice: one mass scale per robot, applied to every robot body's mass
+*and* inertia (a uniformly denser robot, same centres of mass), so the critic's privileged
+observation holds a single "mass scale".
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import mujoco
+import numpy as np
+from pydantic import BaseModel, ConfigDict, ValidationInfo, field_validator
+
+Range = tuple[float, float]
+PRIVILEGED_NAMES = ("friction", "mass_scale", "gravity_roll", "gravity_pitch")
+
+
+class RandomizationConfig(BaseModel):
+    """Uniform ranges (lo, hi) of Table 2; ``enabled=False`` keeps the nominal model."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    friction: Range = (0.3, 0.7)
+    gravity_roll: Range = (-0.1, 0.1)  # rad about world X
+    gravity_pitch: Range = (-0.2, 0.2)  # rad about world Y
+    mass_scale: Range = (0.6, 1.4)
+    enabled: bool = True
+
+    @field_validator("friction", "gravity_roll", "gravity_pitch", "mass_scale")
+    @classmethod
+    def _range(cls, v: Range, info: ValidationInfo) -> Range:
+        lo, hi = v
+        if not (np.isfinite(lo) and np.isfinite(hi) and lo <= hi):
+            raise ValueError(f"{info.field_name} must be finite with lo <= hi, got {v}")
+        if info.field_name == "friction" and lo < 0:
+            raise ValueError(f"friction must be >= 0, got {v}")
+        if info.field_name == "mass_scale" and lo <= 0:
+            raise ValueError(f"mass_scale must be > 0, got {v}")
+        return v
+
+
+def rotate_gravity(g0: np.ndarray, roll: np.ndarray, pitch: np.ndarray) -> np.ndarray:
+    """``R_y(pitch) R_x(roll) g0`` for each env: (n, 3)."""
+    cr, sr, cp, sp = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch)
+    gx, gy, gz = g0
+    # about X first
+    y1 = cr * gy - sr * gz
+    z1 = sr * gy + cr * gz
+    # then about Y
+    return np.stack([cp * gx + sp * z1, y1, -sp * gx + cp * z1], axis=1)
+
+
+class Randomizer:
+    """Samples Table 2 per env and writes one env's values into its MjModel.
+
+    ``robot_body_ids``: the bodies whose mass and inertia scale; ``ground_geom_ids``: the geoms
+    whose sliding friction is set (floor and terrain). Nominal values are read once from
+    ``nominal``; the nominal friction is that of the first ground geom.
+    """
+
+    def __init__(
+        self,
+        nominal: mujoco.MjModel,
+        robot_body_ids: Sequence[int],
+        ground_geom_ids: Sequence[int],
+        cfg: RandomizationConfig | None = None,
+    ):
+        self.cfg = cfg or RandomizationConfig()
+        self.bodies = np.asarray(robot_body_ids, dtype=int)
+        self.geoms = np.asarray(ground_geom_ids, dtype=int)
+        if self.bodies.size == 0 or self.geoms.size == 0:
+            raise ValueError("Randomizer needs at least one robot body and one ground geom")
+        self.mass0 = nominal.body_mass[self.bodies].copy()
+        self.inertia0 = nominal.body_inertia[self.bodies].copy()
+        self.gravity0 = nominal.opt.gravity.copy()
+        self.friction0 = float(nominal.geom_friction[self.geoms[0], 0])
+        # scratch data for mj_setConst (only sizes matter: every env's model has the same)
+        self._data = mujoco.MjData(nominal)
+
+    def sample(self, n: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
+        """Per-env values: friction (n,), gravity (n, 3), mass_scale (n,), roll, pitch (n,)."""
+        c = self.cfg
+        if c.enabled:
+            friction = rng.uniform(*c.friction, n)
+            roll = rng.uniform(*c.gravity_roll, n)
+            pitch = rng.uniform(*c.gravity_pitch, n)
+            mass_scale = rng.uniform(*c.mass_scale, n)
+        else:
+            friction = np.full(n, self.friction0)
+            roll, pitch, mass_scale = np.zeros(n), np.zeros(n), np.ones(n)
+        return {
+            "friction": friction,
+            "gravity": rotate_gravity(self.gravity0, roll, pitch),
+            "mass_scale": mass_scale,
+            "roll": roll,
+            "pitch": pitch,
+        }
+
+    def apply(self, model: mujoco.MjModel, values: dict[str, np.ndarray], i: int) -> None:
+        """Write env ``i``'s values into ``model`` (in place; sizes unchanged)."""
+        s = float(values["mass_scale"][i])
+        model.geom_friction[self.geoms, 0] = values["friction"][i]
+        model.opt.gravity[:] = values["gravity"][i]
+        model.body_mass[self.bodies] = self.mass0 * s
+        model.body_inertia[self.bodies] = self.inertia0 * s
+        # derived constants (subtree masses, invweight0 used by the contact regularizer)
+        mujoco.mj_setConst(model, self._data)
+
+    def privileged(self, values: dict[str, np.ndarray]) -> np.ndarray:
+        """Critic inputs (n, 4): friction, mass scale, gravity roll, pitch (rad); see
+        ``PRIVILEGED_NAMES``. The policy already sees the tilted gravity through the IMU."""
+        return np.stack([values[k] for k in ("friction", "mass_scale", "roll", "pitch")], axis=1)

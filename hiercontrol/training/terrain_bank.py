@@ -1,0 +1,45 @@
+"""Per-env terrains of the batched env: kind per env, height map per episode, lookups and wrap."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hiercontrol.sim.batched import BatchedSim
+from hiercontrol.sim.terrain import (
+    TerrainConfig,
+    height_map,
+    terrain_height,
+    wrap_xy,
+    write_terrain,
+)
+
+
+class TerrainBank:
+    """Env j gets terrain kind ``cfg.kinds[j % len(kinds)]``; its map is redrawn at each reset.
+
+    The maps are periodic in x (``cfg.length``) and y (``cfg.width``), so a robot leaving the
+    period is moved back by one period (:meth:`wrap`) without changing what it stands on.
+    """
+
+    def __init__(self, sim: BatchedSim, cfg: TerrainConfig, num_envs: int):
+        self.sim, self.cfg = sim, cfg
+        self.kind = [cfg.kinds[j % len(cfg.kinds)] for j in range(num_envs)]
+        self.maps = np.zeros((num_envs, cfg.nrow, cfg.ncol), dtype=np.float32)
+
+    def regenerate(self, ids: np.ndarray, heights: np.ndarray, rng: np.random.Generator) -> None:
+        """New maps for envs ``ids`` at difficulties ``heights`` (m), written into their models."""
+        for i, h in zip(ids, heights, strict=True):
+            hm = height_map(self.kind[i], float(h), self.cfg, rng)
+            write_terrain(self.sim.models[i], hm)
+            self.maps[i] = hm
+
+    def height(self, ids: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Terrain height (n,) under world points (x, y) of envs ``ids`` (MuJoCo's surface)."""
+        return terrain_height(self.maps, self.cfg, x, y, index=ids)
+
+    def wrap(self, state: np.ndarray) -> np.ndarray:
+        """Move bases outside the period back into it (in place); returns the x shift (N,)
+        such that unwrapped x = wrapped x + shift."""
+        xw, yw, shift = wrap_xy(state[:, 1], state[:, 2], self.cfg)
+        state[:, 1], state[:, 2] = xw, yw
+        return -shift[:, 0]

@@ -1,0 +1,130 @@
+"""One policy window: 20 physics steps of the joint law with delayed parameters."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from hiercontrol.interfaces import JointLaw, ReferenceGenerator
+from hiercontrol.sim.batched import BatchedSim
+from hiercontrol.types import Command, LawParams, Reference
+
+
+@dataclass
+class WindowResult:
+    """What happened in one window, per env and physics substep."""
+
+    tau: np.ndarray  # (N, S, 12) joint torques applied in each substep (clamped)
+    q: np.ndarray  # (N, S, 12) joint positions after each substep
+    qd: np.ndarray  # (N, S, 12)
+    sensordata: np.ndarray  # (N, S, nsensordata), describing the state before each substep
+    diverged: np.ndarray  # (N,) bool: non-finite, runaway or reset by MuJoCo's own checks
+    x_before: np.ndarray  # (N,) base x at the window's start
+
+
+def _stack_params(old: LawParams, new: LawParams, old_first: np.ndarray) -> LawParams:
+    """Per-substep parameters (N*S, 2, 12): ``old`` while ``old_first``, then ``new``."""
+    mask = old_first[None, :, None, None]
+    out = {}
+    for f in fields(LawParams):
+        a, b = getattr(old, f.name), getattr(new, f.name)
+        out[f.name] = np.where(mask, a[:, None], b[:, None]).reshape(-1, 2, 12)
+    return LawParams.trusted(**out)
+
+
+def _rows(ref: Reference, n: int, s: int, k: int) -> Reference:
+    """Substep ``k`` of a reference queried for (n, s) flattened times."""
+    pick = {f.name: getattr(ref, f.name) for f in fields(Reference)}
+    return Reference.trusted(
+        **{k_: None if v is None else v.reshape(n, s, *v.shape[1:])[:, k] for k_, v in pick.items()}
+    )
+
+
+class WindowRunner:
+    """Runs the law between policy steps; the action of step t acts ``latency_ms`` into the window.
+
+    With latency L ms (0 <= L <= S), substeps 0..L-1 run the previous action's parameters and
+    L..S-1 the new ones: every field together, gains included. Affine laws run inside MuJoCo
+    (one rollout of S steps); others one step at a time with the torque computed in numpy.
+    """
+
+    def __init__(
+        self,
+        sim: BatchedSim,
+        law: JointLaw,
+        reference: ReferenceGenerator,
+        n_sim: int,
+        latency_ms: int,
+        max_joint_speed: float = 100.0,
+    ):
+        if not 0 <= latency_ms <= n_sim:
+            raise ValueError(
+                f"latency_ms must be in [0, {n_sim}] (one policy step), got {latency_ms}"
+            )
+        self.sim, self.law, self.reference, self.n_sim = sim, law, reference, n_sim
+        self.old_first = np.arange(n_sim) < latency_ms
+        self.max_joint_speed = max_joint_speed
+        self.params = law.nominal(sim.num_envs)
+        self.force_generic = False  # tests compare both paths
+        self.last_window: tuple[np.ndarray, np.ndarray] | None = None
+
+    def reset(self, ids: np.ndarray) -> None:
+        """Episode start: the delayed parameters are the nominal ones."""
+        nominal = self.law.nominal(len(ids))
+        for f in fields(LawParams):
+            getattr(self.params, f.name)[ids] = getattr(nominal, f.name)
+
+    def run(self, action: np.ndarray, t: np.ndarray, command: Command) -> WindowResult:
+        sim, s = self.sim, self.n_sim
+        n = sim.num_envs
+        new = self.law.decode(action)
+        params = _stack_params(self.params, new, self.old_first)
+        t_sub = (t[:, None] + sim.dt * np.arange(s)).ravel()
+        cmd = Command.trusted(
+            v_xy=np.repeat(command.v_xy, s, axis=0),
+            yaw_rate=np.repeat(command.yaw_rate, s),
+            yaw=np.repeat(command.yaw, s),
+        )
+        ref = self.reference.query(t_sub, cmd)
+        start = sim.state.copy()
+        affine = None if self.force_generic else self.law.affine(ref, params)
+        if affine is not None:
+            kp, kd, bias = (a.reshape(n, s, 12) for a in (affine.kp, affine.kd, affine.bias))
+            control = sim.affine_controls(kp, kd, bias)
+            self.last_window = (start, control)  # for the benchmark's raw-rollout baseline
+            states, sens = sim.run(control)
+            q, qd = sim.joint_state(states)
+            q0, qd0 = sim.joint_state(start)
+            q_before = np.concatenate([q0[:, None], q[:, :-1]], axis=1)
+            qd_before = np.concatenate([qd0[:, None], qd[:, :-1]], axis=1)
+            tau = self.law.clamp(bias - kp * q_before - kd * qd_before)
+        else:
+            states, sens, tau = self._generic(ref, params, n, s)
+            q, qd = sim.joint_state(states)
+        self.params = new
+        elapsed = states[:, -1, 0] - start[:, 0]
+        diverged = (
+            ~np.isfinite(states).all(axis=(1, 2))
+            | (np.abs(qd) > self.max_joint_speed).any(axis=(1, 2))
+            | (np.abs(elapsed - s * sim.dt) > 0.5 * sim.dt)  # MuJoCo reset the data itself
+        )
+        return WindowResult(tau, q, qd, sens, diverged, start[:, 1].copy())
+
+    def _generic(self, ref: Reference, params: LawParams, n: int, s: int):
+        sim = self.sim
+        states = np.empty((n, s, sim.nstate))
+        sens = np.empty((n, s, sim.nominal.nsensordata))
+        tau = np.empty((n, s, 12))
+        for k in range(s):
+            q, qd = sim.joint_state(sim.state)
+            p_k = LawParams.trusted(
+                **{
+                    f.name: getattr(params, f.name).reshape(n, s, 2, 12)[:, k]
+                    for f in fields(LawParams)
+                }
+            )
+            tau[:, k] = self.law.torque(q, qd, _rows(ref, n, s, k), p_k)
+            st, se = sim.run(sim.torque_controls(tau[:, k])[:, None])
+            states[:, k], sens[:, k] = st[:, 0], se[:, 0]
+        return states, sens, tau

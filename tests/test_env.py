@@ -1,0 +1,108 @@
+"""The batched training env: sizes, latency, both stepping paths, divergence, resets."""
+
+import numpy as np
+import pytest
+import torch
+
+from hiercontrol.policies import OBS_DIM
+from hiercontrol.training.config import EnvConfig
+from hiercontrol.training.env import HierEnv
+
+
+def small_env(seed: int = 0, **kw) -> HierEnv:
+    cfg = EnvConfig(num_envs=kw.pop("num_envs", 4), nthread=kw.pop("nthread", 2), **kw)
+    return HierEnv(cfg, seed=seed)
+
+
+@pytest.fixture(scope="module")
+def env():
+    return small_env()
+
+
+def test_observation_and_action_sizes(env):
+    obs = env.get_observations()
+    assert obs["policy"].shape == (4, OBS_DIM)
+    assert obs["critic"].shape[0] == 4 and obs["critic"].shape[1] > OBS_DIM
+    assert env.num_actions == 72
+    assert small_env(law="fixed-pd", num_envs=2).num_actions == 12
+
+
+def test_step_contract(env):
+    obs, rew, dones, extras = env.step(torch.zeros(4, 72))
+    assert obs["policy"].dtype == torch.float32 and torch.isfinite(obs["policy"]).all()
+    assert rew.shape == (4,) and dones.shape == (4,) and dones.dtype == torch.bool
+    assert extras["time_outs"].shape == (4,)
+    assert {"Reward/lin", "Reward/torq", "Env/diverged_total"} <= set(extras["log"])
+    assert (env.episode_length_buf >= 1).all() or dones.any()
+
+
+@pytest.mark.parametrize("latency_ms", [20, 7, 0])
+def test_latency_action_shows_in_torques_exactly_later(latency_ms):
+    """Two identical envs; env 1 gets +0.5 feed-forward (7.5 Nm) in step 1. Torques agree
+    exactly until the action's parameters act, then differ by 7.5 Nm at that very substep."""
+    a = torch.zeros(2, 72)
+    a[1, 24:36] = 0.5
+    a[1, 60:72] = 0.5
+    e2 = small_env(
+        num_envs=2,
+        latency_ms=latency_ms,
+        seed=1,
+        randomization={"enabled": False},
+        terrain={"kinds": ["flat"]},
+    )
+    e2.sim.state[1] = e2.sim.state[0]
+    e2.curriculum.v_cmd[:] = e2.curriculum.v_cmd[0]
+    r1 = e2.window.run(a.numpy().astype(float), e2.t.copy(), e2.command())
+    e2.t += 0.02
+    r2 = e2.window.run(np.zeros((2, 72)), e2.t.copy(), e2.command())
+    tau = np.concatenate([r1.tau, r2.tau], axis=1)  # (2, 40, 12)
+    diff = tau[1] - tau[0]
+    first = latency_ms  # substep index where the new parameters act
+    assert np.all(diff[:first] == 0.0)
+    assert np.allclose(diff[first], 7.5)
+
+
+def test_affine_and_generic_paths_agree():
+    a, b = small_env(num_envs=2, seed=3), small_env(num_envs=2, seed=3)
+    b.window.force_generic = True
+    gen = torch.Generator().manual_seed(0)
+    for _ in range(3):
+        act = 0.5 * (2 * torch.rand(2, 72, generator=gen) - 1)
+        a.step(act)
+        b.step(act)
+    assert np.allclose(a.sim.state, b.sim.state, atol=1e-9)
+
+
+def test_diverged_env_is_reset_and_counted():
+    e = small_env(num_envs=2)
+    e.sim.state[0, e.sim.qvel] = np.nan
+    obs, rew, dones, extras = e.step(torch.zeros(2, 72))
+    assert dones[0] and not extras["time_outs"][0]
+    assert extras["log"]["Env/diverged_total"] == 1.0
+    assert torch.isfinite(obs["policy"]).all() and torch.isfinite(rew).all()
+    assert np.isfinite(e.sim.state).all()
+
+
+def test_time_out_sets_time_outs():
+    e = small_env(num_envs=2, episode_length_s=0.04)
+    e.step(torch.zeros(2, 72))
+    obs, rew, dones, extras = e.step(torch.zeros(2, 72))
+    assert dones.all() and extras["time_outs"].all()
+    assert (e.episode_length_buf == 0).all()
+
+
+def test_same_seed_same_steps():
+    a, b = small_env(num_envs=2, seed=5), small_env(num_envs=2, seed=5)
+    for _ in range(2):
+        ra = a.step(torch.full((2, 72), 0.1))
+        rb = b.step(torch.full((2, 72), 0.1))
+    assert torch.equal(ra[0]["policy"], rb[0]["policy"]) and torch.equal(ra[1], rb[1])
+
+
+def test_bad_env_config_names_the_key():
+    from pydantic import ValidationError
+
+    with pytest.raises(ValidationError, match="latency_ms"):
+        EnvConfig(latency_ms=25)
+    with pytest.raises(ValidationError, match="num_env"):
+        EnvConfig(num_env=3)

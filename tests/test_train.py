@@ -1,0 +1,124 @@
+"""Training: smoke run, determinism, resume (also after SIGKILL), config validation."""
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+from pydantic import ValidationError
+
+from hiercontrol.training import checkpoint
+from hiercontrol.training.config import TrainConfig
+from hiercontrol.training.train import train
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def tiny(**over) -> TrainConfig:
+    data = {
+        "name": "tiny",
+        "env": {"num_envs": 8, "nthread": 2},
+        "runner": {"iterations": 2, "num_steps_per_env": 4, "save_interval": 1},
+        "ppo": {"num_mini_batches": 2, "num_learning_epochs": 1},
+    }
+    for k, v in over.items():
+        data.setdefault(k, {}).update(v) if isinstance(v, dict) else data.__setitem__(k, v)
+    return TrainConfig.model_validate(data)
+
+
+def read_rows(run: Path) -> list[dict]:
+    with (run / "metrics.csv").open() as f:
+        return list(csv.DictReader(f))
+
+
+def test_two_iteration_smoke_run(tmp_path):
+    row = train(tiny(), tmp_path, progress=False)
+    assert row["iteration"] == 1
+    rows = read_rows(tmp_path)
+    assert [int(r["iteration"]) for r in rows] == [0, 1]
+    assert (tmp_path / "config.yaml").exists() and list((tmp_path / "tb").iterdir())
+    ckpt = checkpoint.load(tmp_path / "checkpoint.pt")
+    assert ckpt["iter"] == 1 and ckpt["config"]["env"]["num_envs"] == 8
+    assert TrainConfig.from_yaml(tmp_path / "config.yaml") == tiny()
+
+
+def test_same_seed_same_first_iterations(tmp_path):
+    a = train(tiny(), tmp_path / "a", progress=False)
+    b = train(tiny(), tmp_path / "b", progress=False)
+    ka = checkpoint.load(tmp_path / "a" / "checkpoint.pt")["actor_state_dict"]
+    kb = checkpoint.load(tmp_path / "b" / "checkpoint.pt")["actor_state_dict"]
+    assert a["mean_reward"] == b["mean_reward"]
+    assert all(torch.equal(ka[k], kb[k]) for k in ka)
+
+
+def test_resume_continues_iterations_and_curriculum(tmp_path):
+    train(tiny(), tmp_path, progress=False)
+    before = checkpoint.load(tmp_path / "checkpoint.pt")
+    train(tiny(runner={"iterations": 1}), tmp_path, resume=tmp_path / "checkpoint.pt",
+          progress=False)  # fmt: skip
+    after = checkpoint.load(tmp_path / "checkpoint.pt")
+    assert after["iter"] == before["iter"] + 1
+    assert [int(r["iteration"]) for r in read_rows(tmp_path)] == [0, 1, 2]
+    assert "optimizer_state_dict" in after and after["curriculum"]["n_env"] == 8
+
+
+def test_checkpoint_that_does_not_fit_says_why(tmp_path):
+    train(tiny(), tmp_path, progress=False)
+    with pytest.raises(ValueError, match="env.law='variable-impedance'"):
+        train(tiny(env={"law": "fixed-pd"}), tmp_path / "b", resume=tmp_path / "checkpoint.pt",
+              progress=False)  # fmt: skip
+
+
+def test_sigkill_loses_at_most_one_save_interval(tmp_path):
+    cfg = tiny(runner={"iterations": 200, "save_interval": 1})
+    cfg.to_yaml(tmp_path / "cfg.yaml")
+    run = tmp_path / "run"
+    cmd = [sys.executable, "-m", "hiercontrol.cli", "train", "--config", str(tmp_path / "cfg.yaml"),
+           "--run-dir", str(run), "--no-progress"]  # fmt: skip
+    env = {**os.environ, "GIT_PYTHON_REFRESH": "quiet"}
+    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)  # fmt: skip
+    ckpt_path = run / "checkpoint.pt"
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        if ckpt_path.exists() and checkpoint.load(ckpt_path)["iter"] >= 2:
+            break
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    done = len(read_rows(run))  # iterations that finished before the kill
+    saved = checkpoint.load(ckpt_path)["iter"]  # the file is whole: atomic writes
+    assert done - 1 - saved <= cfg.runner.save_interval
+    resume = [*cmd, "--resume", str(ckpt_path), "--iterations", "1"]
+    rc = subprocess.run(resume, cwd=ROOT, env=env, capture_output=True).returncode
+    assert rc == 0
+    assert checkpoint.load(ckpt_path)["iter"] == saved + 1
+
+
+def test_bad_config_names_the_key(tmp_path):
+    p = tmp_path / "bad.yaml"
+    p.write_text("env:\n  num_envs: 8\n  lattency_ms: 20\n")
+    with pytest.raises(ValidationError, match="lattency_ms"):
+        TrainConfig.from_yaml(p)
+    with pytest.raises(ValidationError, match="gamma"):
+        TrainConfig.model_validate({"ppo": {"gamma": 1.5}})
+
+
+@pytest.mark.parametrize("name", ["a1_vi_lat20", "a1_vi_lat0", "a1_pd_lat20", "a1_pd_lat0"])
+def test_presets_load(name):
+    cfg = TrainConfig.from_yaml(ROOT / "configs" / f"{name}.yaml")
+    assert cfg.name == name and cfg.env.num_envs == 1024
+
+
+@pytest.mark.slow
+def test_mean_reward_rises(tmp_path):
+    cfg = tiny(env={"num_envs": 64}, runner={"iterations": 40, "num_steps_per_env": 24,
+                                             "save_interval": 40})  # fmt: skip
+    train(cfg, tmp_path, progress=False)
+    rewards = [float(r["mean_reward"]) for r in read_rows(tmp_path)]
+    assert sum(rewards[-5:]) / 5 > sum(rewards[:5]) / 5 + 0.1
