@@ -170,11 +170,37 @@ def _train(args) -> int:
     return _emit({"run_dir": run_dir, **row}, True)
 
 
+def _add_curriculum(sub) -> None:
+    p = sub.add_parser("curriculum", help="the curriculum state of a checkpoint (Fig. 5)")
+    p.add_argument("checkpoint", help="a training checkpoint.pt")
+    p.add_argument("--plot", metavar="FILE.png", help="draw Fig. 5")
+    p.add_argument("--json", action="store_true")
+
+
+def _curriculum(args) -> int:
+    import numpy as np
+
+    from hiercontrol.training import checkpoint
+    from hiercontrol.training.curriculum import Curriculum, CurriculumConfig
+
+    ckpt = checkpoint.load(args.checkpoint)
+    state = ckpt["curriculum"]
+    cur = Curriculum(state["n_env"], CurriculumConfig(**ckpt["config"]["env"]["curriculum"]),
+                     np.random.default_rng(0))  # fmt: skip
+    cur.load_state_dict(state)
+    out = {"iteration": ckpt["iter"], "n_env": state["n_env"], **cur.stats()}
+    if args.plot:
+        cur.plot(args.plot)
+        out["plot"] = args.plot
+    return _emit(out, args.json)
+
+
 COMMANDS = {
     "run": (_add_run, _run),
     "reference": (_add_reference, _reference),
     "bench": (_add_bench, _bench),
     "train": (_add_train, _train),
+    "curriculum": (_add_curriculum, _curriculum),
 }
 
 

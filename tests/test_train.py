@@ -122,3 +122,29 @@ def test_mean_reward_rises(tmp_path):
     train(cfg, tmp_path, progress=False)
     rewards = [float(r["mean_reward"]) for r in read_rows(tmp_path)]
     assert sum(rewards[-5:]) / 5 > sum(rewards[:5]) / 5 + 0.1
+
+
+def test_curriculum_command_plots_fig5(tmp_path, capsys):
+    import json
+
+    from hiercontrol.cli import main
+
+    train(tiny(runner={"iterations": 1}), tmp_path, progress=False)
+    capsys.readouterr()  # the runner prints its models
+    png = tmp_path / "fig5.png"
+    assert main(["curriculum", str(tmp_path / "checkpoint.pt"), "--plot", str(png), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["n_env"] == 8 and png.stat().st_size > 5000
+
+
+def test_bench_env_prints_its_figures(capsys):
+    import json
+
+    from hiercontrol.cli import main
+
+    assert main(["bench", "env", "--num-envs", "4", "--windows", "2", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    for key in ("env_steps_per_s", "physics_steps_per_s", "raw_physics_steps_per_s",
+                "naive_physics_steps_per_s", "ratio", "rss_mib"):  # fmt: skip
+        assert out[key] > 0
+    assert out["physics_steps_per_s"] == pytest.approx(20 * out["env_steps_per_s"], rel=1e-3)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import os
 import time
 from pathlib import Path
 
@@ -54,7 +55,7 @@ def train(
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(cfg.seed)
-    torch.set_num_threads(1)  # the rollout threads own the cores
+    torch.set_num_threads(os.cpu_count() or 1)  # rollout and update alternate: no contention
     env = HierEnv(cfg.env, seed=cfg.seed)
     runner = OnPolicyRunner(env, cfg.rsl_rl(), log_dir=None, device="cpu")
     alg = runner.alg
