@@ -148,3 +148,24 @@ def test_bench_env_prints_its_figures(capsys):
                 "naive_physics_steps_per_s", "ratio", "rss_mib"):  # fmt: skip
         assert out[key] > 0
     assert out["physics_steps_per_s"] == pytest.approx(20 * out["env_steps_per_s"], rel=1e-3)
+
+
+def test_ctrl_c_saves_a_checkpoint(tmp_path):
+    cfg = tiny(runner={"iterations": 200, "save_interval": 1000})
+    cfg.to_yaml(tmp_path / "cfg.yaml")
+    run = tmp_path / "run"
+    cmd = [sys.executable, "-m", "hiercontrol.cli", "train", "--config", str(tmp_path / "cfg.yaml"),
+           "--run-dir", str(run), "--no-progress"]  # fmt: skip
+    env = {**os.environ, "GIT_PYTHON_REFRESH": "quiet"}
+    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)  # fmt: skip
+    deadline = time.time() + 120
+    while (
+        time.time() < deadline and len(read_rows(run) if (run / "metrics.csv").exists() else []) < 2
+    ):
+        time.sleep(0.2)
+    assert not (run / "checkpoint.pt").exists()  # save_interval not reached yet
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=60) == 130
+    saved = checkpoint.load(run / "checkpoint.pt")["iter"]
+    assert saved == len(read_rows(run)) - 1  # the last finished iteration, nothing lost

@@ -93,7 +93,7 @@ def train(
 
     n_steps = cfg.runner.num_steps_per_env
     sim_per_it = n_steps * env.num_envs * 0.02
-    wall0, row, it = time.perf_counter(), {}, start - 1
+    wall0, row, done = time.perf_counter(), {}, start - 1  # done: last finished iteration
     obs = env.get_observations()
     alg.train_mode()
     bar = tqdm(range(start, start + cfg.runner.iterations), disable=not progress, unit="it")
@@ -125,17 +125,18 @@ def train(
                 v=f"{row['mean_forward_velocity']:.2f}", cmd=f"{row['curriculum_v_cmd']:.2f}",
                 h=f"{row['curriculum_h']:.3f}",
             )  # fmt: skip
+            done = it
             if (it + 1 - start) % cfg.runner.save_interval == 0:
                 save(it)
     except KeyboardInterrupt:
-        if it >= start:
-            save(it)
+        if done >= start:
+            save(done)  # the interrupted iteration did not finish: it is not in the checkpoint
         raise
     finally:
         csv_file.close()
         writer.close()
-    if it >= start:
-        save(it)
+    if done >= start:
+        save(done)
     return row
 
 
