@@ -106,3 +106,18 @@ def test_bad_env_config_names_the_key():
         EnvConfig(latency_ms=25)
     with pytest.raises(ValidationError, match="num_env"):
         EnvConfig(num_env=3)
+
+
+def test_flat_terrain_uses_the_plane():
+    e = small_env(num_envs=2, terrain={"kinds": ["uneven"]})
+    e.terrain.regenerate(np.array([0, 1]), np.array([0.0, 0.05]), e.rng)
+    flat, rough = e.sim.models
+    tid, fid = flat.geom("terrain").id, flat.geom("floor").id
+    assert flat.geom_contype[tid] == 0 and flat.geom_pos[fid, 2] == 0.0
+    assert rough.geom_contype[tid] == 1 and rough.geom_pos[fid, 2] < 0.0
+    e.reset_all()
+    for _ in range(5):
+        _, _, dones, _ = e.step(torch.zeros(2, 72))
+    # the robot stands on the plane at the same height as on a flat heightfield would give
+    h = e.sim.state[0, 3] - e.terrain.height(np.array([0]), e.sim.state[:1, 1], e.sim.state[:1, 2])
+    assert 0.2 < h[0] < 0.35

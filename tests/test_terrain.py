@@ -235,7 +235,7 @@ def test_mujoco_surface_matches_terrain_height(kind, rng):
     m = height_map(kind, H, CFG, rng)
     write_terrain(model, m)
     assert (model.hfield_data.shape, model.hfield_size.shape) == sizes
-    assert model.hfield_size[0, 2] == pytest.approx(m.max())
+    assert model.hfield_size[0, 2] == pytest.approx(CFG.max_elevation)  # never shrunk
     x = rng.uniform(-CFG.margin, CFG.length + CFG.margin, 150)
     y = rng.uniform(CFG.y0, -CFG.y0, 150)
     np.testing.assert_allclose(ray_heights(model, x, y), terrain_height(m, CFG, x, y), atol=1e-5)
@@ -244,13 +244,27 @@ def test_mujoco_surface_matches_terrain_height(kind, rng):
 def test_write_terrain_checks():
     model = bare_model()
     write_terrain(model, height_map("flat", H, CFG))
-    assert model.hfield_size[0, 2] == pytest.approx(1e-3) and not model.hfield_data.any()
+    assert model.hfield_size[0, 2] == pytest.approx(CFG.max_elevation)
+    assert not model.hfield_data.any()
     with pytest.raises(ValueError, match="shape"):
         write_terrain(model, np.zeros((3, 3)))
     with pytest.raises(ValueError, match="max_elevation"):
         write_terrain(model, np.full((CFG.nrow, CFG.ncol), CFG.max_elevation + 0.5))
     with pytest.raises(ValueError, match="max_height"):
         write_terrain(model, np.full((CFG.nrow, CFG.ncol), 0.2), max_height=0.1)
+
+
+def test_a_flat_map_then_mj_setconst_does_not_shrink_later_terrain(rng):
+    """Regression: randomisation calls mj_setConst, which recomputes the hfield's bounding box
+    from the current elevation; a flat map must not leave a 1 mm box behind."""
+    model = bare_model()
+    write_terrain(model, height_map("flat", 0.0, CFG))
+    mujoco.mj_setConst(model, mujoco.MjData(model))
+    m = height_map("obstacles", 0.06, CFG, rng)
+    write_terrain(model, m)
+    x = rng.uniform(0, CFG.length, 100)
+    y = rng.uniform(-0.5, 0.5, 100)
+    np.testing.assert_allclose(ray_heights(model, x, y), terrain_height(m, CFG, x, y), atol=1e-5)
 
 
 def test_floor_moves_below_the_terrain(a1):

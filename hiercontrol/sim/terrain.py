@@ -23,7 +23,6 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 TerrainKind = Literal["flat", "stairs", "lateral_stairs", "uneven", "obstacles"]
 KINDS: tuple[str, ...] = get_args(TerrainKind)
-MIN_ELEVATION = 1e-3  # MuJoCo needs a positive hfield elevation, even for flat ground
 _EPS = 1e-9  # keeps samples that fall exactly on a step edge on a fixed side
 
 
@@ -267,10 +266,11 @@ def write_terrain(
 ) -> None:
     """Write ``heights`` (nrow, ncol), m, into ``model``'s "terrain" hfield in place.
 
-    MuJoCo stores data in [0, 1] times the elevation ``hfield_size[2]``; the elevation is set to
-    ``max_height`` (default: the map's maximum, at least 1e-3 m). It may not exceed the
-    elevation the model was compiled with (``TerrainConfig.max_elevation``): contact bounding
-    boxes are not recomputed. Array sizes never change, so models stay rollout-compatible.
+    MuJoCo stores data in [0, 1] times the elevation ``hfield_size[2]``. The elevation stays the
+    compiled one (``TerrainConfig.max_elevation``) unless ``max_height`` (not above it) is
+    given: contact bounding boxes come from it, and ``mj_setConst`` (domain randomisation)
+    recomputes them from the current value, so shrinking it for one flat map would make every
+    later, higher map fall through. Array sizes never change, so models stay rollout-compatible.
     A viewer must re-upload the hfield (``mjr_uploadHField``) to show the change.
     """
     hid, gid = model.hfield("terrain").id, model.geom("terrain").id
@@ -281,10 +281,11 @@ def write_terrain(
     if not np.isfinite(heights).all() or heights.min() < 0:
         raise ValueError("heights must be finite and >= 0")
     top = float(heights.max())
-    elev = max(top, MIN_ELEVATION) if max_height is None else float(max_height)
-    if top > elev * (1 + 1e-9):
-        raise ValueError(f"heights reach {top} m, above max_height={elev}")
     compiled = float(model.geom_aabb[gid, 2] + model.geom_aabb[gid, 5])  # aabb top = elevation
+    elev = compiled if max_height is None else float(max_height)
+    if top > elev * (1 + 1e-9):
+        what = "the compiled TerrainConfig.max_elevation" if max_height is None else "max_height"
+        raise ValueError(f"heights reach {top} m, above the elevation {elev} m ({what})")
     if elev > compiled * (1 + 1e-9):
         raise ValueError(
             f"elevation {elev} m exceeds the compiled {compiled} m (TerrainConfig.max_elevation)"

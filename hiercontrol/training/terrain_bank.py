@@ -25,13 +25,22 @@ class TerrainBank:
         self.sim, self.cfg = sim, cfg
         self.kind = [cfg.kinds[j % len(cfg.kinds)] for j in range(num_envs)]
         self.maps = np.zeros((num_envs, cfg.nrow, cfg.ncol), dtype=np.float32)
+        m = sim.nominal
+        self._terrain, self._floor = m.geom("terrain").id, m.geom("floor").id
+        self.floor_z = float(m.geom_pos[self._floor, 2])
 
     def regenerate(self, ids: np.ndarray, heights: np.ndarray, rng: np.random.Generator) -> None:
         """New maps for envs ``ids`` at difficulties ``heights`` (m), written into their models."""
         for i, h in zip(ids, heights, strict=True):
             hm = height_map(self.kind[i], float(h), self.cfg, rng)
-            write_terrain(self.sim.models[i], hm)
+            model = self.sim.models[i]
+            write_terrain(model, hm)
             self.maps[i] = hm
+            # A flat map is the floor plane raised to 0: one contact per foot instead of the
+            # heightfield's 2-4, about half the cost of a physics step.
+            rough = int(hm.any())
+            model.geom_contype[self._terrain] = model.geom_conaffinity[self._terrain] = rough
+            model.geom_pos[self._floor, 2] = self.floor_z if rough else 0.0
 
     def height(self, ids: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Terrain height (n,) under world points (x, y) of envs ``ids`` (MuJoCo's surface)."""
