@@ -148,3 +148,23 @@ def test_needs_bodies_and_ground(world):
     model, bodies, _ = world
     with pytest.raises(ValueError, match="ground geom"):
         Randomizer(model, bodies, [])
+
+
+def test_ground_friction_acts_in_contacts(a1):
+    """The ground's (randomised) friction must be the contact's, not the robot geoms' 1.0."""
+    import mujoco
+
+    from hiercontrol.sim.terrain import TerrainConfig, add_terrain
+
+    spec = a1.mj_spec()
+    add_terrain(spec, TerrainConfig())
+    m = spec.compile()
+    for g in ("floor", "terrain"):
+        m.geom_friction[m.geom(g).id, 0] = 0.3
+    d = mujoco.MjData(m)
+    d.qpos[2] = 0.31
+    d.qpos[7:] = np.tile([0.0, 0.8, -1.6], 4)
+    for _ in range(50):
+        mujoco.mj_step(m, d)
+    assert d.ncon > 0
+    assert np.allclose([d.contact[i].friction[0] for i in range(d.ncon)], 0.3)

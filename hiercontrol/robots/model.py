@@ -213,6 +213,10 @@ def build_mj_spec(robot: Robot) -> mujoco.MjSpec:
         name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05], contype=1, conaffinity=1
     )
     floor.friction = [0.6, 0.005, 0.0001]
+    # MuJoCo takes the larger friction of two geoms of equal priority; the robot's geoms keep
+    # the default 1.0, so without priority the ground's friction (and its randomisation) would
+    # never act.
+    floor.priority = 1
     spec.worldbody.add_light(pos=[0, 0, 3], dir=[0, 0, -1])
 
     for i, jname in enumerate(robot.joint_names):

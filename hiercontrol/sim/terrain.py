@@ -257,6 +257,7 @@ def add_terrain(spec: mujoco.MjSpec, cfg: TerrainConfig) -> None:
         contype=1,
         conaffinity=1,
         friction=friction,
+        priority=1,  # the ground's friction wins over the robot geoms' default 1.0
         rgba=list(cfg.rgba),
     )
 

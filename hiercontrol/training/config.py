@@ -106,7 +106,12 @@ class TrainConfig(_Strict):
             "algorithm": {"class_name": "PPO", **ppo},
             "actor": {
                 **model,
-                "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": init_std},
+                # log-parameterised std: a scalar std can be driven negative and crash sampling
+                "distribution_cfg": {
+                    "class_name": "GaussianDistribution",
+                    "init_std": init_std,
+                    "std_type": "log",
+                },
             },
             "critic": model,
             "check_for_nan": True,

@@ -91,7 +91,8 @@ class HierEnv(VecEnv):
         done = terminated | time_out
         rew = np.where(diverged, 0.0, rew)
 
-        log = {f"Reward/{k}": float(v.mean()) for k, v in terms.items()}
+        ok = ~diverged  # a diverged env's values are garbage: keep them out of the logs
+        log = {f"Reward/{k}": float(v[ok].mean()) if ok.any() else 0.0 for k, v in terms.items()}
         done_ids = np.flatnonzero(done)
         if len(done_ids):
             ep_len = self.episode_length_buf.numpy()[done_ids].astype(float)
@@ -103,7 +104,7 @@ class HierEnv(VecEnv):
             self._reset(done_ids)
         self.diverged_total += int(diverged.sum())
         log["Env/diverged_total"] = float(self.diverged_total)
-        log["Env/forward_velocity"] = float(inputs.v_xy[:, 0].mean())
+        log["Env/forward_velocity"] = float(inputs.v_xy[ok, 0].mean()) if ok.any() else 0.0
         for k, v in self.curriculum.stats().items():
             log[f"Curriculum/{k}"] = float(v)
         self._obs = self._observe()

@@ -74,6 +74,13 @@ def train(
     writer = SummaryWriter(str(run_dir / "tb"))
     csv_path = run_dir / "metrics.csv"
     new_csv = not csv_path.exists() or resume is None
+    if not new_csv:  # rows written after the checkpoint (e.g. before a SIGKILL) are redone
+        with csv_path.open() as f:
+            kept = [r for r in csv.DictReader(f) if int(r["iteration"]) < start]
+        with csv_path.open("w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=METRICS)
+            w.writeheader()
+            w.writerows(kept)
     csv_file = csv_path.open("w" if new_csv else "a", newline="")
     rows = csv.DictWriter(csv_file, fieldnames=METRICS)
     if new_csv:
@@ -94,6 +101,8 @@ def train(
     n_steps = cfg.runner.num_steps_per_env
     sim_per_it = n_steps * env.num_envs * 0.02
     wall0, row, done = time.perf_counter(), {}, start - 1  # done: last finished iteration
+    if resume is None:  # spread episode ends (rsl-rl's init_at_random_ep_len)
+        env.episode_length_buf[:] = torch.randint(0, env.max_episode_length, (env.num_envs,))
     obs = env.get_observations()
     alg.train_mode()
     bar = tqdm(range(start, start + cfg.runner.iterations), disable=not progress, unit="it")
