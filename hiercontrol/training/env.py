@@ -63,6 +63,7 @@ class HierEnv(VecEnv):
         self.episode_length_buf = torch.zeros(n, dtype=torch.long)
         self.t = np.zeros(n)  # seconds since the env's reset (reference phase)
         self.distance = np.zeros(n)  # forward distance this episode (wrap-aware)
+        self.ep_return = np.zeros(n)  # sum of rewards this episode
         self.diverged_total = 0
         self._reset(np.arange(n))
         self._obs = self._observe()
@@ -90,6 +91,7 @@ class HierEnv(VecEnv):
         time_out = self.episode_length_buf.numpy() >= self.max_episode_length
         done = terminated | time_out
         rew = np.where(diverged, 0.0, rew)
+        self.ep_return += rew
 
         ok = ~diverged  # a diverged env's values are garbage: keep them out of the logs
         log = {f"Reward/{k}": float(v[ok].mean()) if ok.any() else 0.0 for k, v in terms.items()}
@@ -98,6 +100,7 @@ class HierEnv(VecEnv):
             ep_len = self.episode_length_buf.numpy()[done_ids].astype(float)
             v_mean = self.distance[done_ids] / np.maximum(self.t[done_ids], 1e-9)
             log["Episode/forward_velocity"] = float(v_mean.mean())
+            log["Episode/return"] = float(self.ep_return[done_ids].mean())
             log["Episode/length_s"] = float(ep_len.mean() * N_SIM * self.sim.dt)
             log["Episode/fell_share"] = float(fell[done_ids].mean())
             self.curriculum.update(done_ids, ep_len, self.max_episode_length, v_mean, self.rng)
@@ -139,6 +142,7 @@ class HierEnv(VecEnv):
             self.randomizer.apply(self.sim.models[i], new, k)
         self.t[ids] = 0.0
         self.distance[ids] = 0.0
+        self.ep_return[ids] = 0.0
         self.episode_length_buf[torch.as_tensor(ids)] = 0
         ref0 = self.reference.query(np.zeros(len(ids)), self.command().index(ids))
         noise = self.cfg.init_joint_noise

@@ -19,6 +19,7 @@ from hiercontrol.training.env import HierEnv
 
 METRICS = (
     "iteration", "env_steps", "sim_seconds", "wall_seconds", "steps_per_s", "mean_reward",
+    "episode_return", "episode_length_s",
     "mean_forward_velocity", "episode_forward_velocity", "curriculum_v_cmd", "curriculum_h",
     "fell_share", "diverged_total", "value_loss", "surrogate_loss", "action_std", "learning_rate",
 )  # fmt: skip
@@ -130,7 +131,8 @@ def train(
             for k in logs[-1]:
                 writer.add_scalar(k, float(np.mean([lg[k] for lg in logs if k in lg])), it)
             bar.set_postfix(
-                sps=f"{row['steps_per_s']:.0f}", rew=f"{row['mean_reward']:.2f}",
+                sps=f"{row['steps_per_s']:.0f}", ret=f"{row['episode_return']:.1f}",
+                len=f"{row['episode_length_s']:.2f}s",
                 v=f"{row['mean_forward_velocity']:.2f}", cmd=f"{row['curriculum_v_cmd']:.2f}",
                 h=f"{row['curriculum_h']:.3f}",
             )  # fmt: skip
@@ -161,6 +163,8 @@ def _metrics(it, start, sim_per_it, steps, dt, wall0, logs, rewards, loss, alg) 
         "wall_seconds": round(time.perf_counter() - wall0, 3),
         "steps_per_s": round(steps / dt, 1),
         "mean_reward": round(float(np.mean(rewards)), 5),
+        "episode_return": round(mean("Episode/return"), 4),
+        "episode_length_s": round(mean("Episode/length_s"), 4),
         "mean_forward_velocity": round(mean("Env/forward_velocity"), 4),
         "episode_forward_velocity": round(mean("Episode/forward_velocity"), 4),
         "curriculum_v_cmd": round(mean("Curriculum/v_cmd_mean"), 4),
