@@ -1,7 +1,7 @@
 """Reproduce the numbers of docs/results.md (core library): standing, open-loop trot, reference,
 speed. Each row is the `hiercontrol` command shown beside it.
 
-    .venv/bin/python examples/core_results.py > /tmp/core_results.md
+    .venv/bin/python examples/core_results.py [--no-bench] > /tmp/core_results.md
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ def table(header: list[str], rows: list[list]) -> str:
     return "\n".join(lines)
 
 
-def main_() -> None:
+def main_(bench: bool = True) -> None:
     rows = []
     for cmd in RUNS:
         r = call(cmd)
@@ -87,6 +87,8 @@ def main_() -> None:
         )
     print(table(["command", "max joint velocity rad/s", "max foot raise m", "IK error m"], rows))
     print()
+    if not bench:
+        return
     rows = []
     keys = [
         "tick_median_us",
@@ -106,4 +108,6 @@ def main_() -> None:
 
 
 if __name__ == "__main__":
-    main_()
+    import sys
+
+    main_(bench="--no-bench" not in sys.argv)
