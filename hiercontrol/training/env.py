@@ -97,7 +97,8 @@ class HierEnv(VecEnv):
         log = {f"Reward/{k}": float(v[ok].mean()) if ok.any() else 0.0 for k, v in terms.items()}
         done_ids = np.flatnonzero(done)
         if len(done_ids):
-            ep_len = self.episode_length_buf.numpy()[done_ids].astype(float)
+            # the true length: the step counter may start at a random value (spread time-outs)
+            ep_len = self.t[done_ids] / (N_SIM * self.sim.dt)
             v_mean = self.distance[done_ids] / np.maximum(self.t[done_ids], 1e-9)
             log["Episode/forward_velocity"] = float(v_mean.mean())
             log["Episode/return"] = float(self.ep_return[done_ids].mean())
