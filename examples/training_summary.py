@@ -1,0 +1,43 @@
+"""Summarise a training run from its metrics.csv (the numbers quoted in docs/training.md).
+
+.venv/bin/python examples/training_summary.py trained/a1_vi_lat20/metrics.csv
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import sys
+
+
+def summary(path: str, last: int = 10) -> dict:
+    with open(path) as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        raise SystemExit(f"{path}: no rows")
+    tail = rows[-last:]
+
+    def mean(key: str) -> float:
+        vals = [float(r[key]) for r in tail if r[key] not in ("", "nan")]
+        return round(sum(vals) / len(vals), 4) if vals else float("nan")
+
+    end = rows[-1]
+    return {
+        "iterations": int(end["iteration"]) + 1,
+        "env_steps": int(end["env_steps"]),
+        "simulated_days": round(float(end["sim_seconds"]) / 86400, 3),
+        "wall_hours_this_session": round(float(end["wall_seconds"]) / 3600, 3),
+        f"last{last}_episode_return": mean("episode_return"),
+        f"last{last}_episode_length_s": mean("episode_length_s"),
+        f"last{last}_mean_forward_velocity": mean("mean_forward_velocity"),
+        f"last{last}_episode_forward_velocity": mean("episode_forward_velocity"),
+        f"last{last}_curriculum_v_cmd": mean("curriculum_v_cmd"),
+        f"last{last}_curriculum_h": mean("curriculum_h"),
+        "first_episode_return": float(rows[min(2, len(rows) - 1)]["episode_return"]),
+    }
+
+
+if __name__ == "__main__":
+    print(
+        json.dumps(summary(sys.argv[1] if len(sys.argv) > 1 else "trained/a1_vi_lat20/metrics.csv"))
+    )
