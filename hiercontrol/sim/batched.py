@@ -74,6 +74,11 @@ class BatchedSim:
         """
         ids = np.arange(self.num_envs) if env_ids is None else env_ids
         models = self.models if env_ids is None else [self.models[i] for i in ids]
+        control = np.ascontiguousarray(control, dtype=np.float64)
+        if control.shape[0] != len(ids) or control.shape[2] != self.nominal.nu:
+            raise ValueError(
+                f"control must be ({len(ids)}, S, {self.nominal.nu}), got {control.shape}"
+            )
         states, sens = self._rollout.rollout(
             models, self.datas, self.state[ids], control, control_spec=mujoco.mjtState.mjSTATE_CTRL
         )

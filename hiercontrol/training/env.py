@@ -106,12 +106,13 @@ class HierEnv(VecEnv):
             log["Episode/fell_share"] = float(fell[done_ids].mean())
             self.curriculum.update(done_ids, ep_len, self.max_episode_length, v_mean, self.rng)
             self._reset(done_ids)
+            state = ref_now = None  # the reset envs changed: observe afresh
         self.diverged_total += int(diverged.sum())
         log["Env/diverged_total"] = float(self.diverged_total)
         log["Env/forward_velocity"] = float(inputs.v_xy[ok, 0].mean()) if ok.any() else 0.0
         for k, v in self.curriculum.stats().items():
             log[f"Curriculum/{k}"] = float(v)
-        self._obs = self._observe()
+        self._obs = self._observe(state, ref_now)
         extras = {"time_outs": torch.as_tensor(time_out & ~terminated), "log": log}
         return (
             self._obs,
@@ -208,9 +209,9 @@ class HierEnv(VecEnv):
             qd_soft=self.soft[2],
         )
 
-    def _observe(self) -> TensorDict:
-        state = self._robot_state()
-        ref = self.reference.query(self.t, self.command())
+    def _observe(self, state: RobotState | None = None, ref=None) -> TensorDict:
+        if state is None or ref is None:
+            state, ref = self._robot_state(), self.reference.query(self.t, self.command())
         obs = build_observation(state, ref, self.command(), *self.reference.gait)
         ids = np.arange(self.num_envs)
         terrain_h = self.terrain.height(ids, state.base_pos[:, 0], state.base_pos[:, 1])
