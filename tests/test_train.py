@@ -36,6 +36,18 @@ def read_rows(run: Path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
+def launch(tmp_path: Path, cfg: TrainConfig):
+    """``hiercontrol train`` in a subprocess: (run dir, command, environment, process)."""
+    cfg.to_yaml(tmp_path / "cfg.yaml")
+    run = tmp_path / "run"
+    cmd = [sys.executable, "-m", "hiercontrol.cli", "train", "--config", str(tmp_path / "cfg.yaml"),
+           "--run-dir", str(run), "--no-progress"]  # fmt: skip
+    env = {**os.environ, "GIT_PYTHON_REFRESH": "quiet"}
+    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)  # fmt: skip
+    return run, cmd, env, proc
+
+
 def test_two_iteration_smoke_run(tmp_path):
     row = train(tiny(), tmp_path, progress=False)
     assert row["iteration"] == 1
@@ -76,13 +88,7 @@ def test_checkpoint_that_does_not_fit_says_why(tmp_path):
 
 def test_sigkill_loses_at_most_one_save_interval(tmp_path):
     cfg = tiny(runner={"iterations": 200, "save_interval": 1})
-    cfg.to_yaml(tmp_path / "cfg.yaml")
-    run = tmp_path / "run"
-    cmd = [sys.executable, "-m", "hiercontrol.cli", "train", "--config", str(tmp_path / "cfg.yaml"),
-           "--run-dir", str(run), "--no-progress"]  # fmt: skip
-    env = {**os.environ, "GIT_PYTHON_REFRESH": "quiet"}
-    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)  # fmt: skip
+    run, cmd, env, proc = launch(tmp_path, cfg)
     ckpt_path = run / "checkpoint.pt"
     deadline = time.time() + 120
     while time.time() < deadline:
@@ -157,13 +163,7 @@ def test_bench_env_prints_its_figures(capsys):
 
 def test_ctrl_c_saves_a_checkpoint(tmp_path):
     cfg = tiny(runner={"iterations": 200, "save_interval": 1000})
-    cfg.to_yaml(tmp_path / "cfg.yaml")
-    run = tmp_path / "run"
-    cmd = [sys.executable, "-m", "hiercontrol.cli", "train", "--config", str(tmp_path / "cfg.yaml"),
-           "--run-dir", str(run), "--no-progress"]  # fmt: skip
-    env = {**os.environ, "GIT_PYTHON_REFRESH": "quiet"}
-    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)  # fmt: skip
+    run, cmd, env, proc = launch(tmp_path, cfg)
     deadline = time.time() + 120
     while (
         time.time() < deadline and len(read_rows(run) if (run / "metrics.csv").exists() else []) < 2
