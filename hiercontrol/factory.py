@@ -26,11 +26,44 @@ def make_reference(
     return TrotReference(robot, config)
 
 
-POLICIES = ("nominal", "baseline-gains")
+POLICIES = ("nominal", "baseline-gains", "default")
+
+#: the shipped default policy (variable impedance, 20 ms latency), in the source checkout
+DEFAULT_POLICY = Path(__file__).resolve().parents[1] / "trained" / "a1_vi_lat20" / "checkpoint.pt"
+
+
+def resolve_policy(name: str) -> str:
+    """``default`` is :data:`DEFAULT_POLICY`; other names pass through."""
+    if name != "default":
+        return name
+    if not DEFAULT_POLICY.is_file():
+        raise ValueError(
+            f"the default policy {DEFAULT_POLICY} is missing (a source checkout ships it)"
+        )
+    return str(DEFAULT_POLICY)
+
+
+def checkpoint_meta(path: str | Path) -> dict:
+    """What a training checkpoint was trained with: ``law``, ``latency_ms``, ``robot``,
+    ``reference`` (TrotConfig fields) and ``iteration``; empty for a plain rsl-rl checkpoint."""
+    import torch
+
+    ckpt = torch.load(path, map_location="cpu", weights_only=False)
+    env = (ckpt.get("config") or {}).get("env")
+    if not env:
+        return {}
+    return {
+        "law": env["law"],
+        "latency_ms": env["latency_ms"],
+        "robot": env["robot"],
+        "reference": env.get("reference", {}),
+        "iteration": ckpt.get("iter"),
+        "name": ckpt["config"].get("name"),
+    }
 
 
 def make_policy(name: str, law: JointLaw) -> Policy:
-    """``nominal`` (action 0), ``baseline-gains`` or the path of an rsl-rl checkpoint.
+    """``nominal`` (action 0), ``baseline-gains``, ``default`` or the path of a checkpoint.
 
     ``baseline-gains`` is the constant action that gives an eq. 3 law the fixed-PD baseline's
     gains (kp 28, kd 0.7); for the fixed-PD law itself it is the nominal policy.
@@ -44,7 +77,7 @@ def make_policy(name: str, law: JointLaw) -> Policy:
             raise ValueError(f"baseline-gains needs an eq. 3 law, not {type(law).__name__}")
         pd = FixedPD(law.torque_limits)
         return NominalPolicy(law.action_dim, action=gains_action(law.scaling, pd.kp, pd.kd))
-    path = Path(name)
+    path = Path(resolve_policy(name))
     if not path.is_file():
         raise ValueError(
             f"policy must be one of {', '.join(POLICIES)} or a checkpoint file, got {name!r}"
@@ -52,4 +85,13 @@ def make_policy(name: str, law: JointLaw) -> Policy:
     return MLPPolicy.from_checkpoint(path, law.action_dim)
 
 
-__all__ = ["POLICIES", "REFERENCES", "make_law", "make_policy", "make_reference"]
+__all__ = [
+    "DEFAULT_POLICY",
+    "POLICIES",
+    "REFERENCES",
+    "checkpoint_meta",
+    "make_law",
+    "make_policy",
+    "make_reference",
+    "resolve_policy",
+]

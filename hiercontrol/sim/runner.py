@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
@@ -11,7 +13,27 @@ from hiercontrol.controller import MultiRateController, Rates
 from hiercontrol.interfaces import JointLaw, Policy, ReferenceGenerator, StateEstimator
 from hiercontrol.robots import Robot
 from hiercontrol.sim.single import Simulation, SimulationDiverged
-from hiercontrol.types import Command
+from hiercontrol.types import Command, Measurement
+
+
+class SensorModel(Protocol):
+    """Turns the simulator's measurement into what the robot's sensors report (noise, bias,
+    delay). The privileged truth fields pass through unchanged, for ground truth and metrics."""
+
+    def reset(self, seed: int) -> None: ...
+
+    def __call__(self, meas: Measurement) -> Measurement: ...
+
+
+class Monitor(Protocol):
+    """Watches a run: ``step`` is called after every physics step and returns True to end the
+    run early (e.g. the course's finish line); ``summary`` adds its entries to the result."""
+
+    def reset(self, sim: Simulation, ctrl: MultiRateController) -> None: ...
+
+    def step(self, sim: Simulation, ctrl: MultiRateController) -> bool: ...
+
+    def summary(self) -> dict: ...
 
 
 @dataclass
@@ -28,10 +50,13 @@ class RunResult:
     diverged: bool = False
     #: (time, forward velocity) samples at the policy rate, for plots
     trace: list[tuple[float, float]] = field(default_factory=list, repr=False)
+    #: entries added by the monitors
+    extra: dict = field(default_factory=dict, repr=False)
 
     def summary(self) -> dict:
-        d = {k: v for k, v in self.__dict__.items() if k != "trace"}
-        return {k: (round(v, 6) if isinstance(v, float) else v) for k, v in d.items()}
+        d = {k: v for k, v in self.__dict__.items() if k not in ("trace", "extra")}
+        d = {k: (round(v, 6) if isinstance(v, float) else v) for k, v in d.items()}
+        return {**d, **self.extra}
 
 
 def run_episode(
@@ -46,11 +71,17 @@ def run_episode(
     rates: Rates | None = None,
     sim: Simulation | None = None,
     init_joint_noise: float = 0.02,
+    sensors: SensorModel | None = None,
+    monitors: Sequence[Monitor] = (),
+    base_pos: Sequence[float] | None = None,
 ) -> RunResult:
     """Stand the robot on the reference pose at t=0 and run the controller for ``duration`` s.
 
-    ``seed`` draws the initial joint perturbation (U[-init_joint_noise, init_joint_noise] rad),
-    so the same seed gives the same run. The run stops early when the robot falls.
+    ``seed`` draws the initial joint perturbation (U[-init_joint_noise, init_joint_noise] rad)
+    and seeds ``sensors``, so the same seed gives the same run. The controller sees
+    ``sensors(measurement)`` when a sensor model is given. The run stops early when the robot
+    falls or a monitor says so. ``base_pos`` (x, y, z) defaults to the origin at the reference
+    torso height.
     """
     if duration <= 0:
         raise ValueError(f"duration must be > 0 s, got {duration}")
@@ -62,9 +93,15 @@ def run_episode(
     command = Command.forward(cmd_vel)
     ref0 = reference.query(np.zeros(1), command)
     q0 = ref0.q[0] + rng.uniform(-init_joint_noise, init_joint_noise, 12)
-    meas = sim.reset(q0, np.array([0.0, 0.0, reference.gait[2]]))
+    pos0 = np.array([0.0, 0.0, reference.gait[2]] if base_pos is None else base_pos, float)
+    meas = sim.reset(q0, pos0)
+    if sensors is not None:
+        sensors.reset(seed)
+        meas = sensors(meas)
     ctrl = MultiRateController(estimator, reference, law, policy, rates)
     ctrl.reset(meas)
+    for mon in monitors:
+        mon.reset(sim, ctrl)
 
     steps = round(duration * rates.physics_hz)
     x0 = float(sim.data.qpos[0])
@@ -76,6 +113,11 @@ def run_episode(
         tau = ctrl.step(meas, command)
         sim.step(tau)
         meas = sim.measure()
+        if sensors is not None:
+            meas = sensors(meas)
+        done = False
+        for mon in monitors:
+            done |= bool(mon.step(sim, ctrl))
         h = float(sim.data.qpos[2])
         min_h = min(min_h, h)
         if sim.fell():  # every step: a short trunk contact still ends the run
@@ -86,7 +128,7 @@ def run_episode(
                 sim.check_diverged()
             except SimulationDiverged:
                 diverged = fell = True
-        if fell:
+        if fell or done:
             break
     wall = time.perf_counter() - wall0
     t = sim.time
@@ -101,4 +143,5 @@ def run_episode(
         real_time_factor=t / wall if wall > 0 else float("inf"),
         diverged=diverged,
         trace=trace,
+        extra={k: v for mon in monitors for k, v in mon.summary().items()},
     )

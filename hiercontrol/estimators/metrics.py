@@ -1,0 +1,76 @@
+"""Estimation error against the simulator's truth, as a run monitor."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hiercontrol.robots.conventions import quat_to_matrix
+
+
+class EstimatorErrorMonitor:
+    """Compares the controller's state estimate with the simulator's truth at every step.
+
+    Implements the ``Monitor`` protocol of :mod:`hiercontrol.sim.runner`. The estimate the
+    controller holds after a physics step was computed from the measurement taken *before* that
+    step, so it is compared with the truth of that instant (kept from the previous call): the
+    error then is the estimator's alone, sensor latency included. Every step counts, the first
+    ones too (the filter's start-up transient is part of the error the controller sees).
+
+    ``summary()``: ``estimator_velocity_rmse`` (body-frame 3-D linear velocity, m/s) and
+    ``estimator_height_rmse`` (base z, m); with ``detail`` also the tilt RMSE (angle between
+    the true and estimated gravity directions, rad), the yaw-rate RMSE (rad/s) and the largest
+    velocity error.
+    """
+
+    def __init__(self, detail: bool = False):
+        self.detail = detail
+        self._truth: tuple[np.ndarray, float, np.ndarray, np.ndarray] | None = None
+        self._last_state = None
+        self._sums = np.zeros(4)
+        self._max_vel = 0.0
+        self._count = 0
+
+    @staticmethod
+    def _read(sim) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
+        d = sim.data
+        rot = quat_to_matrix(d.qpos[None, 3:7])[0]
+        return rot.T @ d.qvel[:3], float(d.qpos[2]), -rot[2], d.qvel[3:6].copy()
+
+    def reset(self, sim, ctrl) -> None:
+        """Start a run: the truth now is what the first estimate will describe."""
+        self._truth = self._read(sim)
+        self._last_state = None
+        self._sums[:] = 0.0
+        self._max_vel = 0.0
+        self._count = 0
+
+    def step(self, sim, ctrl) -> bool:
+        """Accumulate the squared errors of the estimate made at the previous step."""
+        state = ctrl.state
+        if state is not None and state is not self._last_state:  # a new estimate this step
+            vel, height, grav, omega = self._truth
+            dv = state.base_lin_vel[0] - vel
+            e2 = float(dv @ dv)
+            self._sums[0] += e2
+            self._sums[1] += (float(state.base_pos[0, 2]) - height) ** 2
+            cos = np.clip(float(state.gravity[0] @ grav), -1.0, 1.0)
+            self._sums[2] += np.arccos(cos) ** 2
+            self._sums[3] += (float(state.base_ang_vel[0, 2]) - omega[2]) ** 2
+            self._max_vel = max(self._max_vel, np.sqrt(e2))
+            self._count += 1
+            self._last_state = state
+        self._truth = self._read(sim)
+        return False
+
+    def summary(self) -> dict:
+        """RMSEs over the run (NaN before any step)."""
+        rms = np.sqrt(self._sums / self._count) if self._count else np.full(4, np.nan)
+        out = {
+            "estimator_velocity_rmse": round(float(rms[0]), 6),
+            "estimator_height_rmse": round(float(rms[1]), 6),
+        }
+        if self.detail:
+            out["estimator_tilt_rmse"] = round(float(rms[2]), 6)
+            out["estimator_yaw_rate_rmse"] = round(float(rms[3]), 6)
+            out["estimator_velocity_max_error"] = round(self._max_vel, 6)
+        return out

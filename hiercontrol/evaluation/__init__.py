@@ -1,0 +1,1 @@
+"""Evaluation: the course run (Sec. 3.2), the success grid (Fig. 11, 12), plots and video."""
