@@ -46,6 +46,12 @@ def resolve_policy(name: str) -> str:
 def checkpoint_meta(path: str | Path) -> dict:
     """What a training checkpoint was trained with: ``law``, ``latency_ms``, ``robot``,
     ``reference`` (TrotConfig fields) and ``iteration``; empty for a plain rsl-rl checkpoint."""
+    if Path(path).suffix == ".onnx":
+        from hiercontrol.policies.export import read_metadata
+
+        m = read_metadata(path)
+        keys = ("law", "latency_ms", "robot", "reference", "iteration")
+        return {k: m[k] for k in keys if k in m} if m.get("producer") == "hiercontrol" else {}
     import torch
 
     ckpt = torch.load(path, map_location="cpu", weights_only=False)
@@ -78,6 +84,15 @@ def make_policy(name: str, law: JointLaw) -> Policy:
         pd = FixedPD(law.torque_limits)
         return NominalPolicy(law.action_dim, action=gains_action(law.scaling, pd.kp, pd.kd))
     path = Path(resolve_policy(name))
+    if path.suffix == ".onnx" and path.is_file():
+        from hiercontrol.policies.export import OnnxPolicy
+
+        policy = OnnxPolicy(path)
+        if policy.action_dim != law.action_dim:
+            raise ValueError(
+                f"{path}: action_dim {policy.action_dim} does not fit the law's {law.action_dim}"
+            )
+        return policy
     if not path.is_file():
         raise ValueError(
             f"policy must be one of {', '.join(POLICIES)} or a checkpoint file, got {name!r}"

@@ -43,10 +43,18 @@ class EKFConfig(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     accel_std: float = Field(1.0, gt=0, description="acceleration input error std, m/s^2")
-    foot_stance_std: float = Field(0.01, gt=0, description="stance foot drift, m/sqrt(s)")
+    foot_stance_std: float = Field(0.03, gt=0, description="stance foot drift, m/sqrt(s)")
+    foot_touchdown_std: float = Field(
+        0.1, ge=0, description="extra stance foot drift right after touchdown, m/sqrt(s)"
+    )
     foot_swing_std: float = Field(100.0, gt=0, description="swing foot process noise, m/sqrt(s)")
     fk_pos_std: float = Field(0.005, gt=0, description="relative foot position noise, m")
-    fk_vel_std: float = Field(0.1, gt=0, description="stance foot velocity noise per leg, m/s")
+    fk_vel_std: float = Field(0.05, gt=0, description="horizontal stance foot velocity noise, m/s")
+    fk_vel_z_std: float = Field(0.3, gt=0, description="vertical stance foot velocity noise, m/s")
+    touchdown_s: float = Field(
+        0.02, ge=0, description="trust in a stance foot ramps from 0 to 1 over this time, s"
+    )
+    rolling: bool = Field(True, description="the spherical foot rolls without slipping")
     lost_contact_s: float = Field(0.25, gt=0, description="no stance foot this long: flag it, s")
     lost_contact_vel_std: float = Field(
         0.5, gt=0, description="zero-velocity pseudo-measurement std while contact is lost, m/s"
@@ -82,7 +90,7 @@ class EKFEstimator(StateEstimator):
     def __init__(
         self,
         robot: Robot,
-        contacts: Literal["reference", "force"] = "reference",
+        contacts: Literal["reference", "force"] = "force",
         orientation: Literal["gyro", "complementary"] = "complementary",
         dt: float = 0.001,
         config: EKFConfig | None = None,
@@ -102,32 +110,25 @@ class EKFEstimator(StateEstimator):
         self._qpin = pin.neutral(self._model)  # base at the origin, identity orientation
         self._vpin = np.zeros(self._model.nv)
         self._jac = np.empty((4, 6, self._model.nv))
-        lim_q = c.joint_margin
         qd_lim = c.joint_vel_factor * robot.qd_limit
         self._lo = np.concatenate(
-            [[-c.gyro_limit] * 3, [-c.accel_limit] * 3, robot.q_lower - lim_q, -qd_lim]
-            + [[-c.force_limit] * 4]
+            [[-c.gyro_limit] * 3, [-c.accel_limit] * 3, robot.q_lower - c.joint_margin]
+            + [-qd_lim, [-c.force_limit] * 4]
         )
         self._hi = np.concatenate(
-            [[c.gyro_limit] * 3, [c.accel_limit] * 3, robot.q_upper + lim_q, qd_lim]
-            + [[c.force_limit] * 4]
+            [[c.gyro_limit] * 3, [c.accel_limit] * 3, robot.q_upper + c.joint_margin]
+            + [qd_lim, [c.force_limit] * 4]
         )
         self._sensor_slices = (slice(0, 3), slice(3, 6), slice(6, 18), slice(18, 30), slice(30, 34))
-        # process noise diagonal per contact pattern (index: sum of 2^leg over stance legs)
-        pattern = (np.arange(16)[:, None] >> np.arange(4)) & 1
-        foot_var = np.where(pattern, c.foot_stance_std**2 * dt, c.foot_swing_std**2 * dt)
-        self._qdiag = np.concatenate(
-            (np.full((16, 3), 1e-12), np.full((16, 3), (c.accel_std * dt) ** 2),
-             np.repeat(foot_var, 3, axis=1)), axis=1
-        )  # fmt: skip
-        self._pattern_weights = 1 << np.arange(4)
-        # measurement noise diagonal per number of stance legs (velocity: their mean)
-        ncont = np.maximum(np.arange(5), 1)[:, None]
-        self._rdiag = np.concatenate(
-            (np.repeat(c.fk_vel_std**2 / ncont, 3, axis=1), np.full((5, 12), c.fk_pos_std**2)),
-            axis=1,
+        self._q_base = np.array([1e-12] * 3 + [(c.accel_std * dt) ** 2] * 3)
+        self._foot_var = (
+            c.foot_stance_std**2 * dt,
+            c.foot_touchdown_std**2 * dt,
+            c.foot_swing_std**2 * dt,
         )
+        self._touchdown_ticks = max(round(c.touchdown_s / dt), 1)
         self._lost_ticks = round(c.lost_contact_s / dt)
+        self._radius = robot.foot_radius if c.rolling else 0.0
         self._p0 = np.array([1e-4] * 3 + [0.1**2] * 3 + [c.fk_pos_std**2] * 12)
         self._g = np.array([0.0, 0.0, -GRAVITY])
         self._x: np.ndarray | None = None
@@ -136,7 +137,7 @@ class EKFEstimator(StateEstimator):
 
     @property
     def state_vector(self) -> np.ndarray:
-        """(N, 18) world-frame [p, v, p_foot FR, FL, RR, RL]."""
+        """(N, 18) world-frame [p, v, p_foot FR, FL, RR, RL] (foot centres)."""
         x = self._x.copy()
         x[:, 6:] += np.tile(x[:, :3], 4)
         return x
@@ -166,35 +167,38 @@ class EKFEstimator(StateEstimator):
     # -- filter ------------------------------------------------------------------------------
 
     def reset(self, meas: Measurement) -> None:
+        """Start at rest: orientation from the IMU's quaternion, height from the lowest foot
+        on the ground, x and y from ``meas.qpos`` when the simulator gives it (else 0)."""
         n = meas.num_envs
-        raw = self._raw(meas)
-        raw = np.clip(np.nan_to_num(raw), self._lo, self._hi)  # start from a usable reading
+        raw = np.clip(np.nan_to_num(self._raw(meas)), self._lo, self._hi)  # a usable reading
         self._last_raw = raw
         quat = np.array(meas.imu_quat, dtype=float)
-        good = np.isfinite(quat).all(1) & (np.linalg.norm(quat, axis=1) > 0.5)
+        norm = np.linalg.norm(quat, axis=1)
+        good = np.isfinite(norm) & (norm > 0.5)
+        quat[good] /= norm[good, None]
         quat[~good] = (1.0, 0.0, 0.0, 0.0)
-        self._quat = quat / np.linalg.norm(quat, axis=1, keepdims=True)
+        self._quat = quat
         self._bias = np.zeros((n, 3))
         self._rot = quat_to_matrix(self._quat)
         self.flags = np.zeros(n, np.int64)
         self.fault_counts = {f: np.zeros(n, np.int64) for f in FAULTS}
         self.last_reason = [""] * n
         self._since_contact = np.zeros(n, np.int64)
+        self._stance_ticks = np.zeros((n, 4), np.int64)
         self._contacts = np.ones((n, 4), bool)
         self._x = np.zeros((n, 18))
         self._cov = np.zeros((n, 18, 18))
         xy = meas.qpos[:, :2] if meas.qpos is not None else np.zeros((n, 2))
         self._reset_envs(np.ones(n, bool), raw, xy)
 
-    def _reset_envs(self, envs: np.ndarray, raw: np.ndarray, xy: np.ndarray | None) -> None:
-        """Restart the filter of ``envs`` at rest from the kinematics of ``raw`` (all 4 feet
-        on flat ground); ``xy`` (N, 2) or None to keep the position estimate."""
-        fk, _ = self._kinematics(raw[:, 6:18], raw[:, 18:30], raw[:, 0:3])
+    def _reset_envs(self, envs: np.ndarray, raw: np.ndarray, xy: np.ndarray) -> None:
+        """Restart ``envs`` at rest from the kinematics of ``raw``, the lowest foot on the
+        ground at height 0, base x and y at ``xy`` (N, 2)."""
+        fk, _, _ = self._kinematics(raw[:, 6:18], raw[:, 18:30], raw[:, 0:3])
         rel = np.matmul(fk, self._rot.transpose(0, 2, 1))
         x = self._x
-        if xy is not None:
-            x[envs, :2] = xy[envs]
-        x[envs, 2] = self.robot.foot_radius - rel[envs, :, 2].mean(1)
+        x[envs, :2] = xy[envs]
+        x[envs, 2] = self.robot.foot_radius - rel[envs, :, 2].min(1)
         x[envs, 3:6] = 0.0
         x[envs, 6:] = rel[envs].reshape(-1, 12)
         self._cov[envs] = np.diag(self._p0)
@@ -205,14 +209,14 @@ class EKFEstimator(StateEstimator):
 
     def _kinematics(
         self, q: np.ndarray, qd: np.ndarray, omega: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Foot positions fk(q) and velocities J(q) qd + omega x fk(q), (N, 4, 3), trunk frame.
-
-        One Jacobian pass per env; positions come out of the same Jacobians.
-        """
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Foot centres fk(q), their velocities J(q) qd + omega x fk(q) and the calves' angular
+        velocities, each (N, 4, 3) in the trunk frame, from one Jacobian pass per env (the
+        positions are read off the same Jacobians)."""
         n = q.shape[0]
-        fk, vel = np.empty((n, 4, 3)), np.empty((n, 4, 3))
+        fk, twist = np.empty((n, 4, 3)), np.empty((n, 4, 6))
         m, d, jac, qp, vp = self._model, self._data, self._jac, self._qpin, self._vpin
+        flat = jac.reshape(24, -1)
         for i in range(n):
             qp[7:] = q[i, self._pin_idx]
             vp[3:6] = omega[i]
@@ -221,8 +225,8 @@ class EKFEstimator(StateEstimator):
             for k, fid in enumerate(self._fids):
                 jac[k] = pin.getFrameJacobian(m, d, fid, _LWA)
             fk[i] = jac[:, _POS_ROW, _POS_COL]
-            vel[i] = jac[:, :3] @ vp
-        return fk, vel
+            twist[i] = (flat @ vp).reshape(4, 6)
+        return fk, twist[:, :, :3], twist[:, :, 3:]
 
     def update(self, meas: Measurement, ref: Reference | None = None) -> RobotState:
         if self._x is None or self._x.shape[0] != meas.num_envs:
@@ -251,6 +255,8 @@ class EKFEstimator(StateEstimator):
             fallback = ref.stance if ref is not None else self._contacts
             contacts = np.where(ok[:, 4:5], force > c.contact_threshold, fallback)
         self._contacts = contacts
+        self._stance_ticks = ticks = np.where(contacts, self._stance_ticks + 1, 0)
+        trust = np.minimum(ticks * (1.0 / self._touchdown_ticks), 1.0)  # 0 in swing
 
         # orientation
         omega = gyro - self._bias
@@ -268,11 +274,19 @@ class EKFEstimator(StateEstimator):
         integrate_quat(self._quat, corr, dt)
         rot = self._rot = quat_to_matrix(self._quat)
 
-        # process: IMU acceleration in the world frame drives v; feet stay put
+        # leg kinematics, rotated into the world frame in one product: foot positions relative
+        # to the base, foot-centre velocities relative to the base, rolling velocities
+        fk, lin, ang = self._kinematics(q, qd, omega)
+        roll = self._radius * np.cross(ang, rot[:, None, 2])  # centre over the contact point
+        world = np.matmul(np.concatenate((fk, lin - roll, roll), axis=1), rot.transpose(0, 2, 1))
+        n = q.shape[0]
+
+        # process: the IMU's acceleration in the world frame drives v; stance feet roll
         x, cov = self._x, self._cov
-        n = x.shape[0]
         acc = (rot @ accel[:, :, None])[:, :, 0] + self._g
-        qdiag = self._qdiag[contacts @ self._pattern_weights]
+        st, td, sw = self._foot_var
+        foot_var = np.where(contacts, st + (1.0 - trust) * td, sw)
+        qdiag = np.concatenate((np.broadcast_to(self._q_base, (n, 6)), foot_var.repeat(3, 1)), 1)
         if ok is not None and not ok[:, 1].all():  # no accelerometer: constant velocity
             acc[~ok[:, 1]] = 0.0
             qdiag[~ok[:, 1], 3:6] *= 1e4
@@ -280,27 +294,31 @@ class EKFEstimator(StateEstimator):
         dp = xb[:, 1] * dt + (0.5 * dt * dt) * acc
         xb[:, 0] += dp
         xb[:, 1] += acc * dt
-        xb[:, 2:] -= dp[:, None]  # relative coordinates: r = p_foot - p
+        xb[:, 2:] += world[:, 8:] * dt - dp[:, None]  # relative coordinates: r = p_foot - p
         _propagate(cov, dt)
         cov.reshape(n, 324)[:, ::19] += qdiag
 
-        # measurements: relative foot positions (all feet), mean stance-foot velocity
-        fk, vel = self._kinematics(q, qd, omega)
-        ncont = contacts.sum(1)
-        mean_vel = (contacts[:, None, :].astype(float) @ vel)[:, 0] / np.maximum(ncont, 1)[:, None]
-        body = np.concatenate((mean_vel[:, None], fk), axis=1)
-        world = np.matmul(body, rot.transpose(0, 2, 1))
-        rvar = self._rdiag[ncont]
+        # measurements: relative foot positions (all feet) and the base velocity from the
+        # stance feet, averaged with weights (horizontal: the trust ramp; vertical: contact)
+        weights = np.stack((trust, contacts.astype(float)), axis=1)  # (N, 2, 4)
+        wsum = weights.sum(2)
+        vel = -(weights @ world[:, 4:8]) / np.maximum(wsum, 1e-9)[:, :, None]  # (N, 2, 3)
         y = np.empty((n, 15))
-        y[:, :3] = -world[:, 0] - x[:, 3:6]
-        y[:, 3:] = world[:, 1:].reshape(n, 12) - x[:, 6:]
-        self._since_contact = np.where(ncont > 0, 0, self._since_contact + 1)
-        if not ncont.all():
+        y[:, :2] = vel[:, 0, :2] - x[:, 3:5]
+        y[:, 2] = vel[:, 1, 2] - x[:, 5]
+        y[:, 3:] = world[:, :4].reshape(n, 12) - x[:, 6:]
+        rvar = np.empty((n, 15))
+        rvar[:, :2] = c.fk_vel_std**2 / np.maximum(wsum[:, :1], 1e-3)
+        rvar[:, 2] = c.fk_vel_z_std**2 / np.maximum(wsum[:, 1], 1e-3)
+        rvar[:, 3:] = c.fk_pos_std**2
+        self._since_contact = np.where(wsum[:, 1] > 0, 0, self._since_contact + 1)
+        if not (wsum > 0).all():
             lost = self._since_contact > self._lost_ticks
-            none = ncont == 0
-            # no stance foot: no velocity measurement; long lost: a weak zero-velocity prior
-            rvar[none, :3] = np.where(lost[none, None], c.lost_contact_vel_std**2, _SKIP)
-            y[none, :3] = np.where(lost[none, None], -x[none, 3:6], 0.0)
+            for k, axes in ((0, slice(0, 2)), (1, slice(2, 3))):
+                none = wsum[:, k] == 0
+                # no trusted stance foot: no velocity measurement; long lost: a weak v = 0
+                rvar[none, axes] = np.where(lost[none, None], c.lost_contact_vel_std**2, _SKIP)
+                y[none, axes] = np.where(lost[none, None], -x[none, 3:6][:, axes], 0.0)
             self._flag(lost[:, None], [5])
         if ok is not None:
             bad_q, bad_qd = ~ok[:, 2], ~ok[:, 3]
@@ -332,14 +350,13 @@ class EKFEstimator(StateEstimator):
         fine = ((diag > 0) & (diag < self.config.covariance_limit)).all(1)
         if fine.all() and not failed.any() and np.isfinite(self._x).all():
             return
-        bad = ~fine | ~np.isfinite(self._x).all(1) | ~np.isfinite(self._quat).all(1) | failed
-        bad_q = ~np.isfinite(self._quat).all(1)
-        self._quat[bad_q] = (1.0, 0.0, 0.0, 0.0)
-        self._rot[bad_q] = np.eye(3)
+        bad_quat = ~np.isfinite(self._quat).all(1)
+        bad = ~fine | ~np.isfinite(self._x).all(1) | bad_quat | failed
+        self._quat[bad_quat] = (1.0, 0.0, 0.0, 0.0)
+        self._rot[bad_quat] = np.eye(3)
         self._bias[bad] = 0.0
         keep_xy = np.isfinite(self._x[:, :2]).all(1)
-        xy = np.where(keep_xy[:, None], self._x[:, :2], 0.0)
-        self._reset_envs(bad, raw, xy)
+        self._reset_envs(bad, raw, np.where(keep_xy[:, None], self._x[:, :2], 0.0))
         self._flag(bad[:, None], [6])
 
     def _flag(self, bad: np.ndarray, faults) -> None:

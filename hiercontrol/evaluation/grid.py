@@ -1,0 +1,190 @@
+"""Success rate and achieved velocity over (command velocity, terrain height) on random uneven
+ground: Fig. 11 and Fig. 12 of the paper.
+
+An episode spawns on a flat run-up (``RUN_UP`` m) before ``length`` m of random uneven ground
+of the given maximum height (4 cm sampling, a fresh map per episode) and runs the deployed
+controller at a constant forward command. **Success**: the base crosses the end of the uneven
+ground with no termination (a trunk/hip/thigh contact or a diverged simulation) within the
+time limit, twice what the command needs plus 2 s. **Velocity**: the mean forward velocity
+over the uneven ground (over the part covered, when the episode stopped inside it).
+Evaluation seeds are ``seed0 + episode`` with ``seed0 = 10_000``, disjoint from the training
+seeds (0 ..).
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+RUN_UP = 1.5
+EVAL_SEED0 = 10_000
+
+
+class GridSpec(BaseModel):
+    """What to evaluate; every field is range-checked."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    policy: str = "default"
+    law: str = "auto"
+    latency_ms: float | None = Field(None, ge=0, le=100)
+    velocities: tuple[float, ...] = Field((1.0, 1.6, 2.2, 2.8), min_length=1)
+    heights: tuple[float, ...] = Field((0.02, 0.04, 0.06, 0.08, 0.10), min_length=1)
+    episodes: int = Field(10, ge=1, le=10_000)
+    length: float = Field(10.0, gt=0, le=50, description="uneven ground, m")
+    seed0: int = Field(EVAL_SEED0, ge=0)
+    robot: str = "a1"
+
+    @field_validator("velocities")
+    @classmethod
+    def _vel(cls, v: tuple[float, ...]) -> tuple[float, ...]:
+        bad = [x for x in v if not 0 < x <= 3.0]
+        if bad:
+            raise ValueError(f"velocities must be in (0, 3] m/s (the reference's range), got {bad}")
+        return v
+
+    @field_validator("heights")
+    @classmethod
+    def _h(cls, v: tuple[float, ...]) -> tuple[float, ...]:
+        bad = [x for x in v if not 0 <= x <= 0.2]
+        if bad:
+            raise ValueError(f"heights must be in [0, 0.2] m, got {bad}")
+        return v
+
+
+@dataclass
+class Episode:
+    cmd_vel: float
+    height: float
+    seed: int
+    success: bool
+    velocity: float
+    fell: bool
+    sim_time: float
+
+
+def _course(height: float, length: float, seed: int):
+    from hiercontrol.sim.course import CourseConfig, Segment
+
+    seg = Segment(kind="uneven", length=length, height=height)
+    return CourseConfig(segments=(seg,), start=RUN_UP, finish=1.0, seed=seed)
+
+
+_CACHE: dict = {}
+
+
+def _deployment(spec: GridSpec):
+    key = (spec.policy, spec.law, spec.latency_ms, spec.robot)
+    if key not in _CACHE:
+        import torch
+
+        from hiercontrol.evaluation.deploy import load_deployment
+
+        torch.set_num_threads(1)
+        _CACHE.clear()
+        _CACHE[key] = load_deployment(
+            spec.policy, robot=spec.robot, law=spec.law, latency_ms=spec.latency_ms
+        )
+    return _CACHE[key]
+
+
+def run_one(spec: GridSpec, cmd_vel: float, height: float, episode: int) -> Episode:
+    """One episode of the grid (same arguments, same result)."""
+    from hiercontrol.estimators import GroundTruthEstimator
+    from hiercontrol.evaluation.course_run import run_course
+
+    dep = _deployment(spec)
+    seed = spec.seed0 + episode
+    cfg = _course(height, spec.length, seed)
+    run = run_course(
+        dep.robot,
+        GroundTruthEstimator(),
+        dep.reference("trot", cmd_vel),
+        dep.law,
+        dep.policy,
+        cmd_vel,
+        cfg,
+        seed=seed,
+        rates=dep.rates,
+    )
+    seg = run.result.extra["segments"][0]
+    v = seg["mean_forward_velocity"]
+    return Episode(
+        cmd_vel=cmd_vel,
+        height=height,
+        seed=seed,
+        success=bool(seg["passed"]),
+        velocity=float(run.result.mean_forward_velocity if v is None else v),
+        fell=run.result.fell,
+        sim_time=run.result.sim_time,
+    )
+
+
+def _run_chunk(args: tuple) -> list[Episode]:
+    spec, jobs = args
+    return [run_one(spec, v, h, e) for v, h, e in jobs]
+
+
+def run_grid(spec: GridSpec, workers: int = 1, progress: bool = False) -> dict:
+    """Every (velocity, height) cell over ``spec.episodes`` episodes; returns ``cells`` (each
+    with ``cmd_vel``, ``height``, ``success_rate``, ``mean_velocity``, ``std_velocity``,
+    ``episodes``) and the raw ``episode_results``. Same spec, same result, for any ``workers``.
+    """
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    jobs = [(v, h, e) for v in spec.velocities for h in spec.heights for e in range(spec.episodes)]
+    chunks = [jobs[i::workers] for i in range(workers)]
+    if workers == 1:
+        from tqdm import tqdm
+
+        eps = [run_one(spec, v, h, e) for v, h, e in tqdm(jobs, disable=not progress)]
+    else:
+        import multiprocessing as mp
+
+        with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as ex:
+            eps = [ep for chunk in ex.map(_run_chunk, [(spec, c) for c in chunks]) for ep in chunk]
+    cells = []
+    for v in spec.velocities:
+        for h in spec.heights:
+            sel = [e for e in eps if e.cmd_vel == v and e.height == h]
+            vel = np.array([e.velocity for e in sel])
+            cells.append(
+                {
+                    "cmd_vel": v,
+                    "height": h,
+                    "success_rate": round(float(np.mean([e.success for e in sel])), 4),
+                    "mean_velocity": round(float(vel.mean()), 4),
+                    "std_velocity": round(float(vel.std()), 4),
+                    "episodes": len(sel),
+                }
+            )
+    eps.sort(key=lambda e: (e.cmd_vel, e.height, e.seed))
+    return {
+        "policy": spec.policy,
+        "spec": spec.model_dump(),
+        "cells": cells,
+        "episode_results": [asdict(e) for e in eps],
+    }
+
+
+def write_csv(result: dict, path: str) -> str:
+    """The cells as CSV (one row per cell)."""
+    os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
+    keys = ["cmd_vel", "height", "success_rate", "mean_velocity", "std_velocity", "episodes"]
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=keys)
+        w.writeheader()
+        for c in result["cells"]:
+            w.writerow({k: c[k] for k in keys})
+    return path
+
+
+def read_csv(path: str) -> list[dict]:
+    """Cells written by :func:`write_csv`."""
+    with open(path) as f:
+        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]

@@ -1,0 +1,151 @@
+"""Export a trained policy to ONNX, with what a deployer needs as metadata.
+
+The graph is the deterministic actor: observation normalisation, MLP, clip to [-1, 1]
+(input ``obs`` (N, 67), output ``action`` (N, A)). Metadata (``metadata_props``, JSON values):
+joint names in the action's order, the law and its constants (eq. 3 scaling or PD gains),
+the observation layout, rates and latency, torque limits, the nominal stand pose and the
+reference config — so a robot computer needs only onnxruntime and this file.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from hiercontrol.controller import Rates
+from hiercontrol.interfaces import Policy
+from hiercontrol.policies.mlp import MLPPolicy
+from hiercontrol.policies.observation import OBS_DIM, OBS_LAYOUT
+
+
+def _law_meta(law) -> dict:
+    from hiercontrol.joint_laws import FixedPD, VariableImpedance
+
+    if isinstance(law, VariableImpedance):
+        return {
+            "action_layout": "stance(kp^,kd^,tau^ x12), swing(same)",
+            **law.scaling.model_dump(),
+        }
+    if isinstance(law, FixedPD):
+        return {"action_layout": "q_offset x12", "kp": law.kp, "kd": law.kd,
+                "offset_scale": law.offset_scale}  # fmt: skip
+    return {}
+
+
+def export_onnx(checkpoint: str | Path, out: str | Path, check: bool = True) -> dict:
+    """Write ``out`` (atomically) from a ``hiercontrol train`` checkpoint; returns a report.
+
+    With ``check``, onnxruntime runs the file on random observations and the largest
+    difference from the torch policy is reported (``max_abs_diff``); above 1e-4 is an error.
+    """
+    import onnx
+
+    from hiercontrol.evaluation.deploy import load_deployment
+    from hiercontrol.references import StandReference
+
+    dep = load_deployment(str(checkpoint))
+    if not isinstance(dep.policy, MLPPolicy):
+        raise ValueError(f"{checkpoint}: only checkpoints export to ONNX")
+    policy = dep.policy.eval()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        torch.onnx.export(
+            policy,
+            (torch.zeros(1, OBS_DIM),),
+            tmp,
+            input_names=["obs"],
+            output_names=["action"],
+            dynamic_axes={"obs": {0: "batch"}, "action": {0: "batch"}},
+            dynamo=False,
+        )
+        model = onnx.load(tmp)
+        rates = Rates(latency_s=dep.latency_ms / 1000.0)
+        stand = StandReference(dep.robot, dep.reference_config)
+        q_stand = stand.query(np.zeros(1), _zero_command()).q[0]
+        meta = {
+            "producer": "hiercontrol",
+            "checkpoint": str(checkpoint),
+            "iteration": dep.meta.get("iteration"),
+            "robot": dep.meta.get("robot", "a1"),
+            "law": dep.law_name,
+            "law_params": _law_meta(dep.law),
+            "joint_names": list(dep.robot.joint_names),
+            "obs_dim": OBS_DIM,
+            "action_dim": dep.law.action_dim,
+            "obs_layout": [list(x) for x in OBS_LAYOUT],
+            "policy_hz": rates.policy_hz,
+            "control_hz": rates.control_hz,
+            "latency_ms": dep.latency_ms,
+            "torque_limits": [float(x) for x in dep.robot.torque_limits],
+            "default_joint_pos": [round(float(x), 6) for x in q_stand],
+            "reference": dep.reference_config.model_dump(),
+        }
+        for k, v in meta.items():
+            entry = model.metadata_props.add()
+            entry.key, entry.value = k, json.dumps(v)
+        onnx.save(model, tmp)
+        report = {"onnx": str(out), "bytes": os.path.getsize(tmp), "action_dim": meta["action_dim"]}
+        if check:
+            report["max_abs_diff"] = _check(tmp, policy)
+            if report["max_abs_diff"] > 1e-4:
+                raise ValueError(f"ONNX output differs from torch by {report['max_abs_diff']}")
+        os.replace(tmp, out)
+    finally:
+        Path(tmp).unlink(missing_ok=True)
+    return report
+
+
+def _zero_command():
+    from hiercontrol.types import Command
+
+    return Command.forward(0.0)
+
+
+def _check(path: str, policy: MLPPolicy) -> float:
+    import onnxruntime as ort
+
+    sess = ort.InferenceSession(path, providers=["CPUExecutionProvider"])
+    obs = np.random.default_rng(0).normal(size=(64, OBS_DIM)).astype(np.float32)
+    (got,) = sess.run(["action"], {"obs": obs})
+    want = policy.act(obs.astype(np.float64))
+    return float(np.abs(got - want).max())
+
+
+def read_metadata(path: str | Path) -> dict:
+    """The metadata of an exported file, JSON-decoded."""
+    import onnx
+
+    model = onnx.load(str(path))
+    return {p.key: json.loads(p.value) for p in model.metadata_props}
+
+
+class OnnxPolicy(Policy):
+    """A policy exported by :func:`export_onnx`, run by onnxruntime (no torch needed)."""
+
+    def __init__(self, path: str | Path):
+        import onnxruntime as ort
+
+        meta = read_metadata(path)
+        if meta.get("producer") != "hiercontrol":
+            raise ValueError(f"{path}: not exported by hiercontrol (no producer metadata)")
+        self.meta = meta
+        self.obs_dim, self.action_dim = int(meta["obs_dim"]), int(meta["action_dim"])
+        opts = ort.SessionOptions()
+        opts.intra_op_num_threads = 1  # batch-1 inference: threads cost more than they give
+        self._sess = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        if obs.ndim != 2 or obs.shape[1] != self.obs_dim:
+            raise ValueError(
+                f"OnnxPolicy.act: obs must have shape (N, {self.obs_dim}), got {obs.shape}"
+            )
+        (out,) = self._sess.run(["action"], {"obs": obs.astype(np.float32, copy=False)})
+        return out.astype(np.float64)
