@@ -12,7 +12,7 @@ import numpy as np
 import torch
 
 from hiercontrol.controller import MultiRateController, Rates
-from hiercontrol.estimators import GroundTruthEstimator
+from hiercontrol.estimators import make_estimator
 from hiercontrol.joint_laws import make_law
 from hiercontrol.policies import MLPPolicy, build_observation
 from hiercontrol.references.trot import TrotConfig, TrotReference
@@ -21,6 +21,8 @@ from hiercontrol.sim import Simulation
 from hiercontrol.types import Command
 
 TARGET_TICK_US = 50.0
+#: tick target with the EKF in it (issue 5): the ground-truth tick plus the filter's budget
+TARGET_TICK_EKF_US = 100.0
 TARGET_POLICY_US = 500.0
 
 
@@ -29,10 +31,18 @@ def _stats(ns: np.ndarray) -> tuple[float, float]:
     return round(float(np.median(us)), 2), round(float(np.percentile(us, 99)), 2)
 
 
-def bench_control(ticks: int = 10000, law_name: str = "variable-impedance", seed: int = 0) -> dict:
+def bench_control(
+    ticks: int = 10000,
+    law_name: str = "variable-impedance",
+    seed: int = 0,
+    estimator: str = "ground-truth",
+) -> dict:
     """Median and p99 (µs) of estimator + reference + law per tick, policy inference at batch 1.
 
-    Also reported, for a full picture of the loop: the simulator's sensor read
+    ``estimator`` (a :func:`~hiercontrol.estimators.make_estimator` name) runs in the timed
+    tick: ``"ground-truth"`` reads the simulator, ``"ekf"`` runs the IMU + kinematics filter on
+    the (noise-free) sensors, with the previous tick's reference as its contact prior, as in
+    the controller. Also reported, for a full picture of the loop: the simulator's sensor read
     (``Simulation.measure``) and the whole ``MultiRateController.step`` on ticks without and
     with a policy evaluation (MLP policy, 20 ms latency).
     """
@@ -42,7 +52,8 @@ def bench_control(ticks: int = 10000, law_name: str = "variable-impedance", seed
     torch.manual_seed(seed)
     robot = load_robot("a1")
     rates = Rates()
-    est, ref_gen = GroundTruthEstimator(), TrotReference(robot, TrotConfig())
+    est = make_estimator(estimator, robot)
+    ref_gen = TrotReference(robot, TrotConfig())
     law = make_law(law_name, robot.torque_limits)
     params = law.decode(np.random.default_rng(seed).uniform(-1, 1, (1, law.action_dim)))
     cmd = Command.forward(1.0)
@@ -50,16 +61,19 @@ def bench_control(ticks: int = 10000, law_name: str = "variable-impedance", seed
     h = ref_gen.gait[2]
 
     def restand():
-        return sim.reset(ref_gen.query(np.zeros(1), cmd).q[0], np.array([0, 0, h]))
+        meas = sim.reset(ref_gen.query(np.zeros(1), cmd).q[0], np.array([0, 0, h]))
+        est.reset(meas)
+        return meas
 
     meas = restand()
     tick_ns, step_ns, meas_ns = (np.empty(ticks, np.int64) for _ in range(3))
     t = np.zeros(1)
     clock = time.perf_counter_ns
+    ref = None
     for i in range(ticks):
         t[0] = i * rates.physics_dt
         t0 = clock()
-        state = est.update(meas)
+        state = est.update(meas, ref)
         ref = ref_gen.query(t, cmd)
         tau = law.torque(state.q, state.qd, ref, params)
         t1 = clock()
@@ -98,12 +112,14 @@ def bench_control(ticks: int = 10000, law_name: str = "variable-impedance", seed
             ctrl.reset(meas)
 
     tick_med, tick_p99 = _stats(tick_ns)
+    tick_target = TARGET_TICK_US if estimator == "ground-truth" else TARGET_TICK_EKF_US
     step_med, _ = _stats(step_ns)
     pol_med, pol_p99 = _stats(inf_ns)
     ctrl_med, ctrl_p99 = _stats(ctrl_ns[~policy_tick])
     ctrl_pol_med, _ = _stats(ctrl_ns[policy_tick])
     return {
         "law": law_name,
+        "estimator": estimator,
         "ticks": ticks,
         "tick_median_us": tick_med,
         "tick_p99_us": tick_p99,
@@ -116,8 +132,8 @@ def bench_control(ticks: int = 10000, law_name: str = "variable-impedance", seed
         "controller_policy_step_median_us": ctrl_pol_med,
         "tick_to_physics_step_ratio": round(tick_med / step_med, 3),
         "policy_to_policy_period_ratio": round(pol_med * 1e-6 * rates.policy_hz, 5),
-        "tick_target_us": TARGET_TICK_US,
+        "tick_target_us": tick_target,
         "policy_target_us": TARGET_POLICY_US,
-        "tick_target_met": tick_med <= TARGET_TICK_US,
+        "tick_target_met": tick_med <= tick_target,
         "policy_target_met": pol_med <= TARGET_POLICY_US,
     }

@@ -77,7 +77,10 @@ def test_variable_impedance_nominal_stands_for_10_s(a1):
 
 
 def test_run_command_json(capsys):
-    rc = main(["run", "--law", "fixed-pd", "--cmd-vel", "0", "--duration", "0.5", "--json"])
+    rc = main(
+        ["run", "--course", "flat", "--policy", "nominal", "--law", "fixed-pd", "--cmd-vel", "0",
+         "--duration", "0.5", "--json"]
+    )  # fmt: skip
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
     for key in (
@@ -98,12 +101,18 @@ def test_run_command_rejects_bad_values(capsys):
     assert "available: a1, go1" in capsys.readouterr().err
     assert main(["run", "--latency-ms", "0.5", "--duration", "0.1"]) == 2
     assert "latency_s" in capsys.readouterr().err
-    assert main(["run", "--law", "magic", "--duration", "0.1"]) == 2
+    assert main(["run", "--policy", "nominal", "--law", "magic", "--duration", "0.1"]) == 2
+    assert "magic" in capsys.readouterr().err
+    assert main(["run", "--law", "fixed-pd", "--duration", "0.1"]) == 2  # the default is VI
+    assert "trained with 'variable-impedance'" in capsys.readouterr().err
     assert main(["run", "--duration", "-1"]) == 2
 
 
 def test_go1_stands(capsys):
-    rc = main(["run", "--robot", "go1", "--cmd-vel", "0", "--duration", "2", "--json"])
+    rc = main(
+        ["run", "--robot", "go1", "--course", "flat", "--policy", "nominal", "--cmd-vel", "0",
+         "--duration", "2", "--json"]
+    )  # fmt: skip
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
     assert out["fell"] is False

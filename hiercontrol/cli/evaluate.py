@@ -19,6 +19,8 @@ def _common(p, velocities: str, heights: str) -> None:
     p.add_argument("--policy", default="default", help="default | a checkpoint.pt | a .onnx")
     p.add_argument("--law", default="auto", help="auto: the checkpoint's")
     p.add_argument("--latency-ms", type=float, help="default: the checkpoint's")
+    p.add_argument("--kp", type=float, help="fixed-pd stiffness (built-in policies)")
+    p.add_argument("--kd", type=float, help="fixed-pd damping (built-in policies)")
     p.add_argument("--velocities", default=velocities, help="m/s, comma-separated")
     p.add_argument("--heights", default=heights, help="m, comma-separated")
     p.add_argument("--episodes", type=int, default=10, help="per cell")
@@ -54,6 +56,8 @@ def main(args) -> int:
         episodes=args.episodes,
         length=args.length,
         seed0=args.seed0,
+        kp=args.kp,
+        kd=args.kd,
     )
     if args.eval == "velocity" and len(spec.heights) != 1:
         raise ValueError(f"eval velocity takes one --heights value, got {spec.heights}")

@@ -50,20 +50,23 @@ class EKFConfig(BaseModel):
     foot_swing_std: float = Field(100.0, gt=0, description="swing foot process noise, m/sqrt(s)")
     fk_pos_std: float = Field(0.005, gt=0, description="relative foot position noise, m")
     fk_vel_std: float = Field(0.05, gt=0, description="horizontal stance foot velocity noise, m/s")
-    fk_vel_z_std: float = Field(0.3, gt=0, description="vertical stance foot velocity noise, m/s")
+    fk_vel_z_std: float = Field(0.2, gt=0, description="vertical stance foot velocity noise, m/s")
+    touchdown_vel_std: float = Field(
+        0.6, ge=0, description="extra foot velocity noise at touchdown (the foot still slides), m/s"
+    )
+    touchdown_tau: float = Field(
+        0.012, gt=0, description="time constant of the touchdown velocity noise's decay, s"
+    )
     touchdown_s: float = Field(
-        0.02, ge=0, description="trust in a stance foot ramps from 0 to 1 over this time, s"
+        0.02, gt=0, description="a stance foot's extra drift ramps down over this time, s"
     )
     rolling: bool = Field(True, description="the spherical foot rolls without slipping")
     lost_contact_s: float = Field(0.25, gt=0, description="no stance foot this long: flag it, s")
     lost_contact_vel_std: float = Field(
         0.5, gt=0, description="zero-velocity pseudo-measurement std while contact is lost, m/s"
     )
-    mahony_kp: float = Field(1.0, ge=0, description="complementary filter tilt gain, rad/s")
-    mahony_ki: float = Field(0.05, ge=0, description="complementary filter gyro-bias gain, 1/s^2")
-    accel_gate: float = Field(
-        0.2, gt=0, description="tilt correction only while | |a| - g | < gate * g"
-    )
+    mahony_kp: float = Field(0.3, ge=0, description="complementary filter tilt gain, rad/s")
+    mahony_ki: float = Field(0.02, ge=0, description="complementary filter gyro-bias gain, 1/s^2")
     contact_threshold: float = Field(20.0, ge=0, description="foot force for contact, N")
     gyro_limit: float = Field(35.0, gt=0, description="|gyro| above this is a fault, rad/s")
     accel_limit: float = Field(160.0, gt=0, description="|accel| above this is a fault, m/s^2")
@@ -76,11 +79,11 @@ class EKFConfig(BaseModel):
 class EKFEstimator(StateEstimator):
     """IMU + leg-kinematics EKF returning a :class:`RobotState` like the ground truth's.
 
-    ``contacts``: ``"reference"`` uses the reference's stance flags (the force sensors on the
-    first tick, when there is no reference yet), ``"force"`` thresholds ``foot_force``.
-    ``orientation``: ``"gyro"`` integrates the gyro alone (the paper), ``"complementary"``
-    corrects roll and pitch with the accelerometer and estimates the gyro bias (default: lower
-    error, see docs/estimation.md). ``dt`` is the update period (the control period).
+    ``contacts``: ``"force"`` thresholds ``foot_force`` (default: lower error, see
+    docs/estimation.md), ``"reference"`` takes the reference's stance flags (the force sensors
+    on the first tick, before there is a reference). ``orientation``: ``"gyro"`` integrates the
+    gyro alone (the paper), ``"complementary"`` corrects roll and pitch with the accelerometer
+    and estimates the gyro bias (default: lower error). ``dt`` is the update (control) period.
 
     Bad input never reaches the output as NaN: a non-finite or out-of-range sensor is replaced
     by its last good value and its update skipped; :attr:`flags` (bit i = ``FAULTS[i]``, last
@@ -106,29 +109,55 @@ class EKFEstimator(StateEstimator):
         self._model = robot.pin_model
         self._data = self._model.createData()
         self._fids = [self._model.getFrameId(f) for f in robot.foot_names]
-        self._pin_idx = robot.pin_from_canonical
+        pin_idx = robot.pin_from_canonical
+        self._qqd_idx = np.concatenate((6 + pin_idx, 18 + pin_idx))  # raw -> pin q, qd
         self._qpin = pin.neutral(self._model)  # base at the origin, identity orientation
         self._vpin = np.zeros(self._model.nv)
         self._jac = np.empty((4, 6, self._model.nv))
         qd_lim = c.joint_vel_factor * robot.qd_limit
-        self._lo = np.concatenate(
+        lo = np.concatenate(
             [[-c.gyro_limit] * 3, [-c.accel_limit] * 3, robot.q_lower - c.joint_margin]
             + [-qd_lim, [-c.force_limit] * 4]
         )
-        self._hi = np.concatenate(
+        hi = np.concatenate(
             [[c.gyro_limit] * 3, [c.accel_limit] * 3, robot.q_upper + c.joint_margin]
             + [qd_lim, [c.force_limit] * 4]
         )
-        self._sensor_slices = (slice(0, 3), slice(3, 6), slice(6, 18), slice(18, 30), slice(30, 34))
-        self._q_base = np.array([1e-12] * 3 + [(c.accel_std * dt) ** 2] * 3)
-        self._foot_var = (
-            c.foot_stance_std**2 * dt,
-            c.foot_touchdown_std**2 * dt,
-            c.foot_swing_std**2 * dt,
-        )
-        self._touchdown_ticks = max(round(c.touchdown_s / dt), 1)
+        self._lo, self._hi, self._mid, self._half = lo, hi, (lo + hi) / 2, (hi - lo) / 2
+        # Relative coordinates r_i = p_foot_i - p: x' = [x, acc, roll] @ G, P' = F P F^T + Q
+        f = np.eye(18)
+        f[0:3, 3:6] = dt * np.eye(3)
+        f[6:, 3:6] = np.tile(-dt * np.eye(3), (4, 1))
+        self._f, self._ft = f, f.T.copy()
+        b = np.zeros((18, 15))
+        b[0:3, 0:3] = 0.5 * dt * dt * np.eye(3)
+        b[3:6, 0:3] = dt * np.eye(3)
+        b[6:, 0:3] = np.tile(-0.5 * dt * dt * np.eye(3), (4, 1))
+        b[6:, 3:] = dt * np.eye(12)
+        self._g_prop = np.concatenate((f, b), axis=1).T.copy()  # (33, 18)
+        self._qv = (c.accel_std * dt) ** 2
+        # Per-leg tables over ticks since touchdown (0: swing; the last entry holds on): the
+        # velocity measurement's information (1 / variance) horizontally and vertically, and
+        # the foot's process variance.
+        k = np.arange(max(round(8 * c.touchdown_tau / dt), round(c.touchdown_s / dt)) + 2)
+        extra = (c.touchdown_vel_std * np.exp(-k * dt / c.touchdown_tau)) ** 2
+        # Vertically the foot sinks into the ground at touchdown and rises back before lift-off:
+        # unweighted over the stance that averages out, down-weighted touchdowns would not.
+        info = np.stack((1.0 / (c.fk_vel_std**2 + extra), np.full(k.size, c.fk_vel_z_std**-2)), 1)
+        info[0] = 0.0
+        self._vel_info = info  # (K, 2)
+        trust = np.minimum(k * dt / c.touchdown_s, 1.0)
+        foot_var = (c.foot_stance_std**2 + (1 - trust) * c.foot_touchdown_std**2) * dt
+        foot_var[0] = c.foot_swing_std**2 * dt
+        self._foot_var = np.repeat(foot_var[:, None], 3, axis=1)  # (K, 3)
+        self._kmax = k[-1]
+        # rolling foot: centre velocity r (w x e_z) = w @ roll, w the calf's angular velocity
+        r = robot.foot_radius if c.rolling else 0.0
+        self._roll = np.array([[0.0, -r, 0.0], [r, 0.0, 0.0], [0.0, 0.0, 0.0]])
+        # Mahony's error kp (a / g) x up as one product with the outer product a up^T
+        self._cross_kp = _LEVI_CIVITA * (c.mahony_kp / GRAVITY)
+        self._ki_over_kp = c.mahony_ki / c.mahony_kp if c.mahony_kp > 0 else 0.0
         self._lost_ticks = round(c.lost_contact_s / dt)
-        self._radius = robot.foot_radius if c.rolling else 0.0
         self._p0 = np.array([1e-4] * 3 + [0.1**2] * 3 + [c.fk_pos_std**2] * 12)
         self._g = np.array([0.0, 0.0, -GRAVITY])
         self._x: np.ndarray | None = None
@@ -152,6 +181,11 @@ class EKFEstimator(StateEstimator):
         t = np.eye(18)
         t[6:, :3] = np.tile(np.eye(3), (4, 1))
         return t @ self._cov @ t.T
+
+    @property
+    def gyro_bias(self) -> np.ndarray:
+        """(N, 3) gyro bias estimate, rad/s (0 with ``orientation="gyro"``)."""
+        return self._bias.copy()
 
     @property
     def health(self) -> dict:
@@ -184,17 +218,19 @@ class EKFEstimator(StateEstimator):
         self.fault_counts = {f: np.zeros(n, np.int64) for f in FAULTS}
         self.last_reason = [""] * n
         self._since_contact = np.zeros(n, np.int64)
-        self._stance_ticks = np.zeros((n, 4), np.int64)
+        self._ticks = np.zeros((n, 4), np.int64)
         self._contacts = np.ones((n, 4), bool)
+        self._rvar = np.full((n, 15), self.config.fk_pos_std**2)
         self._x = np.zeros((n, 18))
         self._cov = np.zeros((n, 18, 18))
+        self._count = 0
         xy = meas.qpos[:, :2] if meas.qpos is not None else np.zeros((n, 2))
         self._reset_envs(np.ones(n, bool), raw, xy)
 
     def _reset_envs(self, envs: np.ndarray, raw: np.ndarray, xy: np.ndarray) -> None:
         """Restart ``envs`` at rest from the kinematics of ``raw``, the lowest foot on the
         ground at height 0, base x and y at ``xy`` (N, 2)."""
-        fk, _, _ = self._kinematics(raw[:, 6:18], raw[:, 18:30], raw[:, 0:3])
+        fk, _ = self._kinematics(raw)
         rel = np.matmul(fk, self._rot.transpose(0, 2, 1))
         x = self._x
         x[envs, :2] = xy[envs]
@@ -207,131 +243,110 @@ class EKFEstimator(StateEstimator):
     def _raw(meas: Measurement) -> np.ndarray:
         return np.concatenate((meas.gyro, meas.accel, meas.q, meas.qd, meas.foot_force), axis=1)
 
-    def _kinematics(
-        self, q: np.ndarray, qd: np.ndarray, omega: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Foot centres fk(q), their velocities J(q) qd + omega x fk(q) and the calves' angular
-        velocities, each (N, 4, 3) in the trunk frame, from one Jacobian pass per env (the
-        positions are read off the same Jacobians)."""
-        n = q.shape[0]
+    def _kinematics(self, raw: np.ndarray, omega: np.ndarray | None = None):
+        """Foot centres fk(q) (N, 4, 3) and twists (N, 4, 6): foot-centre velocity
+        J(q) qd + omega x fk(q) and the calf's angular velocity, in the trunk frame.
+
+        One Jacobian pass per env; the positions are read off the same Jacobians.
+        """
+        n = raw.shape[0]
         fk, twist = np.empty((n, 4, 3)), np.empty((n, 4, 6))
         m, d, jac, qp, vp = self._model, self._data, self._jac, self._qpin, self._vpin
         flat = jac.reshape(24, -1)
+        qqd = raw[:, self._qqd_idx]
         for i in range(n):
-            qp[7:] = q[i, self._pin_idx]
-            vp[3:6] = omega[i]
-            vp[6:] = qd[i, self._pin_idx]
+            qp[7:] = qqd[i, :12]
+            vp[6:] = qqd[i, 12:]
+            vp[3:6] = raw[i, :3] if omega is None else omega[i]
             pin.computeJointJacobians(m, d, qp)
             for k, fid in enumerate(self._fids):
                 jac[k] = pin.getFrameJacobian(m, d, fid, _LWA)
             fk[i] = jac[:, _POS_ROW, _POS_COL]
             twist[i] = (flat @ vp).reshape(4, 6)
-        return fk, twist[:, :, :3], twist[:, :, 3:]
+        return fk, twist
 
     def update(self, meas: Measurement, ref: Reference | None = None) -> RobotState:
         if self._x is None or self._x.shape[0] != meas.num_envs:
             self.reset(meas)
-        c, dt = self.config, self.dt
+        c = self.config
         raw = self._raw(meas)
-        in_range = (raw >= self._lo) & (raw <= self._hi)  # NaN compares False: a fault too
+        ok = None
         if self.flags.any():
             self.flags[:] = 0
-        if in_range.all():
-            ok = None
-        else:
-            ok = np.stack([in_range[:, s].all(1) for s in self._sensor_slices], axis=1)
-            for j, s in enumerate(self._sensor_slices):  # hold the last good reading
-                raw[~ok[:, j], s] = self._last_raw[~ok[:, j], s]
-            self._flag(~ok, range(5))
+        if not (np.abs(raw - self._mid) <= self._half).all():  # NaN compares False: a fault
+            raw, ok = self._screen(raw)
         self._last_raw = raw
-        gyro, accel, q, qd, force = (raw[:, s] for s in self._sensor_slices)
+        n = raw.shape[0]
+        gyro, accel, force = raw[:, 0:3], raw[:, 3:6], raw[:, 30:34]
 
         # contacts: the reference's stance flags, or the force sensors
         if self.contacts == "reference" and ref is not None:
             contacts = ref.stance
-        elif ok is None or ok[:, 4].all():
+        else:
             contacts = force > c.contact_threshold
-        else:  # broken force sensor: the reference if any, else the last contacts
-            fallback = ref.stance if ref is not None else self._contacts
-            contacts = np.where(ok[:, 4:5], force > c.contact_threshold, fallback)
+            if ok is not None and not ok[:, 4].all():  # broken sensor: reference, else last
+                fallback = ref.stance if ref is not None else self._contacts
+                contacts = np.where(ok[:, 4:5], contacts, fallback)
         self._contacts = contacts
-        self._stance_ticks = ticks = np.where(contacts, self._stance_ticks + 1, 0)
-        trust = np.minimum(ticks * (1.0 / self._touchdown_ticks), 1.0)  # 0 in swing
+        self._ticks = ticks = np.minimum((self._ticks + 1) * contacts, self._kmax)
 
-        # orientation
+        # orientation: the gyro, with Mahony's accelerometer feedback on roll and pitch
         omega = gyro - self._bias
-        corr = omega
         if self.orientation == "complementary":
-            norm = np.sqrt((accel * accel).sum(1))
-            gate = np.abs(norm - GRAVITY) < c.accel_gate * GRAVITY
+            # the specific force is not normalised: the error is linear in it, so the gait's
+            # accelerations average out over a stride (normalising or gating on |a| biased it)
+            outer = (accel[:, :, None] * self._rot[:, 2, None, :]).reshape(n, 9)
+            err = outer @ self._cross_kp  # kp (a / g) x up
             if ok is not None:
-                gate &= ok[:, 1]
-            # measured minus estimated "up" direction in the body frame (Mahony's error)
-            err = np.cross(accel / np.maximum(norm, 1e-9)[:, None], self._rot[:, 2])
-            err *= gate[:, None]
-            corr = omega + c.mahony_kp * err
-            self._bias -= (c.mahony_ki * dt) * err
-        integrate_quat(self._quat, corr, dt)
+                err *= ok[:, 1:2]
+            self._bias -= (self._ki_over_kp * self.dt) * err
+            integrate_quat(self._quat, omega + err, self.dt)
+        else:
+            integrate_quat(self._quat, omega, self.dt)
         rot = self._rot = quat_to_matrix(self._quat)
 
-        # leg kinematics, rotated into the world frame in one product: foot positions relative
-        # to the base, foot-centre velocities relative to the base, rolling velocities
-        fk, lin, ang = self._kinematics(q, qd, omega)
-        roll = self._radius * np.cross(ang, rot[:, None, 2])  # centre over the contact point
-        world = np.matmul(np.concatenate((fk, lin - roll, roll), axis=1), rot.transpose(0, 2, 1))
-        n = q.shape[0]
+        # leg kinematics; the stance feet's velocities averaged with their information weights
+        # (horizontal, vertical) before one rotation into the world frame with everything else
+        fk, twist = self._kinematics(raw, omega)
+        w = self._vel_info[ticks].transpose(0, 2, 1)  # (N, 2, 4)
+        wsum = w.sum(2)
+        body = np.concatenate(
+            (fk, twist[:, :, 3:], accel[:, None], (w @ twist).reshape(n, 4, 3)), 1
+        )
+        world = body @ rot.transpose(0, 2, 1)  # fk 0:4, calf w 4:8, accel 8, sums 9:13
+        roll = world[:, 4:8] @ self._roll  # (N, 4, 3) foot-centre velocity while rolling
+        vsum = world[:, 10::2] @ self._roll - world[:, 9:13:2]  # (N, 2, 3)
+        vmeas = (vsum / np.maximum(wsum, 1e-12)[:, :, None]).reshape(n, 6)[:, _VSEL]
 
-        # process: the IMU's acceleration in the world frame drives v; stance feet roll
-        x, cov = self._x, self._cov
-        acc = (rot @ accel[:, :, None])[:, :, 0] + self._g
-        st, td, sw = self._foot_var
-        foot_var = np.where(contacts, st + (1.0 - trust) * td, sw)
-        qdiag = np.concatenate((np.broadcast_to(self._q_base, (n, 6)), foot_var.repeat(3, 1)), 1)
+        # process: the IMU's world-frame acceleration drives v; stance feet roll
+        acc = world[:, 8] + self._g
         if ok is not None and not ok[:, 1].all():  # no accelerometer: constant velocity
             acc[~ok[:, 1]] = 0.0
-            qdiag[~ok[:, 1], 3:6] *= 1e4
-        xb = x.reshape(n, 6, 3)  # blocks p, v, r_1..r_4 (a view)
-        dp = xb[:, 1] * dt + (0.5 * dt * dt) * acc
-        xb[:, 0] += dp
-        xb[:, 1] += acc * dt
-        xb[:, 2:] += world[:, 8:] * dt - dp[:, None]  # relative coordinates: r = p_foot - p
-        _propagate(cov, dt)
-        cov.reshape(n, 324)[:, ::19] += qdiag
+        x = self._x = np.concatenate((self._x, acc, roll.reshape(n, 12)), 1) @ self._g_prop
+        cov = self._f @ self._cov @ self._ft
+        diag = cov.reshape(n, 324)[:, ::19]
+        diag[:, 3:6] += self._qv
+        diag[:, 6:] += self._foot_var[ticks].reshape(n, 12)
+        if ok is not None and not ok[:, 1].all():  # dead reckoning without the IMU: uncertain
+            diag[~ok[:, 1], 3:6] += 1e4 * self._qv
 
-        # measurements: relative foot positions (all feet) and the base velocity from the
-        # stance feet, averaged with weights (horizontal: the trust ramp; vertical: contact)
-        weights = np.stack((trust, contacts.astype(float)), axis=1)  # (N, 2, 4)
-        wsum = weights.sum(2)
-        vel = -(weights @ world[:, 4:8]) / np.maximum(wsum, 1e-9)[:, :, None]  # (N, 2, 3)
-        y = np.empty((n, 15))
-        y[:, :2] = vel[:, 0, :2] - x[:, 3:5]
-        y[:, 2] = vel[:, 1, 2] - x[:, 5]
-        y[:, 3:] = world[:, :4].reshape(n, 12) - x[:, 6:]
-        rvar = np.empty((n, 15))
-        rvar[:, :2] = c.fk_vel_std**2 / np.maximum(wsum[:, :1], 1e-3)
-        rvar[:, 2] = c.fk_vel_z_std**2 / np.maximum(wsum[:, 1], 1e-3)
-        rvar[:, 3:] = c.fk_pos_std**2
-        self._since_contact = np.where(wsum[:, 1] > 0, 0, self._since_contact + 1)
-        if not (wsum > 0).all():
-            lost = self._since_contact > self._lost_ticks
-            for k, axes in ((0, slice(0, 2)), (1, slice(2, 3))):
-                none = wsum[:, k] == 0
-                # no trusted stance foot: no velocity measurement; long lost: a weak v = 0
-                rvar[none, axes] = np.where(lost[none, None], c.lost_contact_vel_std**2, _SKIP)
-                y[none, axes] = np.where(lost[none, None], -x[none, 3:6][:, axes], 0.0)
-            self._flag(lost[:, None], [5])
-        if ok is not None:
-            bad_q, bad_qd = ~ok[:, 2], ~ok[:, 3]
-            rvar[bad_q | bad_qd, :3] = _SKIP
-            y[bad_q | bad_qd, :3] = 0.0
-            rvar[bad_q, 3:] = _SKIP
-            y[bad_q, 3:] = 0.0
-        solved, failed = kalman_solve(cov, rvar, y)
+        # measurements: base velocity (3) and relative foot positions (12), selecting x[3:]
+        y = np.concatenate((vmeas, world[:, :4].reshape(n, 12)), 1) - x[:, 3:]
+        rvar = self._rvar
+        rvar[:, :3] = 1.0 / np.maximum(wsum[:, _WSEL], 1.0 / _SKIP)
+        if not wsum[:, 1].all() or ok is not None:
+            rvar, y = self._degraded(ok, wsum, rvar.copy(), y, x)
+        elif self._since_contact.any():
+            self._since_contact[:] = 0
+        solved, failed = kalman_solve(cov, rvar, y)  # S^-1 [H P | y]
         pht = cov[:, :, 3:]  # P H^T
         x += (pht @ solved[:, :, 18:])[:, :, 0]
         cov -= pht @ solved[:, :, :18]
-        cov += cov.transpose(0, 2, 1)  # numpy buffers the overlapping transpose
-        cov *= 0.5
+        self._cov = cov
+        self._count += 1
+        if self._count % 16 == 0:  # rounding makes it drift from symmetric, slowly
+            cov += cov.transpose(0, 2, 1)
+            cov *= 0.5
         self._check_health(raw, failed)
         return RobotState.trusted(
             base_pos=x[:, :3].copy(),
@@ -339,19 +354,48 @@ class EKFEstimator(StateEstimator):
             base_lin_vel=(x[:, None, 3:6] @ rot)[:, 0],
             base_ang_vel=omega,
             gravity=-rot[:, 2],
-            q=q,
-            qd=qd,
+            q=raw[:, 6:18],
+            qd=raw[:, 18:30],
             contacts=contacts,
         )
+
+    def _screen(self, raw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Replace out-of-range or non-finite sensors by their last good reading; flag them.
+
+        Returns the cleaned reading and ``ok`` (N, 5): gyro, accel, q, qd, foot force fine."""
+        in_range = (raw >= self._lo) & (raw <= self._hi)
+        ok = np.stack([in_range[:, s].all(1) for s in _SENSORS], axis=1)
+        raw = raw.copy()
+        for j, s in enumerate(_SENSORS):
+            raw[~ok[:, j], s] = self._last_raw[~ok[:, j], s]
+        self._flag(~ok, range(5))
+        return raw, ok
+
+    def _degraded(self, ok, wsum, rvar, y, x) -> tuple[np.ndarray, np.ndarray]:
+        """Measurement noise and innovations without contact or with broken joint sensors."""
+        none = wsum[:, 1] == 0
+        self._since_contact = np.where(none, self._since_contact + 1, 0)
+        lost = none & (self._since_contact > self._lost_ticks)
+        y[none, :3] = 0.0  # no stance foot: no velocity measurement (rvar is _SKIP)
+        # contact lost for long: a weak v = 0 keeps the dead reckoning from running away
+        rvar[lost, :3] = self.config.lost_contact_vel_std**2
+        y[lost, :3] = -x[lost, 3:6]
+        self._flag(lost[:, None], [5])
+        if ok is not None:
+            for bad, cols in ((~ok[:, 2] | ~ok[:, 3], slice(0, 3)), (~ok[:, 2], slice(3, 15))):
+                rvar[bad, cols] = _SKIP  # the kinematics need q (and qd for the velocity)
+                y[bad, cols] = 0.0
+        return rvar, y
 
     def _check_health(self, raw: np.ndarray, failed: np.ndarray) -> None:
         """Reset envs whose covariance blew up or whose state went non-finite."""
         diag = self._cov.reshape(-1, 324)[:, ::19]
-        fine = ((diag > 0) & (diag < self.config.covariance_limit)).all(1)
-        if fine.all() and not failed.any() and np.isfinite(self._x).all():
-            return
+        lim = self.config.covariance_limit
+        if diag.min() > 0 and diag.max() < lim and np.isfinite(self._x.sum()) and not failed.any():
+            return  # NaN fails every comparison above
         bad_quat = ~np.isfinite(self._quat).all(1)
-        bad = ~fine | ~np.isfinite(self._x).all(1) | bad_quat | failed
+        fine = ((diag > 0) & (diag < lim)).all(1) & np.isfinite(self._x).all(1)
+        bad = ~fine | bad_quat | failed
         self._quat[bad_quat] = (1.0, 0.0, 0.0, 0.0)
         self._rot[bad_quat] = np.eye(3)
         self._bias[bad] = 0.0
@@ -370,20 +414,18 @@ class EKFEstimator(StateEstimator):
                     self.last_reason[i] = FAULTS[f]
 
 
-def _propagate(cov: np.ndarray, dt: float) -> None:
-    """cov <- F cov F^T in place for the relative coordinates (p += v dt, r_i -= v dt).
+def _levi_civita() -> np.ndarray:
+    """L (9, 3) with a x b = (a b^T).reshape(9) @ L (numpy's cross costs ~20x more at N=1)."""
+    eps = np.zeros((3, 3, 3))
+    for i, j, k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+        eps[j, k, i], eps[k, j, i] = 1.0, -1.0
+    return eps.reshape(9, 3)
 
-    Row then column operations on 3-blocks (p, v, r_1..r_4) instead of two 18x18 products.
-    """
-    n = cov.shape[0]
-    blocks = cov.reshape(n, 6, 3, 18)  # a view: cov stays C-contiguous (in-place updates only)
-    rows = blocks[:, 1] * dt
-    blocks[:, 0] += rows
-    blocks[:, 2:] -= rows[:, None]
-    blocks = cov.reshape(n, 18, 6, 3)
-    cols = blocks[:, :, 1] * dt
-    blocks[:, :, 0] += cols
-    blocks[:, :, 2:] -= cols[:, :, None]
+
+_LEVI_CIVITA = _levi_civita()
+_SENSORS = (slice(0, 3), slice(3, 6), slice(6, 18), slice(18, 30), slice(30, 34))
+_VSEL = np.array([0, 1, 5])  # x, y of the horizontal mean; z of the vertical mean
+_WSEL = np.array([0, 0, 1])
 
 
 def integrate_quat(quat: np.ndarray, omega: np.ndarray, dt: float) -> None:
@@ -395,12 +437,10 @@ def integrate_quat(quat: np.ndarray, omega: np.ndarray, dt: float) -> None:
     norm = np.sqrt((omega * omega).sum(1))
     half = 0.5 * dt * norm
     axis = omega / np.where(norm > 0, norm, 1.0)[:, None]
-    dq = np.concatenate((np.cos(half)[:, None], np.sin(half)[:, None] * axis), axis=1)
+    w2, v2 = np.cos(half)[:, None], np.sin(half)[:, None] * axis
     w1, v1 = quat[:, :1], quat[:, 1:]
-    w2, v2 = dq[:, :1], dq[:, 1:]
-    out = np.concatenate(
-        (w1 * w2 - (v1 * v2).sum(1, keepdims=True), w1 * v2 + w2 * v1 + np.cross(v1, v2)), axis=1
-    )
+    cross = (v1[:, :, None] * v2[:, None, :]).reshape(-1, 9) @ _LEVI_CIVITA
+    out = np.concatenate((w1 * w2 - (v1 * v2).sum(1, keepdims=True), w1 * v2 + w2 * v1 + cross), 1)
     quat[:] = out / np.sqrt((out * out).sum(1, keepdims=True))
 
 

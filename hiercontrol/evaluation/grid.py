@@ -39,6 +39,8 @@ class GridSpec(BaseModel):
     length: float = Field(10.0, gt=0, le=50, description="uneven ground, m")
     seed0: int = Field(EVAL_SEED0, ge=0)
     robot: str = "a1"
+    kp: float | None = Field(None, gt=0, description="fixed-pd gains (the law's default: 28)")
+    kd: float | None = Field(None, ge=0)
 
     @field_validator("velocities")
     @classmethod
@@ -79,7 +81,7 @@ _CACHE: dict = {}
 
 
 def _deployment(spec: GridSpec):
-    key = (spec.policy, spec.law, spec.latency_ms, spec.robot)
+    key = (spec.policy, spec.law, spec.latency_ms, spec.robot, spec.kp, spec.kd)
     if key not in _CACHE:
         import torch
 
@@ -88,7 +90,12 @@ def _deployment(spec: GridSpec):
         torch.set_num_threads(1)
         _CACHE.clear()
         _CACHE[key] = load_deployment(
-            spec.policy, robot=spec.robot, law=spec.law, latency_ms=spec.latency_ms
+            spec.policy,
+            robot=spec.robot,
+            law=spec.law,
+            latency_ms=spec.latency_ms,
+            kp=spec.kp,
+            kd=spec.kd,
         )
     return _CACHE[key]
 

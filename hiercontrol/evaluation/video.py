@@ -52,7 +52,13 @@ class VideoRecorder:
         model = sim.model
         model.vis.global_.offwidth = max(model.vis.global_.offwidth, w)
         model.vis.global_.offheight = max(model.vis.global_.offheight, h)
-        self.renderer = mujoco.Renderer(model, height=h, width=w)
+        try:
+            self.renderer = mujoco.Renderer(model, height=h, width=w)
+        except mujoco.FatalError as e:
+            raise ValueError(
+                f"offscreen rendering failed ({e}); set MUJOCO_GL=egl (or osmesa) before "
+                "MuJoCo is imported"
+            ) from e
         # shadows and reflections double a software-GL frame's cost
         self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
         self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False

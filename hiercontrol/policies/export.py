@@ -63,8 +63,10 @@ def export_onnx(checkpoint: str | Path, out: str | Path, check: bool = True) -> 
             tmp,
             input_names=["obs"],
             output_names=["action"],
-            dynamic_axes={"obs": {0: "batch"}, "action": {0: "batch"}},
-            dynamo=False,
+            dynamic_shapes=({0: torch.export.Dim("batch", min=1, max=65536)},),
+            dynamo=True,
+            external_data=False,
+            verbose=False,
         )
         model = onnx.load(tmp)
         rates = Rates(latency_s=dep.latency_ms / 1000.0)

@@ -1,0 +1,103 @@
+"""The Fig. 11/12 grid, the deployment loader and the ONNX export."""
+
+import json
+
+import numpy as np
+import pytest
+from pydantic import ValidationError
+
+from hiercontrol.cli import main
+from hiercontrol.evaluation.deploy import load_deployment
+from hiercontrol.evaluation.grid import GridSpec, read_csv, run_grid, write_csv
+from hiercontrol.evaluation.plots import plot_success, plot_tracking
+from hiercontrol.factory import DEFAULT_POLICY
+
+# the nominal fixed-PD policy at kp 100 / kd 3 walks forwards (~0.4 m/s for 0.5 m/s) on flat
+WALKER = dict(policy="nominal", law="fixed-pd", kp=100.0, kd=3.0, length=1.0)
+
+
+def test_grid_spec_ranges_name_the_field():
+    with pytest.raises(ValidationError, match="velocities"):
+        GridSpec(velocities=(0.0,))
+    with pytest.raises(ValidationError, match="heights"):
+        GridSpec(heights=(0.5,))
+    with pytest.raises(ValidationError, match="episodes"):
+        GridSpec(episodes=0)
+
+
+def test_walker_succeeds_on_flat_and_runs_are_reproducible():
+    spec = GridSpec(velocities=(0.5,), heights=(0.0,), episodes=2, **WALKER)
+    a = run_grid(spec)
+    b = run_grid(spec)
+    assert a == b
+    (cell,) = a["cells"]
+    assert cell["success_rate"] == 1.0 and cell["episodes"] == 2
+    assert 0.2 < cell["mean_velocity"] < 0.6
+    seeds = [e["seed"] for e in a["episode_results"]]
+    assert seeds == [10_000, 10_001]  # evaluation seeds, not the training seeds
+
+
+def test_a_fall_is_a_failure():
+    # the 2.2 m/s open-loop trot on fixed PD falls within a second
+    spec = GridSpec(velocities=(2.2,), heights=(0.06,), episodes=1, policy="nominal",
+                    law="fixed-pd", length=3.0)  # fmt: skip
+    res = run_grid(spec)
+    (ep,) = res["episode_results"]
+    assert ep["fell"] and not ep["success"] and res["cells"][0]["success_rate"] == 0.0
+
+
+def test_csv_and_plots(tmp_path):
+    cells = [
+        {"cmd_vel": v, "height": h, "success_rate": 0.5, "mean_velocity": v * 0.8,
+         "std_velocity": 0.1, "episodes": 4}
+        for v in (1.0, 2.0) for h in (0.02, 0.06)
+    ]  # fmt: skip
+    path = write_csv({"cells": cells}, str(tmp_path / "g.csv"))
+    back = read_csv(path)
+    assert back[0]["success_rate"] == 0.5 and len(back) == 4
+    assert (tmp_path / "a.png").exists() is False
+    plot_success({"vi": cells, "pd": cells}, str(tmp_path / "a.png"))
+    plot_tracking({"vi": cells}, str(tmp_path / "b.png"), 0.06)
+    assert (tmp_path / "a.png").stat().st_size > 1000 and (tmp_path / "b.png").exists()
+
+
+def test_eval_cli_json(capsys):
+    argv = ["eval", "grid", "--policy", "nominal", "--law", "fixed-pd", "--kp", "100", "--kd", "3",
+            "--velocities", "0.5", "--heights", "0", "--episodes", "1", "--length", "1", "--json"]  # fmt: skip
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    (cell,) = out["cells"]
+    assert set(cell) >= {"cmd_vel", "height", "success_rate", "mean_velocity", "std_velocity"}
+    assert main(["eval", "grid", "--velocities", "fast"]) == 2
+    assert "comma-separated" in capsys.readouterr().err
+    assert main(["eval", "velocity", "--heights", "0.02,0.06"]) == 2
+
+
+def test_deployment_takes_the_checkpoints_law_and_latency():
+    dep = load_deployment("default")
+    assert dep.law_name == "variable-impedance" and dep.latency_ms == 20
+    assert dep.rates.latency_steps == 20
+    assert load_deployment("default", latency_ms=0).rates.latency_steps == 0
+    with pytest.raises(ValueError, match="trained with 'variable-impedance'"):
+        load_deployment("default", law="fixed-pd")
+    with pytest.raises(ValueError, match="kp/kd"):
+        load_deployment("nominal", law="variable-impedance", kp=50)
+
+
+def test_onnx_export_matches_torch_and_carries_metadata(tmp_path, capsys):
+    from hiercontrol.policies.export import OnnxPolicy, read_metadata
+
+    out = tmp_path / "p.onnx"
+    assert main(["export", str(DEFAULT_POLICY), "--out", str(out), "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["max_abs_diff"] < 1e-4 and rep["action_dim"] == 72
+    meta = read_metadata(out)
+    assert meta["law"] == "variable-impedance" and meta["latency_ms"] == 20
+    assert len(meta["joint_names"]) == 12 and meta["policy_hz"] == 50
+    assert meta["law_params"]["kp0"] == 12.0 and len(meta["default_joint_pos"]) == 12
+    pol = OnnxPolicy(out)
+    obs = np.zeros((3, 67))
+    assert pol.act(obs).shape == (3, 72)
+    with pytest.raises(ValueError, match="obs must have shape"):
+        pol.act(np.zeros((1, 5)))
+    assert main(["export", "--out", str(tmp_path / "p.bin")]) == 2
