@@ -14,16 +14,17 @@ import shlex
 from hiercontrol.cli import main
 
 RUNS = [
-    "run --law fixed-pd --cmd-vel 0 --duration 10",
-    "run --law variable-impedance --policy baseline-gains --cmd-vel 0 --duration 10",
-    "run --law variable-impedance --cmd-vel 0 --duration 10",
-    "run --law fixed-pd --cmd-vel 0 --duration 10 --no-gravity-ff",
-    "run --law fixed-pd --cmd-vel 0.5 --duration 10",
-    "run --law fixed-pd --cmd-vel 1.0 --duration 10",
-    "run --law fixed-pd --kp 100 --kd 3 --cmd-vel 0.5 --duration 5 --latency-ms 0",
-    "run --law variable-impedance --cmd-vel 0.5 --duration 10",
-    "run --law variable-impedance --cmd-vel 1.0 --duration 10",
-    "run --robot go1 --law fixed-pd --cmd-vel 0 --duration 10",
+    "run --course flat --policy nominal --law fixed-pd --cmd-vel 0 --duration 10",
+    "run --course flat --law variable-impedance --policy baseline-gains --cmd-vel 0 --duration 10",
+    "run --course flat --policy nominal --law variable-impedance --cmd-vel 0 --duration 10",
+    "run --course flat --policy nominal --law fixed-pd --cmd-vel 0 --duration 10 --no-gravity-ff",
+    "run --course flat --policy nominal --law fixed-pd --cmd-vel 0.5 --duration 10",
+    "run --course flat --policy nominal --law fixed-pd --cmd-vel 1.0 --duration 10",
+    "run --course flat --policy nominal --law fixed-pd --kp 100 --kd 3 --cmd-vel 0.5 --duration 5 "
+    "--latency-ms 0",
+    "run --course flat --policy nominal --law variable-impedance --cmd-vel 0.5 --duration 10",
+    "run --course flat --policy nominal --law variable-impedance --cmd-vel 1.0 --duration 10",
+    "run --course flat --policy nominal --robot go1 --law fixed-pd --cmd-vel 0 --duration 10",
 ]
 REFS = [f"reference --cmd-vel {v}" for v in (0.5, 1.0, 2.0, 3.0)]
 BENCH = ["bench control --law variable-impedance", "bench control --law fixed-pd"]

@@ -1,0 +1,40 @@
+"""Shared by the figure scripts: the shipped policies and a JSON call into the CLI."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import shlex
+from pathlib import Path
+
+from hiercontrol.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+PRESETS = ("a1_vi_lat20", "a1_vi_lat0", "a1_pd_lat20", "a1_pd_lat0")
+LABELS = {
+    "a1_vi_lat20": "variable impedance, 20 ms",
+    "a1_vi_lat0": "variable impedance, 0 ms",
+    "a1_pd_lat20": "fixed PD, 20 ms",
+    "a1_pd_lat0": "fixed PD, 0 ms",
+}
+
+
+def shipped(names=PRESETS) -> dict[str, Path]:
+    """The presets whose checkpoint is in trained/."""
+    out = {n: ROOT / "trained" / n / "checkpoint.pt" for n in names}
+    return {n: p for n, p in out.items() if p.is_file()}
+
+
+def cli(command: str) -> dict:
+    """Run ``hiercontrol <command> --json`` in-process and return its JSON."""
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        rc = main(shlex.split(command) + ["--json"])
+    if rc != 0:
+        raise SystemExit(f"hiercontrol {command} failed with exit code {rc}")
+    return json.loads(buf.getvalue())
+
+
+def rel(path: Path) -> str:
+    return str(Path(path).resolve().relative_to(ROOT))

@@ -1,0 +1,46 @@
+"""Fig. 11: success rate over command velocity x terrain height on random uneven ground, for the
+four shipped policies (variable impedance / fixed PD, 0 / 20 ms latency).
+
+Each policy's grid is ``hiercontrol eval grid --policy trained/NAME/checkpoint.pt ...``; the
+CSVs go to docs/results/fig11_NAME.csv and the heatmaps to docs/img/fig11_success.png.
+
+    .venv/bin/python examples/fig11_success_grid.py --episodes 10
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from _common import LABELS, ROOT, cli, rel, shipped
+
+from hiercontrol.evaluation.plots import plot_success
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--episodes", type=int, default=10)
+    ap.add_argument("--velocities", default="1.0,1.6,2.2,2.8")
+    ap.add_argument("--heights", default="0.02,0.04,0.06,0.08,0.10")
+    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--policies", default=",".join(shipped()))
+    args = ap.parse_args()
+    grids = {}
+    for name, ckpt in shipped(args.policies.split(",")).items():
+        csv = ROOT / "docs" / "results" / f"fig11_{name}.csv"
+        cmd = (f"eval grid --policy {rel(ckpt)} --velocities {args.velocities} --heights "
+               f"{args.heights} --episodes {args.episodes} --workers {args.workers} "
+               f"--csv {rel(csv)}")  # fmt: skip
+        res = cli(cmd)
+        grids[LABELS[name]] = res["cells"]
+        print(f"## {name}\n\n`hiercontrol {cmd}`\n")
+        print("| cmd (m/s) | height (cm) | success | velocity (m/s) |\n|---|---|---|---|")
+        for c in res["cells"]:
+            print(f"| {c['cmd_vel']:.1f} | {100 * c['height']:.0f} | {c['success_rate']:.0%} | "
+                  f"{c['mean_velocity']:.2f} ± {c['std_velocity']:.2f} |")  # fmt: skip
+        print()
+    png = plot_success(grids, str(ROOT / "docs" / "img" / "fig11_success.png"))
+    print(f"plot: {rel(png)}")
+
+
+if __name__ == "__main__":
+    main()

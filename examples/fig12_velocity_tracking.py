@@ -1,0 +1,46 @@
+"""Fig. 12: achieved against command velocity on 6 cm random uneven ground (mean and spread over
+episodes), for the four shipped policies.
+
+Each curve is ``hiercontrol eval velocity --policy trained/NAME/checkpoint.pt ...``; CSVs go to
+docs/results/fig12_NAME.csv and the plot to docs/img/fig12_tracking.png.
+
+    .venv/bin/python examples/fig12_velocity_tracking.py --episodes 10
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from _common import LABELS, ROOT, cli, rel, shipped
+
+from hiercontrol.evaluation.plots import plot_tracking
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--episodes", type=int, default=10)
+    ap.add_argument("--velocities", default="0.5,1.0,1.5,2.0,2.5,3.0")
+    ap.add_argument("--height", type=float, default=0.06)
+    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--policies", default=",".join(shipped()))
+    args = ap.parse_args()
+    grids = {}
+    for name, ckpt in shipped(args.policies.split(",")).items():
+        csv = ROOT / "docs" / "results" / f"fig12_{name}.csv"
+        cmd = (f"eval velocity --policy {rel(ckpt)} --velocities {args.velocities} --heights "
+               f"{args.height} --episodes {args.episodes} --workers {args.workers} "
+               f"--csv {rel(csv)}")  # fmt: skip
+        res = cli(cmd)
+        grids[LABELS[name]] = res["cells"]
+        print(f"## {name}\n\n`hiercontrol {cmd}`\n")
+        print("| cmd (m/s) | achieved (m/s) | success |\n|---|---|---|")
+        for c in res["cells"]:
+            print(f"| {c['cmd_vel']:.1f} | {c['mean_velocity']:.2f} ± {c['std_velocity']:.2f} | "
+                  f"{c['success_rate']:.0%} |")  # fmt: skip
+        print()
+    png = plot_tracking(grids, str(ROOT / "docs" / "img" / "fig12_tracking.png"), args.height)
+    print(f"plot: {rel(png)}")
+
+
+if __name__ == "__main__":
+    main()
