@@ -131,7 +131,7 @@ ppo:
   desired_kl: 0.01
   init_std: 0.5
 runner:
-  iterations: 1000
+  iterations: 2000
   num_steps_per_env: 24
   save_interval: 25
   hidden_dims:
