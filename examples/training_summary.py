@@ -22,11 +22,20 @@ def summary(path: str, last: int = 10) -> dict:
         return round(sum(vals) / len(vals), 4) if vals else float("nan")
 
     end = rows[-1]
+    # wall_seconds restarts at every resume: sum each segment's last value
+    wall, prev = 0.0, 0.0
+    for r in rows:
+        w = float(r["wall_seconds"])
+        if w < prev:
+            wall += prev
+        prev = w
+    wall += prev
     return {
         "iterations": int(end["iteration"]) + 1,
         "env_steps": int(end["env_steps"]),
         "simulated_days": round(float(end["sim_seconds"]) / 86400, 3),
-        "wall_hours_this_session": round(float(end["wall_seconds"]) / 3600, 3),
+        "wall_hours_total": round(wall / 3600, 3),
+        "wall_hours_last_segment": round(float(end["wall_seconds"]) / 3600, 3),
         f"last{last}_episode_return": mean("episode_return"),
         f"last{last}_episode_length_s": mean("episode_length_s"),
         f"last{last}_mean_forward_velocity": mean("mean_forward_velocity"),

@@ -123,6 +123,8 @@ def bench_control(
         "ticks": ticks,
         "tick_median_us": tick_med,
         "tick_p99_us": tick_p99,
+        # the EKF's filter step runs every few ticks: the mean shows its cost spread out
+        "tick_mean_us": round(float(tick_ns.mean()) / 1000.0, 2),
         "policy_inference_median_us": pol_med,
         "policy_inference_p99_us": pol_p99,
         "physics_step_median_us": step_med,

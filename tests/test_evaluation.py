@@ -63,7 +63,8 @@ def test_csv_and_plots(tmp_path):
 
 def test_eval_cli_json(capsys):
     argv = ["eval", "grid", "--policy", "nominal", "--law", "fixed-pd", "--kp", "100", "--kd", "3",
-            "--velocities", "0.5", "--heights", "0", "--episodes", "1", "--length", "1", "--json"]  # fmt: skip
+            "--velocities", "0.5", "--heights", "0", "--episodes", "1", "--length", "1",
+            "--json"]  # fmt: skip
     assert main(argv) == 0
     out = json.loads(capsys.readouterr().out)
     (cell,) = out["cells"]

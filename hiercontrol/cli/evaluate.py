@@ -35,6 +35,7 @@ def _common(p, velocities: str, heights: str) -> None:
 
 
 def add(sub) -> None:
+    """Register ``hiercontrol eval``."""
     p = sub.add_parser("eval", help="ablations on random uneven ground (Fig. 11, Fig. 12)")
     es = p.add_subparsers(dest="eval", required=True)
     g = es.add_parser("grid", help="Fig. 11: success rate over command velocity x height")
@@ -44,6 +45,7 @@ def add(sub) -> None:
 
 
 def main(args) -> int:
+    """Run ``hiercontrol eval grid|velocity``."""
     from hiercontrol.evaluation.grid import GridSpec, run_grid, write_csv
     from hiercontrol.evaluation.plots import plot_success, plot_tracking
 
@@ -89,6 +91,7 @@ def main(args) -> int:
 
 
 def add_export(sub) -> None:
+    """Register ``hiercontrol export``."""
     p = sub.add_parser("export", help="export a trained policy to ONNX (with metadata)")
     p.add_argument("checkpoint", nargs="?", default="default", help="default | a checkpoint.pt")
     p.add_argument("--out", default="policy.onnx", help="the .onnx file to write")
@@ -97,6 +100,7 @@ def add_export(sub) -> None:
 
 
 def export(args) -> int:
+    """Run ``hiercontrol export``."""
     from hiercontrol.factory import resolve_policy
     from hiercontrol.policies.export import export_onnx
 

@@ -13,6 +13,7 @@ COURSES = ("paper", "flat", "uneven")
 
 
 def add(sub) -> None:
+    """Register ``hiercontrol run``."""
     p = sub.add_parser("run", help="run a controller: by default the shipped policy on the course")
     p.add_argument("--robot", default="a1")
     p.add_argument(
@@ -91,16 +92,10 @@ def _course_config(args):
 
 
 def main(args) -> int:
+    """Run ``hiercontrol run``: build the controller, run it, print or plot the result."""
     if args.video:
         os.environ.setdefault("MUJOCO_GL", "egl")  # before MuJoCo's renderer is imported
-    try:  # TEMP until the EKF lands
-        from hiercontrol.estimators import make_estimator
-    except ImportError:
-        from hiercontrol.estimators import GroundTruthEstimator
-
-        def make_estimator(name, robot):
-            return GroundTruthEstimator()
-
+    from hiercontrol.estimators import make_estimator
     from hiercontrol.evaluation.deploy import load_deployment
     from hiercontrol.sim.runner import run_episode
 

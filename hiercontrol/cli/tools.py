@@ -34,6 +34,7 @@ def _add_bench(sub) -> None:
     c = bsub.add_parser("control", help="the 1 kHz tick and one policy inference")
     c.add_argument("--ticks", type=int, default=10000)
     c.add_argument("--law", default="variable-impedance")
+    c.add_argument("--estimator", default="ground-truth", help="ground-truth | ekf")
     c.add_argument("--json", action="store_true")
     e = bsub.add_parser("env", help="batched env throughput against raw and naive rollouts")
     e.add_argument("--num-envs", type=int, default=256)
@@ -48,7 +49,7 @@ def _bench(args) -> int:
         return emit(bench_env(num_envs=args.num_envs, windows=args.windows), args.json)
     from hiercontrol.bench import bench_control
 
-    res = bench_control(ticks=args.ticks, law_name=args.law)
+    res = bench_control(ticks=args.ticks, law_name=args.law, estimator=args.estimator)
     return emit(res, args.json)
 
 

@@ -3,22 +3,27 @@ orientation in the filter state), batched over envs.
 
 State (18 per env, world frame): base position p, base velocity v, the four foot positions.
 Process: the accelerometer, rotated by the orientation estimate with gravity removed, drives v;
-the feet stay put, a swing foot with huge process noise. Measurements from Pinocchio: each foot's
-position relative to the base, ``p_foot - p = R fk(q)``, and the stance feet's zero velocity,
-``v = -R (J(q) qd + omega x fk(q))``. Orientation comes from the gyro, integrated alone or in a
-complementary (Mahony) filter with the accelerometer. See docs/estimation.md.
+stance feet stay put (rolling), a swing foot has huge process noise. Measurements from Pinocchio:
+each foot's position relative to the base, ``p_foot - p = R fk(q)``, and the base velocity from
+the stance feet, ``v = -R (J(q) qd + omega x fk(q))``. Orientation comes from the gyro, integrated
+alone or in a complementary (Mahony) filter with the accelerometer. See docs/estimation.md.
+
+Every noise is isotropic or split horizontal / vertical in the world frame, so the covariance of
+x, y and z decouples exactly: one 6x6 block (p, v, 4 feet along one axis) shared by x and y, one
+for z. The filter runs on those blocks (an 18x18 matrix would cost the same arithmetic in 9x the
+numpy calls' work, and numpy's per-call overhead is what bounds a batch of one).
 """
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
-import eigenpy
-import mujoco
 import numpy as np
 import pinocchio as pin
-from pydantic import BaseModel, ConfigDict, Field
 
+from hiercontrol.estimators.ekf_config import EKFConfig
+from hiercontrol.estimators.ekf_math import integrate_quat, kalman_solve, levi_civita
 from hiercontrol.interfaces import StateEstimator
 from hiercontrol.robots.conventions import quat_to_matrix
 from hiercontrol.robots.model import Robot
@@ -34,46 +39,9 @@ _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 # In a LOCAL_WORLD_ALIGNED frame Jacobian at the identity base pose, the block of the base's
 # angular velocity is -[p_foot]x: the foot position is read from it, no extra Pinocchio call.
 _POS_ROW, _POS_COL = np.array([1, 2, 0]), np.array([5, 3, 4])
-
-
-class EKFConfig(BaseModel):
-    """Noise model and limits of :class:`EKFEstimator` (SI units; std per sample at the filter
-    rate unless a rate is named). Tuned on the default sensor noise (docs/estimation.md)."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    accel_std: float = Field(1.0, gt=0, description="acceleration input error std, m/s^2")
-    foot_stance_std: float = Field(0.03, gt=0, description="stance foot drift, m/sqrt(s)")
-    foot_touchdown_std: float = Field(
-        0.1, ge=0, description="extra stance foot drift right after touchdown, m/sqrt(s)"
-    )
-    foot_swing_std: float = Field(100.0, gt=0, description="swing foot process noise, m/sqrt(s)")
-    fk_pos_std: float = Field(0.005, gt=0, description="relative foot position noise, m")
-    fk_vel_std: float = Field(0.05, gt=0, description="horizontal stance foot velocity noise, m/s")
-    fk_vel_z_std: float = Field(0.2, gt=0, description="vertical stance foot velocity noise, m/s")
-    touchdown_vel_std: float = Field(
-        0.6, ge=0, description="extra foot velocity noise at touchdown (the foot still slides), m/s"
-    )
-    touchdown_tau: float = Field(
-        0.012, gt=0, description="time constant of the touchdown velocity noise's decay, s"
-    )
-    touchdown_s: float = Field(
-        0.02, gt=0, description="a stance foot's extra drift ramps down over this time, s"
-    )
-    rolling: bool = Field(True, description="the spherical foot rolls without slipping")
-    lost_contact_s: float = Field(0.25, gt=0, description="no stance foot this long: flag it, s")
-    lost_contact_vel_std: float = Field(
-        0.5, gt=0, description="zero-velocity pseudo-measurement std while contact is lost, m/s"
-    )
-    mahony_kp: float = Field(0.3, ge=0, description="complementary filter tilt gain, rad/s")
-    mahony_ki: float = Field(0.02, ge=0, description="complementary filter gyro-bias gain, 1/s^2")
-    contact_threshold: float = Field(20.0, ge=0, description="foot force for contact, N")
-    gyro_limit: float = Field(35.0, gt=0, description="|gyro| above this is a fault, rad/s")
-    accel_limit: float = Field(160.0, gt=0, description="|accel| above this is a fault, m/s^2")
-    joint_margin: float = Field(0.1, ge=0, description="allowed excursion past URDF limits, rad")
-    joint_vel_factor: float = Field(2.0, gt=0, description="|qd| above this x limit is a fault")
-    force_limit: float = Field(5000.0, gt=0, description="|foot force| above this is a fault, N")
-    covariance_limit: float = Field(1e6, gt=0, description="a variance above this resets, m^2")
+_SENSORS = (slice(0, 3), slice(3, 6), slice(6, 18), slice(18, 30), slice(30, 34))
+_VSEL = np.array([0, 1, 5])  # x, y of the horizontally weighted mean; z of the vertical one
+_AXIS_GROUP = (0, 0, 1)  # x and y share the horizontal covariance block, z has its own
 
 
 class EKFEstimator(StateEstimator):
@@ -113,7 +81,6 @@ class EKFEstimator(StateEstimator):
         self._qqd_idx = np.concatenate((6 + pin_idx, 18 + pin_idx))  # raw -> pin q, qd
         self._qpin = pin.neutral(self._model)  # base at the origin, identity orientation
         self._vpin = np.zeros(self._model.nv)
-        self._jac = np.empty((4, 6, self._model.nv))
         qd_lim = c.joint_vel_factor * robot.qd_limit
         lo = np.concatenate(
             [[-c.gyro_limit] * 3, [-c.accel_limit] * 3, robot.q_lower - c.joint_margin]
@@ -123,42 +90,41 @@ class EKFEstimator(StateEstimator):
             [[c.gyro_limit] * 3, [c.accel_limit] * 3, robot.q_upper + c.joint_margin]
             + [qd_lim, [c.force_limit] * 4]
         )
-        self._lo, self._hi, self._mid, self._half = lo, hi, (lo + hi) / 2, (hi - lo) / 2
-        # Relative coordinates r_i = p_foot_i - p: x' = [x, acc, roll] @ G, P' = F P F^T + Q
-        f = np.eye(18)
-        f[0:3, 3:6] = dt * np.eye(3)
-        f[6:, 3:6] = np.tile(-dt * np.eye(3), (4, 1))
-        self._f, self._ft = f, f.T.copy()
-        b = np.zeros((18, 15))
-        b[0:3, 0:3] = 0.5 * dt * dt * np.eye(3)
-        b[3:6, 0:3] = dt * np.eye(3)
-        b[6:, 0:3] = np.tile(-0.5 * dt * dt * np.eye(3), (4, 1))
-        b[6:, 3:] = dt * np.eye(12)
-        self._g_prop = np.concatenate((f, b), axis=1).T.copy()  # (33, 18)
-        self._qv = (c.accel_std * dt) ** 2
-        # Per-leg tables over ticks since touchdown (0: swing; the last entry holds on): the
-        # velocity measurement's information (1 / variance) horizontally and vertically, and
-        # the foot's process variance.
-        k = np.arange(max(round(8 * c.touchdown_tau / dt), round(c.touchdown_s / dt)) + 2)
+        self._lo, self._hi, self._mid, self._inv_half = lo, hi, (lo + hi) / 2, 2 / (hi - lo)
+        # One axis, relative coordinates r_i = p_foot_i - p, state (p, v, r_1..r_4). A step of
+        # m ticks (h = m dt) with the window's mean acceleration a: x' = [F | b] [x; a] with
+        # F = I + h E (E, v into p and the r_i) and b = (h^2/2, h, -h^2/2 x4); the covariance
+        # P' = F P F^T + Q_m, Q_m = sum_j F_j Q F_j^T exactly for the per-tick process noise
+        self._every = c.update_every
+        e = np.zeros((6, 6))
+        e[0, 1], e[2:, 1] = 1.0, -1.0
+        ev, qv = np.eye(6)[1], (c.accel_std * dt) ** 2
+        self._steps = [None]  # by window length m: ([F | b], gravity's share, F, F^T, Q_m)
+        for m in range(1, self._every + 1):
+            h = m * dt
+            b = np.array([0.5 * h * h, h] + [-0.5 * h * h] * 4)
+            f = np.eye(6) + h * e
+            qm = sum(np.outer(ev + j * dt * e @ ev, ev + j * dt * e @ ev) for j in range(m)) * qv
+            g_share = b[:, None] * np.array([0.0, 0.0, -GRAVITY])
+            self._steps.append((np.concatenate((f, b[:, None]), 1), g_share, f, f.T.copy(), qm))
+        # Velocity measurement information (1 / variance) per leg, horizontal and vertical, by
+        # ticks since touchdown (0: swing; the last entry holds on). Vertically the foot sinks
+        # into the ground at touchdown and rises back before lift-off: unweighted over the
+        # stance that averages out, down-weighted it would not.
+        k = np.arange(round(8 * c.touchdown_tau / dt) + 2)
         extra = (c.touchdown_vel_std * np.exp(-k * dt / c.touchdown_tau)) ** 2
-        # Vertically the foot sinks into the ground at touchdown and rises back before lift-off:
-        # unweighted over the stance that averages out, down-weighted touchdowns would not.
         info = np.stack((1.0 / (c.fk_vel_std**2 + extra), np.full(k.size, c.fk_vel_z_std**-2)), 1)
         info[0] = 0.0
-        self._vel_info = info  # (K, 2)
-        trust = np.minimum(k * dt / c.touchdown_s, 1.0)
-        foot_var = (c.foot_stance_std**2 + (1 - trust) * c.foot_touchdown_std**2) * dt
-        foot_var[0] = c.foot_swing_std**2 * dt
-        self._foot_var = np.repeat(foot_var[:, None], 3, axis=1)  # (K, 3)
-        self._kmax = k[-1]
+        self._info, self._kmax = info, k[-1]
+        self._foot_var = (c.foot_stance_std**2 * dt, c.foot_swing_std**2 * dt)  # per tick
         # rolling foot: centre velocity r (w x e_z) = w @ roll, w the calf's angular velocity
         r = robot.foot_radius if c.rolling else 0.0
         self._roll = np.array([[0.0, -r, 0.0], [r, 0.0, 0.0], [0.0, 0.0, 0.0]])
         # Mahony's error kp (a / g) x up as one product with the outer product a up^T
-        self._cross_kp = _LEVI_CIVITA * (c.mahony_kp / GRAVITY)
+        self._cross_kp = levi_civita() * (c.mahony_kp / GRAVITY)
         self._ki_over_kp = c.mahony_ki / c.mahony_kp if c.mahony_kp > 0 else 0.0
         self._lost_ticks = round(c.lost_contact_s / dt)
-        self._p0 = np.array([1e-4] * 3 + [0.1**2] * 3 + [c.fk_pos_std**2] * 12)
+        self._p0 = np.diag([1e-4, 0.1**2] + [c.fk_pos_std**2] * 4)
         self._g = np.array([0.0, 0.0, -GRAVITY])
         self._x: np.ndarray | None = None
 
@@ -167,20 +133,21 @@ class EKFEstimator(StateEstimator):
     @property
     def state_vector(self) -> np.ndarray:
         """(N, 18) world-frame [p, v, p_foot FR, FL, RR, RL] (foot centres)."""
-        x = self._x.copy()
-        x[:, 6:] += np.tile(x[:, :3], 4)
-        return x
+        x = self._x
+        feet = x[:, 2:] + x[:, :1]
+        return np.concatenate((x[:, 0], x[:, 1], feet.reshape(-1, 12)), axis=1)
 
     @property
     def covariance(self) -> np.ndarray:
-        """(N, 18, 18) covariance of :attr:`state_vector`.
-
-        The filter keeps it in relative coordinates (foot minus base), an exact linear change of
-        variables in which the measurement matrix is a selection; this maps it back.
-        """
+        """(N, 18, 18) covariance of :attr:`state_vector`, assembled from the axis blocks."""
+        n = self._x.shape[0]
+        idx = np.array([[a, 3 + a] + [6 + 3 * leg + a for leg in range(4)] for a in range(3)])
+        rel = np.zeros((n, 18, 18))
+        for a in range(3):
+            rel[:, idx[a][:, None], idx[a][None, :]] = self._cov[:, _AXIS_GROUP[a]]
         t = np.eye(18)
         t[6:, :3] = np.tile(np.eye(3), (4, 1))
-        return t @ self._cov @ t.T
+        return t @ rel @ t.T
 
     @property
     def gyro_bias(self) -> np.ndarray:
@@ -220,24 +187,30 @@ class EKFEstimator(StateEstimator):
         self._since_contact = np.zeros(n, np.int64)
         self._ticks = np.zeros((n, 4), np.int64)
         self._contacts = np.ones((n, 4), bool)
-        self._rvar = np.full((n, 15), self.config.fk_pos_std**2)
-        self._x = np.zeros((n, 18))
-        self._cov = np.zeros((n, 18, 18))
-        self._count = 0
+        self._rvar = np.full((n, 2, 5), self.config.fk_pos_std**2)
+        self._ypad = np.zeros((n, 4, 5))  # innovations x, y, z and a zero row (z's 2nd column)
+        self._x = np.zeros((n, 6, 3))  # (p, v, r_1..r_4) x axes
+        self._cov = np.zeros((n, 2, 6, 6))
+        self._calls = 0
+        self._flagged = False
+        self._window: list[tuple[np.ndarray, np.ndarray]] = []  # contacts, reading per tick
+        self._acc_bad = np.zeros(n, bool)
+        self._dev = np.empty((n, 34))
         xy = meas.qpos[:, :2] if meas.qpos is not None else np.zeros((n, 2))
         self._reset_envs(np.ones(n, bool), raw, xy)
+        self._set_output()
 
     def _reset_envs(self, envs: np.ndarray, raw: np.ndarray, xy: np.ndarray) -> None:
         """Restart ``envs`` at rest from the kinematics of ``raw``, the lowest foot on the
         ground at height 0, base x and y at ``xy`` (N, 2)."""
         fk, _ = self._kinematics(raw)
-        rel = np.matmul(fk, self._rot.transpose(0, 2, 1))
+        rel = np.matmul(fk, self._rot.transpose(0, 2, 1))  # (N, 4, 3) world frame
         x = self._x
-        x[envs, :2] = xy[envs]
-        x[envs, 2] = self.robot.foot_radius - rel[envs, :, 2].min(1)
-        x[envs, 3:6] = 0.0
-        x[envs, 6:] = rel[envs].reshape(-1, 12)
-        self._cov[envs] = np.diag(self._p0)
+        x[envs, 0, :2] = xy[envs]
+        x[envs, 0, 2] = self.robot.foot_radius - rel[envs, :, 2].min(1)
+        x[envs, 1] = 0.0
+        x[envs, 2:] = rel[envs]
+        self._cov[envs] = self._p0
 
     @staticmethod
     def _raw(meas: Measurement) -> np.ndarray:
@@ -249,115 +222,150 @@ class EKFEstimator(StateEstimator):
 
         One Jacobian pass per env; the positions are read off the same Jacobians.
         """
-        n = raw.shape[0]
-        fk, twist = np.empty((n, 4, 3)), np.empty((n, 4, 6))
-        m, d, jac, qp, vp = self._model, self._data, self._jac, self._qpin, self._vpin
-        flat = jac.reshape(24, -1)
+        m, d, qp, vp, fids = self._model, self._data, self._qpin, self._vpin, self._fids
         qqd = raw[:, self._qqd_idx]
-        for i in range(n):
+        fks, twists = [], []
+        for i in range(raw.shape[0]):
             qp[7:] = qqd[i, :12]
             vp[6:] = qqd[i, 12:]
             vp[3:6] = raw[i, :3] if omega is None else omega[i]
             pin.computeJointJacobians(m, d, qp)
-            for k, fid in enumerate(self._fids):
-                jac[k] = pin.getFrameJacobian(m, d, fid, _LWA)
-            fk[i] = jac[:, _POS_ROW, _POS_COL]
-            twist[i] = (flat @ vp).reshape(4, 6)
-        return fk, twist
+            jac = np.array([pin.getFrameJacobian(m, d, f, _LWA) for f in fids])  # (4, 6, 18)
+            fks.append(jac[:, _POS_ROW, _POS_COL])
+            twists.append(jac @ vp)
+        if len(fks) == 1:
+            return fks[0][None], twists[0][None]
+        return np.stack(fks), np.stack(twists)
 
     def update(self, meas: Measurement, ref: Reference | None = None) -> RobotState:
+        """Screen the sensors and return the estimate; every ``update_every``-th call (the
+        first after a reset included) first runs the filter on the buffered IMU samples."""
         if self._x is None or self._x.shape[0] != meas.num_envs:
             self.reset(meas)
-        c = self.config
         raw = self._raw(meas)
         ok = None
-        if self.flags.any():
+        if self._flagged:
             self.flags[:] = 0
-        if not (np.abs(raw - self._mid) <= self._half).all():  # NaN compares False: a fault
+            self._flagged = False
+        # |raw - mid| / half <= 1 everywhere, in place; NaN makes max() NaN and fails too
+        dev = np.subtract(raw, self._mid, out=self._dev)
+        if not np.abs(np.multiply(dev, self._inv_half, out=dev), out=dev).max() <= 1.0:
             raw, ok = self._screen(raw)
         self._last_raw = raw
-        n = raw.shape[0]
-        gyro, accel, force = raw[:, 0:3], raw[:, 3:6], raw[:, 30:34]
 
         # contacts: the reference's stance flags, or the force sensors
         if self.contacts == "reference" and ref is not None:
             contacts = ref.stance
         else:
-            contacts = force > c.contact_threshold
+            contacts = raw[:, 30:34] > self.config.contact_threshold
             if ok is not None and not ok[:, 4].all():  # broken sensor: reference, else last
                 fallback = ref.stance if ref is not None else self._contacts
                 contacts = np.where(ok[:, 4:5], contacts, fallback)
         self._contacts = contacts
-        self._ticks = ticks = np.minimum((self._ticks + 1) * contacts, self._kmax)
-
-        # orientation: the gyro, with Mahony's accelerometer feedback on roll and pitch
-        omega = gyro - self._bias
-        if self.orientation == "complementary":
-            # the specific force is not normalised: the error is linear in it, so the gait's
-            # accelerations average out over a stride (normalising or gating on |a| biased it)
-            outer = (accel[:, :, None] * self._rot[:, 2, None, :]).reshape(n, 9)
-            err = outer @ self._cross_kp  # kp (a / g) x up
-            if ok is not None:
-                err *= ok[:, 1:2]
-            self._bias -= (self._ki_over_kp * self.dt) * err
-            integrate_quat(self._quat, omega + err, self.dt)
-        else:
-            integrate_quat(self._quat, omega, self.dt)
-        rot = self._rot = quat_to_matrix(self._quat)
-
-        # leg kinematics; the stance feet's velocities averaged with their information weights
-        # (horizontal, vertical) before one rotation into the world frame with everything else
-        fk, twist = self._kinematics(raw, omega)
-        w = self._vel_info[ticks].transpose(0, 2, 1)  # (N, 2, 4)
-        wsum = w.sum(2)
-        body = np.concatenate(
-            (fk, twist[:, :, 3:], accel[:, None], (w @ twist).reshape(n, 4, 3)), 1
-        )
-        world = body @ rot.transpose(0, 2, 1)  # fk 0:4, calf w 4:8, accel 8, sums 9:13
-        roll = world[:, 4:8] @ self._roll  # (N, 4, 3) foot-centre velocity while rolling
-        vsum = world[:, 10::2] @ self._roll - world[:, 9:13:2]  # (N, 2, 3)
-        vmeas = (vsum / np.maximum(wsum, 1e-12)[:, :, None]).reshape(n, 6)[:, _VSEL]
-
-        # process: the IMU's world-frame acceleration drives v; stance feet roll
-        acc = world[:, 8] + self._g
-        if ok is not None and not ok[:, 1].all():  # no accelerometer: constant velocity
-            acc[~ok[:, 1]] = 0.0
-        x = self._x = np.concatenate((self._x, acc, roll.reshape(n, 12)), 1) @ self._g_prop
-        cov = self._f @ self._cov @ self._ft
-        diag = cov.reshape(n, 324)[:, ::19]
-        diag[:, 3:6] += self._qv
-        diag[:, 6:] += self._foot_var[ticks].reshape(n, 12)
-        if ok is not None and not ok[:, 1].all():  # dead reckoning without the IMU: uncertain
-            diag[~ok[:, 1], 3:6] += 1e4 * self._qv
-
-        # measurements: base velocity (3) and relative foot positions (12), selecting x[3:]
-        y = np.concatenate((vmeas, world[:, :4].reshape(n, 12)), 1) - x[:, 3:]
-        rvar = self._rvar
-        rvar[:, :3] = 1.0 / np.maximum(wsum[:, _WSEL], 1.0 / _SKIP)
-        if not wsum[:, 1].all() or ok is not None:
-            rvar, y = self._degraded(ok, wsum, rvar.copy(), y, x)
-        elif self._since_contact.any():
-            self._since_contact[:] = 0
-        solved, failed = kalman_solve(cov, rvar, y)  # S^-1 [H P | y]
-        pht = cov[:, :, 3:]  # P H^T
-        x += (pht @ solved[:, :, 18:])[:, :, 0]
-        cov -= pht @ solved[:, :, :18]
-        self._cov = cov
-        self._count += 1
-        if self._count % 16 == 0:  # rounding makes it drift from symmetric, slowly
-            cov += cov.transpose(0, 2, 1)
-            cov *= 0.5
-        self._check_health(raw, failed)
+        self._window.append((contacts, raw))
+        if ok is not None:
+            self._acc_bad |= ~ok[:, 1]
+        if self._calls % self._every == 0:
+            self._filter(raw, ok, contacts)
+        self._calls += 1
+        pos, quat, vel, grav = self._out
         return RobotState.trusted(
-            base_pos=x[:, :3].copy(),
-            base_quat=self._quat.copy(),
-            base_lin_vel=(x[:, None, 3:6] @ rot)[:, 0],
-            base_ang_vel=omega,
-            gravity=-rot[:, 2],
+            base_pos=pos,
+            base_quat=quat,
+            base_lin_vel=vel,
+            base_ang_vel=raw[:, 0:3] - self._bias,
+            gravity=grav,
             q=raw[:, 6:18],
             qd=raw[:, 18:30],
             contacts=contacts,
         )
+
+    def _filter(self, raw, ok, contacts) -> None:
+        """One filter step over the buffered ticks: orientation, IMU propagation, covariance,
+        kinematic measurements; refreshes the base part of the output."""
+        n, dt, window = raw.shape[0], self.dt, self._window
+        m = len(window)
+        step, g_share, f, ft, qm = self._steps[m]
+        # window sums: contact ticks per leg (int), sensor readings
+        csum = np.sum([c for c, _ in window], axis=0)  # int
+        rsum = np.sum([r for _, r in window], axis=0)
+        window.clear()
+        mean = rsum[:, :6] * (1.0 / m)
+        gyro, accel = mean[:, :3] - self._bias, mean[:, 3:6]
+        omega = raw[:, 0:3] - self._bias
+        # ticks since touchdown per leg (at most one contact change per window)
+        full = csum == m
+        ticks = np.minimum(np.where(contacts, np.where(full, self._ticks + m, csum), 0), self._kmax)
+        self._ticks = ticks
+        stance_var, swing_var = self._foot_var
+        foot_var = csum * stance_var + (m - csum) * swing_var
+
+        # orientation: the gyro, with Mahony's accelerometer feedback on roll and pitch; the
+        # specific force is not normalised: the error is linear in it, so the gait's
+        # accelerations average out over a stride (normalising or gating on |a| biased it)
+        if self.orientation == "complementary":
+            err = (accel[:, :, None] * self._rot[:, 2, None, :]).reshape(n, 9) @ self._cross_kp
+            if self._acc_bad.any():
+                err[self._acc_bad] = 0.0
+            self._bias -= (self._ki_over_kp * m * dt) * err
+            gyro = gyro + err
+        integrate_quat(self._quat, gyro, m * dt)
+        rot = self._rot
+        rot[:] = quat_to_matrix(self._quat)
+
+        # process, per axis: the IMU's mean world-frame acceleration drives v over the window
+        racc = accel[:, None] @ rot.transpose(0, 2, 1)  # (N, 1, 3)
+        if self._acc_bad.any():  # no accelerometer: constant velocity
+            racc[self._acc_bad, 0] = -self._g
+        x = self._x = step @ np.concatenate((self._x, racc), 1) + g_share
+        cov = f @ self._cov @ ft + qm  # (N, 2, 6, 6)
+        diag = cov.reshape(n, 2, 36)[:, :, ::7]
+        diag[:, :, 2:] += foot_var[:, None]
+        if self._acc_bad.any():  # dead reckoning without the IMU: uncertain
+            cov[self._acc_bad] += 1e4 * qm
+            self._acc_bad[:] = False
+
+        # leg kinematics; the stance feet's velocities summed with their information weights
+        # (horizontal, vertical), rotated into the world frame in one product with the rest
+        fk, twist = self._kinematics(raw, omega)
+        w = self._info[ticks].transpose(0, 2, 1)  # (N, 2, 4)
+        wsum = w.sum(2)
+        body = np.concatenate((fk, twist[:, :, 3:], (w @ twist).reshape(n, 4, 3)), 1)
+        world = body @ rot.transpose(0, 2, 1)  # fk 0:4, calf omega 4:8, sums 8:12
+        vsum = world[:, 9::2] @ self._roll - world[:, 8:12:2]  # (N, 2, 3)
+        vmeas = (vsum / np.maximum(wsum, 1e-12)[:, :, None]).reshape(n, 6)[:, _VSEL]
+        # rolling stance feet move their centres over the window
+        x[:, 2:] += world[:, 4:8] @ (self._roll * (m * dt))
+
+        # measurements per axis: v and the four relative foot positions (H selects x[1:])
+        ypad = self._ypad
+        ypad[:, :3, 0] = vmeas
+        ypad[:, :3, 1:] = world[:, :4].transpose(0, 2, 1)
+        ypad[:, :3] -= x[:, 1:].transpose(0, 2, 1)
+        rvar = self._rvar
+        rvar[:, :, 0] = 1.0 / np.maximum(wsum, 1.0 / _SKIP)
+        if ok is not None or not wsum[:, 1].all():
+            rvar, ypad = self._degraded(ok, wsum, rvar.copy(), ypad, x, m)
+        elif self._since_contact.any():
+            self._since_contact[:] = 0
+        solved, failed = kalman_solve(cov, rvar, ypad)  # S^-1 [H P | y], (N, 2, 5, 8)
+        pht = cov[:, :, :, 1:]  # P H^T
+        dx = pht @ solved[..., 6:]  # (N, 2, 6, 2): x and y in the horizontal block, z
+        x[:, :, :2] += dx[:, 0]
+        x[:, :, 2] += dx[:, 1, :, 0]
+        cov -= pht @ solved[..., :6]
+        cov += cov.transpose(0, 1, 3, 2)  # rounding drifts it from symmetric
+        cov *= 0.5
+        self._cov = cov
+        lim = self.config.covariance_limit  # one cheap test; NaN fails every comparison
+        if failed.any() or not (math.isfinite(x.sum()) and 0 < diag.min() and diag.max() < lim):
+            self._recover(raw, failed)
+        self._set_output()
+
+    def _set_output(self) -> None:
+        """The base part of the estimate, held until the next filter step (fresh arrays)."""
+        x, rot = self._x, self._rot
+        self._out = (x[:, 0].copy(), self._quat.copy(), (x[:, 1:2] @ rot)[:, 0], -rot[:, 2])
 
     def _screen(self, raw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Replace out-of-range or non-finite sensors by their last good reading; flag them.
@@ -371,36 +379,36 @@ class EKFEstimator(StateEstimator):
         self._flag(~ok, range(5))
         return raw, ok
 
-    def _degraded(self, ok, wsum, rvar, y, x) -> tuple[np.ndarray, np.ndarray]:
-        """Measurement noise and innovations without contact or with broken joint sensors."""
-        none = wsum[:, 1] == 0
-        self._since_contact = np.where(none, self._since_contact + 1, 0)
-        lost = none & (self._since_contact > self._lost_ticks)
-        y[none, :3] = 0.0  # no stance foot: no velocity measurement (rvar is _SKIP)
-        # contact lost for long: a weak v = 0 keeps the dead reckoning from running away
-        rvar[lost, :3] = self.config.lost_contact_vel_std**2
-        y[lost, :3] = -x[lost, 3:6]
-        self._flag(lost[:, None], [5])
-        if ok is not None:
-            for bad, cols in ((~ok[:, 2] | ~ok[:, 3], slice(0, 3)), (~ok[:, 2], slice(3, 15))):
-                rvar[bad, cols] = _SKIP  # the kinematics need q (and qd for the velocity)
-                y[bad, cols] = 0.0
-        return rvar, y
+    def _degraded(self, ok, wsum, rvar, ypad, x, m) -> tuple[np.ndarray, np.ndarray]:
+        """Measurement noise and innovations without contact or with broken joint sensors.
 
-    def _check_health(self, raw: np.ndarray, failed: np.ndarray) -> None:
+        No stance foot: no velocity measurement (its variance is already _SKIP); contact lost
+        for long: a weak v = 0 keeps the dead reckoning from running away."""
+        none = wsum[:, 1] == 0
+        self._since_contact = np.where(none, self._since_contact + m, 0)
+        lost = none & (self._since_contact > self._lost_ticks)
+        if lost.any():
+            rvar[lost, :, 0] = self.config.lost_contact_vel_std**2
+            ypad[lost, :3, 0] = -x[lost, 1]
+            self._flag(lost[:, None], [5])
+        if ok is not None:
+            for bad, cols in ((~ok[:, 2] | ~ok[:, 3], slice(0, 1)), (~ok[:, 2], slice(1, 5))):
+                rvar[bad, :, cols] = _SKIP  # the kinematics need q (and qd for the velocity)
+                ypad[bad, :, cols] = 0.0
+        return rvar, ypad
+
+    def _recover(self, raw: np.ndarray, failed: np.ndarray) -> None:
         """Reset envs whose covariance blew up or whose state went non-finite."""
-        diag = self._cov.reshape(-1, 324)[:, ::19]
-        lim = self.config.covariance_limit
-        if diag.min() > 0 and diag.max() < lim and np.isfinite(self._x.sum()) and not failed.any():
-            return  # NaN fails every comparison above
+        d = self._cov.reshape(self._cov.shape[0], 2, 36)[:, :, ::7]
+        fine = ((d > 0) & (d < self.config.covariance_limit)).all((1, 2))
+        fine &= np.isfinite(self._x).all((1, 2)) & ~failed
         bad_quat = ~np.isfinite(self._quat).all(1)
-        fine = ((diag > 0) & (diag < lim)).all(1) & np.isfinite(self._x).all(1)
-        bad = ~fine | bad_quat | failed
+        bad = ~fine | bad_quat
         self._quat[bad_quat] = (1.0, 0.0, 0.0, 0.0)
         self._rot[bad_quat] = np.eye(3)
         self._bias[bad] = 0.0
-        keep_xy = np.isfinite(self._x[:, :2]).all(1)
-        self._reset_envs(bad, raw, np.where(keep_xy[:, None], self._x[:, :2], 0.0))
+        xy = self._x[:, 0, :2]
+        self._reset_envs(bad, raw, np.where(np.isfinite(xy), xy, 0.0))
         self._flag(bad[:, None], [6])
 
     def _flag(self, bad: np.ndarray, faults) -> None:
@@ -408,64 +416,8 @@ class EKFEstimator(StateEstimator):
         for j, f in enumerate(faults):
             hit = bad[:, j]
             if hit.any():
+                self._flagged = True
                 self.flags[hit] |= 1 << f
                 self.fault_counts[FAULTS[f]][hit] += 1
                 for i in np.flatnonzero(hit):
                     self.last_reason[i] = FAULTS[f]
-
-
-def _levi_civita() -> np.ndarray:
-    """L (9, 3) with a x b = (a b^T).reshape(9) @ L (numpy's cross costs ~20x more at N=1)."""
-    eps = np.zeros((3, 3, 3))
-    for i, j, k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
-        eps[j, k, i], eps[k, j, i] = 1.0, -1.0
-    return eps.reshape(9, 3)
-
-
-_LEVI_CIVITA = _levi_civita()
-_SENSORS = (slice(0, 3), slice(3, 6), slice(6, 18), slice(18, 30), slice(30, 34))
-_VSEL = np.array([0, 1, 5])  # x, y of the horizontal mean; z of the vertical mean
-_WSEL = np.array([0, 0, 1])
-
-
-def integrate_quat(quat: np.ndarray, omega: np.ndarray, dt: float) -> None:
-    """quat <- quat * exp(omega dt / 2), normalised, in place; ``omega`` (N, 3) body frame."""
-    if quat.shape[0] == 1:  # deployment: MuJoCo's C routine beats any numpy expression
-        mujoco.mju_quatIntegrate(quat[0], omega[0], dt)
-        mujoco.mju_normalize4(quat[0])
-        return
-    norm = np.sqrt((omega * omega).sum(1))
-    half = 0.5 * dt * norm
-    axis = omega / np.where(norm > 0, norm, 1.0)[:, None]
-    w2, v2 = np.cos(half)[:, None], np.sin(half)[:, None] * axis
-    w1, v1 = quat[:, :1], quat[:, 1:]
-    cross = (v1[:, :, None] * v2[:, None, :]).reshape(-1, 9) @ _LEVI_CIVITA
-    out = np.concatenate((w1 * w2 - (v1 * v2).sum(1, keepdims=True), w1 * v2 + w2 * v1 + cross), 1)
-    quat[:] = out / np.sqrt((out * out).sum(1, keepdims=True))
-
-
-def kalman_solve(cov: np.ndarray, rvar: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """S^-1 [H P | y] (N, 15, 19) for H selecting states 3..17, S = H P H^T + diag(rvar).
-
-    Returns it with a (N,) mask of envs whose S was not positive definite (their rows are 0).
-    A Cholesky solve: at batch 1 through Eigen (eigenpy ships with Pinocchio), whose call costs
-    a fraction of numpy.linalg's at this size.
-    """
-    n = cov.shape[0]
-    s = cov[:, 3:, 3:].copy()
-    s.reshape(n, 225)[:, ::16] += rvar
-    rhs = np.concatenate((cov[:, 3:, :], y[:, :, None]), axis=2)
-    failed = np.zeros(n, bool)
-    if n > 1:
-        try:
-            return np.linalg.solve(s, rhs), failed
-        except np.linalg.LinAlgError:
-            pass
-    out = np.zeros_like(rhs)
-    for i in range(n):
-        llt = eigenpy.LLT(s[i])
-        if llt.info() != eigenpy.ComputationInfo.Success:
-            failed[i] = True
-        else:
-            out[i] = llt.solve(rhs[i])
-    return out, failed

@@ -61,6 +61,8 @@ class GridSpec(BaseModel):
 
 @dataclass
 class Episode:
+    """One grid episode's outcome."""
+
     cmd_vel: float
     height: float
     seed: int

@@ -1,0 +1,319 @@
+"""EKF state estimator: shapes, batching, kinematics, accuracy in the loop, bad input, monitor."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from hiercontrol.controller import MultiRateController
+from hiercontrol.estimators import (
+    EKFConfig,
+    EKFEstimator,
+    GroundTruthEstimator,
+    make_estimator,
+)
+from hiercontrol.estimators.ekf import FAULTS
+from hiercontrol.estimators.metrics import EstimatorErrorMonitor
+from hiercontrol.joint_laws import make_law
+from hiercontrol.policies import NominalPolicy
+from hiercontrol.references import StandReference, TrotReference
+from hiercontrol.sim import Simulation
+from hiercontrol.sim.runner import run_episode
+from hiercontrol.sim.sensors import SensorModel, SensorNoiseConfig
+from hiercontrol.types import Command, Measurement, RobotState
+
+TARGET_VELOCITY_RMSE = 0.10  # m/s, issue 5, 1 m/s trot with the default sensor noise
+
+
+def _law(robot):
+    return make_law("fixed-pd", robot.torque_limits, kp=100, kd=3)
+
+
+def record(robot, seed: int, ticks: int, noise: str = "default"):
+    """Measurements (sensor model applied) and references of a trot with ground truth in the
+    loop: inputs to feed estimators open loop."""
+    ref_gen, law = TrotReference(robot), _law(robot)
+    sim, cmd = Simulation(robot), Command.forward(1.0)
+    sens = SensorModel(getattr(SensorNoiseConfig, noise)())
+    sens.reset(seed)
+    q0 = ref_gen.query(np.zeros(1), cmd).q[0]
+    meas = sens(sim.reset(q0 + np.random.default_rng(seed).uniform(-0.02, 0.02, 12), [0, 0, 0.3]))
+    ctrl = MultiRateController(GroundTruthEstimator(), ref_gen, law, NominalPolicy(12))
+    ctrl.reset(meas)
+    out = []
+    for _ in range(ticks):
+        out.append((meas, ctrl.ref))
+        sim.step(ctrl.step(meas, cmd))
+        meas = sens(sim.measure())
+    return out
+
+
+@pytest.fixture(scope="module")
+def streams(a1):
+    return [record(a1, seed, 300) for seed in range(3)]
+
+
+def stack(items):
+    """Concatenate batch-of-one containers along the env axis."""
+    cls = type(items[0])
+    kw = {}
+    for f in dataclasses.fields(cls):
+        vals = [getattr(m, f.name) for m in items]
+        kw[f.name] = None if vals[0] is None else np.concatenate(vals)
+    return cls(**kw)
+
+
+def test_output_is_a_robot_state_like_ground_truth(a1, streams):
+    est = EKFEstimator(a1)
+    meas, ref = streams[0][0]
+    est.reset(meas)
+    for meas, ref in streams[0][:50]:
+        state = est.update(meas, ref)
+    gt = GroundTruthEstimator().update(meas)
+    assert isinstance(state, RobotState)
+    RobotState(**{f.name: getattr(state, f.name) for f in dataclasses.fields(state)})  # shapes
+    for f in dataclasses.fields(state):
+        assert getattr(state, f.name).shape == getattr(gt, f.name).shape, f.name
+    assert state.contacts.dtype == np.bool_
+    np.testing.assert_array_equal(state.q, meas.q)  # the joint readings pass through
+    np.testing.assert_allclose(np.linalg.norm(state.base_quat, axis=1), 1.0, atol=1e-9)
+    np.testing.assert_allclose(np.linalg.norm(state.gravity, axis=1), 1.0, atol=1e-9)
+
+
+def test_batch_of_three_equals_three_batches_of_one(a1, streams):
+    batched, singles = EKFEstimator(a1), [EKFEstimator(a1) for _ in range(3)]
+    batched.reset(stack([s[0][0] for s in streams]))
+    for est, s in zip(singles, streams, strict=True):
+        est.reset(s[0][0])
+    for t in range(1, 300):
+        out = batched.update(stack([s[t][0] for s in streams]), stack([s[t][1] for s in streams]))
+        for i, (est, s) in enumerate(zip(singles, streams, strict=True)):
+            one = est.update(*s[t])
+            for f in ("base_pos", "base_quat", "base_lin_vel", "gravity", "base_ang_vel"):
+                np.testing.assert_allclose(
+                    getattr(out, f)[i], getattr(one, f)[0], atol=1e-9, err_msg=f"{f} at {t}"
+                )
+    np.testing.assert_allclose(batched.state_vector[1], singles[1].state_vector[0], atol=1e-9)
+
+
+def test_same_inputs_give_identical_estimates(a1, streams):
+    runs = []
+    for _ in range(2):
+        est = EKFEstimator(a1)
+        est.reset(streams[1][0][0])
+        runs.append(np.concatenate([est.update(*mr).base_lin_vel for mr in streams[1][1:]]))
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_kinematics_match_pinocchio_frames(a1, rng):
+    est = EKFEstimator(a1)
+    raw = np.zeros((2, 34))
+    raw[:, 6:18] = np.tile([0.0, 0.8, -1.6], 4) + 0.2 * rng.standard_normal((2, 12))
+    raw[:, 18:30] = rng.standard_normal((2, 12))
+    omega = rng.standard_normal((2, 3))
+    fk, twist = est._kinematics(raw, omega)
+    np.testing.assert_allclose(fk, a1.foot_positions(raw[:, 6:18]), atol=1e-12)
+    eps = 1e-6  # the foot velocity is d/dt fk(q) + omega x fk(q)
+    dq = raw[:, 18:30] * eps
+    fd = (a1.foot_positions(raw[:, 6:18] + dq) - a1.foot_positions(raw[:, 6:18] - dq)) / (2 * eps)
+    np.testing.assert_allclose(twist[..., :3], fd + np.cross(omega[:, None], fk), atol=1e-7)
+
+
+def test_covariance_is_symmetric_positive_definite(a1, streams):
+    est = EKFEstimator(a1)
+    est.reset(streams[2][0][0])
+    for mr in streams[2][1:]:
+        est.update(*mr)
+    cov = est.covariance[0]
+    np.testing.assert_allclose(cov, cov.T, atol=1e-15)
+    assert np.linalg.eigvalsh(cov).min() > 0
+
+
+def run_loop(robot, reference, duration, sensors, monitors, cmd=1.0, **ekf):
+    law = _law(robot)
+    est = EKFEstimator(robot, **ekf)
+    res = run_episode(
+        robot, est, reference, law, NominalPolicy(12), cmd, duration, sensors=sensors,
+        monitors=monitors,
+    )  # fmt: skip
+    return res, est
+
+
+def test_standing_robot_estimate_converges(a1):
+    sensors = SensorModel(SensorNoiseConfig.default())
+    res, est = run_loop(a1, StandReference(a1), 2.0, sensors, [EstimatorErrorMonitor()], cmd=0.0)
+    assert not res.fell
+    assert res.extra["estimator_velocity_rmse"] < 0.03
+    assert res.extra["estimator_height_rmse"] < 0.01
+    assert np.abs(est.state_vector[0, 3:6]).max() < 0.05  # at rest at the end
+    assert est.health["ok"]
+
+
+def test_trot_estimate_meets_the_velocity_target(a1):
+    sensors = SensorModel(SensorNoiseConfig.default())
+    res, est = run_loop(a1, TrotReference(a1), 3.0, sensors, [EstimatorErrorMonitor()])
+    assert not res.fell and res.mean_forward_velocity > 0.5
+    assert res.extra["estimator_velocity_rmse"] <= TARGET_VELOCITY_RMSE
+    assert all(v == [0] for v in est.health["counts"].values())  # clean sensors: no faults
+
+
+class Faults:
+    """Wraps a sensor model and overwrites ``field[:, cols]`` with ``value`` in [start, stop)."""
+
+    def __init__(self, inner, faults):
+        self.inner, self.faults = inner, faults
+
+    def reset(self, seed):
+        self.inner.reset(seed)
+        self.t = 0
+
+    def __call__(self, meas):
+        meas = self.inner(meas)
+        kw = {f.name: getattr(meas, f.name) for f in dataclasses.fields(Measurement)}
+        for start, stop, field, cols, value in self.faults:
+            if start <= self.t < stop:
+                kw[field] = kw[field].copy()
+                kw[field][:, cols] = value
+        self.t += 1
+        return Measurement.trusted(**kw)
+
+
+class FiniteState:
+    """Monitor: records whether every estimate was finite, and the error after ``after`` s."""
+
+    def __init__(self, after):
+        self.after, self.finite, self.late = after, True, EstimatorErrorMonitor()
+
+    def reset(self, sim, ctrl):
+        self.late.reset(sim, ctrl)
+
+    def step(self, sim, ctrl):
+        s = ctrl.state
+        self.finite &= all(np.isfinite(getattr(s, f)).all() for f in ("base_pos", "base_quat",
+                           "base_lin_vel", "base_ang_vel", "gravity", "q", "qd"))  # fmt: skip
+        if sim.time < self.after:
+            self.late.reset(sim, ctrl)
+        else:
+            self.late.step(sim, ctrl)
+        return False
+
+    def summary(self):
+        return {"late_" + k: v for k, v in self.late.summary().items()}
+
+
+def test_nan_faults_are_flagged_and_the_estimate_recovers(a1):
+    nan = float("nan")
+    faults = [
+        (300, 340, "gyro", [0, 1], nan),
+        (600, 650, "accel", [2], nan),
+        (900, 920, "q", [4], nan),
+        (1100, 1130, "qd", [7], float("inf")),
+        (1300, 1310, "accel", [0], 500.0),  # out of range
+        (1400, 1410, "gyro", [2], -60.0),
+        (1500, 1505, "q", [0], 3.0),  # far outside the hip's limits
+        (1600, 1605, "qd", [1], 100.0),
+    ]
+    sensors = Faults(SensorModel(SensorNoiseConfig.default()), faults)
+    watch = FiniteState(after=2.0)
+    res, est = run_loop(a1, TrotReference(a1), 3.0, sensors, [watch, EstimatorErrorMonitor()])
+    assert not res.fell
+    assert watch.finite, "a NaN or inf reached the controller"
+    counts = est.health["counts"]
+    assert counts["gyro"] == [40 + 10] and counts["accel"] == [50 + 10]
+    assert counts["q"] == [20 + 5] and counts["qd"] == [30 + 5]
+    assert est.last_reason[0] == "qd"
+    assert res.extra["late_estimator_velocity_rmse"] <= TARGET_VELOCITY_RMSE
+    assert est.health["ok"]  # no fault on the last tick
+
+
+def test_faults_show_in_flags_on_the_tick(a1, streams):
+    est = EKFEstimator(a1)
+    est.reset(streams[0][0][0])
+    for mr in streams[0][1:10]:
+        est.update(*mr)
+    meas, ref = streams[0][10]
+    bad = dataclasses.replace(meas, gyro=meas.gyro * np.nan, qd=meas.qd.copy())
+    bad.qd[0, 3] = 1e3
+    state = est.update(bad, ref)
+    assert est.flags[0] == (1 << FAULTS.index("gyro")) | (1 << FAULTS.index("qd"))
+    assert est.health["faults_now"] == [["gyro", "qd"]]
+    np.testing.assert_array_equal(state.qd, streams[0][9][0].qd)  # the last good reading
+    assert np.isfinite(state.base_ang_vel).all()
+    est.update(*streams[0][11])
+    assert est.flags[0] == 0 and est.health["ok"]
+
+
+def test_lost_contact_is_flagged_and_bounded(a1, streams):
+    est = EKFEstimator(a1)
+    est.reset(streams[0][0][0])
+    for mr in streams[0][1:200]:
+        est.update(*mr)
+    meas, _ = streams[0][200]
+    state = est.update(*streams[0][200])
+    v0 = np.linalg.norm(state.base_lin_vel)
+    # lifted and held still by hand for 1 s: no foot on the ground, the IMU at rest
+    still = dict(foot_force=np.zeros((1, 4)), gyro=np.zeros((1, 3)))
+    airborne = dataclasses.replace(meas, accel=-9.81 * state.gravity, **still)
+    for _ in range(1000):
+        state = est.update(airborne, None)
+    assert est.fault_counts["no_contact"][0] > 0 and est.last_reason[0] == "no_contact"
+    assert np.isfinite(est.state_vector).all()
+    # no runaway dead reckoning: the weak v = 0 prior pulls the estimate down
+    assert np.linalg.norm(state.base_lin_vel) < min(0.5, 0.5 * v0)
+    for mr in streams[0][201:300]:
+        est.update(*mr)
+    assert est.health["ticks_since_contact"] == [0]
+
+
+def test_a_blown_up_covariance_is_reset(a1, streams):
+    est = EKFEstimator(a1)
+    est.reset(streams[0][0][0])
+    for mr in streams[0][1:100]:
+        est.update(*mr)
+    est._cov[0, 0, 1, 1] = np.nan  # what a numerical failure would leave behind
+    for mr in streams[0][100:108]:
+        state = est.update(*mr)
+    assert est.fault_counts["covariance_reset"][0] == 1
+    assert np.isfinite(est.covariance).all() and np.isfinite(state.base_lin_vel).all()
+
+
+def test_make_estimator_names_and_errors(a1):
+    assert isinstance(make_estimator("ground-truth", a1), GroundTruthEstimator)
+    ekf = make_estimator("ekf", a1, orientation="gyro", config=EKFConfig(update_every=2))
+    assert isinstance(ekf, EKFEstimator) and ekf.orientation == "gyro"
+    with pytest.raises(ValueError, match="ground-truth, ekf"):
+        make_estimator("kalman", a1)
+    with pytest.raises(ValueError, match="contacts"):
+        EKFEstimator(a1, contacts="vision")
+    with pytest.raises(ValueError, match="orientation"):
+        EKFEstimator(a1, orientation="magnetometer")
+
+
+def test_monitor_is_exactly_zero_for_ground_truth_and_sees_an_offset(a1):
+    law = _law(a1)
+
+    class Offset(GroundTruthEstimator):
+        def update(self, meas, ref=None):
+            s = super().update(meas, ref)
+            return dataclasses.replace(s, base_lin_vel=s.base_lin_vel + [0.3, 0.0, 0.4])
+
+    rmse = []
+    for est in (GroundTruthEstimator(), Offset()):
+        res = run_episode(
+            a1, est, TrotReference(a1), law, NominalPolicy(12), 1.0, 0.5,
+            monitors=[EstimatorErrorMonitor()],
+        )  # fmt: skip
+        rmse.append(res.extra["estimator_velocity_rmse"])
+        assert res.extra["estimator_height_rmse"] == 0.0
+    assert rmse[0] == 0.0  # compared with the truth of the instant the estimate describes
+    assert rmse[1] == pytest.approx(0.5, abs=1e-9)
+
+
+@pytest.mark.slow
+def test_bench_control_names_and_runs_the_ekf():
+    from hiercontrol.bench import bench_control
+
+    res = bench_control(estimator="ekf")
+    assert res["estimator"] == "ekf" and res["tick_median_us"] > 0
+    with pytest.raises(ValueError, match="unknown estimator"):
+        bench_control(estimator="nope")
