@@ -33,10 +33,12 @@ def main() -> None:
         res = cli(cmd)
         grids[LABELS[name]] = res["cells"]
         print(f"## {name}\n\n`hiercontrol {cmd}`\n")
-        print("| cmd (m/s) | height (cm) | success | velocity (m/s) |\n|---|---|---|---|")
+        print("| cmd (m/s) | height (cm) | success | no fall | velocity (m/s) |")
+        print("|---|---|---|---|---|")
         for c in res["cells"]:
+            vel = f"{c['mean_velocity']:.2f} ± {c['std_velocity']:.2f}"
             print(f"| {c['cmd_vel']:.1f} | {100 * c['height']:.0f} | {c['success_rate']:.0%} | "
-                  f"{c['mean_velocity']:.2f} ± {c['std_velocity']:.2f} |")  # fmt: skip
+                  f"{c['no_fall_rate']:.0%} | {vel} |")  # fmt: skip
         print()
     png = plot_success(grids, str(ROOT / "docs" / "img" / "fig11_success.png"))
     print(f"plot: {rel(png)}")

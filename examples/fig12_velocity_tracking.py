@@ -19,7 +19,7 @@ from hiercontrol.evaluation.plots import plot_tracking
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--episodes", type=int, default=10)
-    ap.add_argument("--velocities", default="0.5,1.0,1.5,2.0,2.5,3.0")
+    ap.add_argument("--velocities", default="1.0,1.5,2.0,2.5,3.0")
     ap.add_argument("--height", type=float, default=0.06)
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--policies", default=",".join(shipped()))
@@ -33,10 +33,10 @@ def main() -> None:
         res = cli(cmd)
         grids[LABELS[name]] = res["cells"]
         print(f"## {name}\n\n`hiercontrol {cmd}`\n")
-        print("| cmd (m/s) | achieved (m/s) | success |\n|---|---|---|")
+        print("| cmd (m/s) | achieved (m/s) | success | no fall |\n|---|---|---|---|")
         for c in res["cells"]:
             print(f"| {c['cmd_vel']:.1f} | {c['mean_velocity']:.2f} ± {c['std_velocity']:.2f} | "
-                  f"{c['success_rate']:.0%} |")  # fmt: skip
+                  f"{c['success_rate']:.0%} | {c['no_fall_rate']:.0%} |")  # fmt: skip
         print()
     png = plot_tracking(grids, str(ROOT / "docs" / "img" / "fig12_tracking.png"), args.height)
     print(f"plot: {rel(png)}")

@@ -31,7 +31,7 @@ def test_walker_succeeds_on_flat_and_runs_are_reproducible():
     b = run_grid(spec)
     assert a == b
     (cell,) = a["cells"]
-    assert cell["success_rate"] == 1.0 and cell["episodes"] == 2
+    assert cell["success_rate"] == 1.0 and cell["no_fall_rate"] == 1.0 and cell["episodes"] == 2
     assert 0.2 < cell["mean_velocity"] < 0.6
     seeds = [e["seed"] for e in a["episode_results"]]
     assert seeds == [10_000, 10_001]  # evaluation seeds, not the training seeds
@@ -44,6 +44,7 @@ def test_a_fall_is_a_failure():
     res = run_grid(spec)
     (ep,) = res["episode_results"]
     assert ep["fell"] and not ep["success"] and res["cells"][0]["success_rate"] == 0.0
+    assert res["cells"][0]["no_fall_rate"] == 0.0
 
 
 def test_csv_and_plots(tmp_path):

@@ -41,7 +41,7 @@ def add(sub) -> None:
     g = es.add_parser("grid", help="Fig. 11: success rate over command velocity x height")
     _common(g, "1.0,1.6,2.2,2.8", "0.02,0.04,0.06,0.08,0.10")
     v = es.add_parser("velocity", help="Fig. 12: achieved vs command velocity at one height")
-    _common(v, "0.5,1.0,1.5,2.0,2.5,3.0", "0.06")
+    _common(v, "1.0,1.5,2.0,2.5,3.0", "0.06")
 
 
 def main(args) -> int:
@@ -77,12 +77,13 @@ def main(args) -> int:
         res.pop("episode_results")
     if args.json:
         return emit(res, True)
-    print(f"{'cmd_vel':>8} {'height':>7} {'success':>8} {'velocity':>16} {'episodes':>8}")
+    head = (("cmd_vel", 8), ("height", 7), ("success", 8), ("no fall", 8), ("velocity", 16))
+    print(" ".join(f"{k:>{w}}" for k, w in head) + f" {'episodes':>8}")
     for c in res["cells"]:
         vel = f"{c['mean_velocity']:.2f} +- {c['std_velocity']:.2f}"
         print(
-            f"{c['cmd_vel']:>8.2f} {c['height']:>7.3f} {c['success_rate']:>8.0%} {vel:>16} "
-            f"{c['episodes']:>8}"
+            f"{c['cmd_vel']:>8.2f} {c['height']:>7.3f} {c['success_rate']:>8.0%} "
+            f"{c['no_fall_rate']:>8.0%} {vel:>16} {c['episodes']:>8}"
         )
     for k in ("csv", "plot"):
         if k in res:

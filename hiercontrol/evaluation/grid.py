@@ -5,7 +5,8 @@ An episode spawns on a flat run-up (``RUN_UP`` m) before ``length`` m of random 
 of the given maximum height (4 cm sampling, a fresh map per episode) and runs the deployed
 controller at a constant forward command. **Success**: the base crosses the end of the uneven
 ground with no termination (a trunk/hip/thigh contact or a diverged simulation) within the
-time limit, twice what the command needs plus 2 s. **Velocity**: the mean forward velocity
+time limit, twice what the command needs plus 2 s. ``no_fall_rate``: the share of episodes
+without a termination (a slow but upright robot counts). **Velocity**: the mean forward velocity
 over the uneven ground (over the part covered, when the episode stopped inside it).
 Evaluation seeds are ``seed0 + episode`` with ``seed0 = 10_000``, disjoint from the training
 seeds (0 ..).
@@ -141,8 +142,9 @@ def _run_chunk(args: tuple) -> list[Episode]:
 
 def run_grid(spec: GridSpec, workers: int = 1, progress: bool = False) -> dict:
     """Every (velocity, height) cell over ``spec.episodes`` episodes; returns ``cells`` (each
-    with ``cmd_vel``, ``height``, ``success_rate``, ``mean_velocity``, ``std_velocity``,
-    ``episodes``) and the raw ``episode_results``. Same spec, same result, for any ``workers``.
+    with ``cmd_vel``, ``height``, ``success_rate``, ``no_fall_rate``, ``mean_velocity``,
+    ``std_velocity``, ``episodes``) and the raw ``episode_results``. Same spec, same result,
+    for any ``workers``.
     """
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
@@ -167,6 +169,7 @@ def run_grid(spec: GridSpec, workers: int = 1, progress: bool = False) -> dict:
                     "cmd_vel": v,
                     "height": h,
                     "success_rate": round(float(np.mean([e.success for e in sel])), 4),
+                    "no_fall_rate": round(float(np.mean([not e.fell for e in sel])), 4),
                     "mean_velocity": round(float(vel.mean()), 4),
                     "std_velocity": round(float(vel.std()), 4),
                     "episodes": len(sel),
@@ -184,7 +187,8 @@ def run_grid(spec: GridSpec, workers: int = 1, progress: bool = False) -> dict:
 def write_csv(result: dict, path: str) -> str:
     """The cells as CSV (one row per cell)."""
     os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
-    keys = ["cmd_vel", "height", "success_rate", "mean_velocity", "std_velocity", "episodes"]
+    keys = ["cmd_vel", "height", "success_rate", "no_fall_rate", "mean_velocity", "std_velocity",
+            "episodes"]  # fmt: skip
     with open(path, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=keys)
         w.writeheader()
