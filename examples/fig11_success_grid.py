@@ -13,6 +13,7 @@ import argparse
 
 from _common import LABELS, ROOT, cli, rel, shipped
 
+from hiercontrol.evaluation.grid import read_csv
 from hiercontrol.evaluation.plots import plot_success
 
 
@@ -23,6 +24,7 @@ def main() -> None:
     ap.add_argument("--heights", default="0.02,0.04,0.06,0.08,0.10")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--policies", default=",".join(shipped()))
+    ap.add_argument("--reuse", action="store_true", help="read a policy's CSV when it exists")
     args = ap.parse_args()
     grids = {}
     for name, ckpt in shipped(args.policies.split(",")).items():
@@ -30,7 +32,11 @@ def main() -> None:
         cmd = (f"eval grid --policy {rel(ckpt)} --velocities {args.velocities} --heights "
                f"{args.heights} --episodes {args.episodes} --workers {args.workers} "
                f"--csv {rel(csv)}")  # fmt: skip
-        res = cli(cmd)
+        if args.reuse and csv.exists():
+            res = {"cells": read_csv(str(csv))}
+            cmd += "  (read from the CSV)"
+        else:
+            res = cli(cmd)
         grids[LABELS[name]] = res["cells"]
         print(f"## {name}\n\n`hiercontrol {cmd}`\n")
         print("| cmd (m/s) | height (cm) | success | no fall | velocity (m/s) |")

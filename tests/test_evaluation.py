@@ -49,8 +49,8 @@ def test_a_fall_is_a_failure():
 
 def test_csv_and_plots(tmp_path):
     cells = [
-        {"cmd_vel": v, "height": h, "success_rate": 0.5, "mean_velocity": v * 0.8,
-         "std_velocity": 0.1, "episodes": 4}
+        {"cmd_vel": v, "height": h, "success_rate": 0.5, "no_fall_rate": 1.0,
+         "mean_velocity": v * 0.8, "std_velocity": 0.1, "episodes": 4}
         for v in (1.0, 2.0) for h in (0.02, 0.06)
     ]  # fmt: skip
     path = write_csv({"cells": cells}, str(tmp_path / "g.csv"))

@@ -15,7 +15,7 @@ COURSES = ("paper", "flat", "uneven")
 def add(sub) -> None:
     """Register ``hiercontrol run``."""
     p = sub.add_parser("run", help="run a controller: by default the shipped policy on the course")
-    p.add_argument("--robot", default="a1")
+    p.add_argument("--robot", help="a1 | go1 (default: the checkpoint's, else a1)")
     p.add_argument(
         "--policy",
         default="default",
@@ -49,7 +49,8 @@ def add(sub) -> None:
         type=float,
         help="simulated seconds (default: the course's time limit; flat: 10)",
     )
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0,
+                   help="initial joint perturbation and the course's random ground")  # fmt: skip
     p.add_argument("--latency-ms", type=float, help="default: the checkpoint's, else 20")
     p.add_argument("--torque-limits", default="default", choices=["default", "paper", "urdf"])
     p.add_argument(
@@ -179,7 +180,7 @@ def main(args) -> int:
             monitors=monitors,
         )
     out = {
-        "robot": args.robot,
+        "robot": robot.name,
         "law": law_name,
         "policy": args.policy,
         **gains,

@@ -19,7 +19,7 @@ from hiercontrol.factory import (
 )
 from hiercontrol.interfaces import JointLaw, Policy, ReferenceGenerator
 from hiercontrol.references import TrotConfig
-from hiercontrol.robots import Robot, load_robot
+from hiercontrol.robots import Robot, available_robots, load_robot
 
 
 @dataclass
@@ -42,7 +42,7 @@ class Deployment:
 
 def load_deployment(
     policy: str = "default",
-    robot: str = "a1",
+    robot: str | None = None,
     law: str = "auto",
     latency_ms: float | None = None,
     gravity_feedforward: bool | None = None,
@@ -52,8 +52,9 @@ def load_deployment(
 ) -> Deployment:
     """Build the law, policy and reference config for ``policy`` (a name or a checkpoint).
 
-    ``law="auto"`` takes the checkpoint's law (fixed-pd for the built-in policies); an explicit
-    law that contradicts the checkpoint is an error. ``latency_ms`` defaults to the
+    ``robot`` defaults to the checkpoint's (else a1); another robot than the checkpoint's is an
+    error. ``law="auto"`` takes the checkpoint's law (fixed-pd for the built-in policies); an
+    explicit law that contradicts the checkpoint is an error. ``latency_ms`` defaults to the
     checkpoint's (else 20), the reference config to the checkpoint's.
     """
     name = resolve_policy(policy)
@@ -64,7 +65,11 @@ def load_deployment(
     gains = {k: v for k, v in (("kp", kp), ("kd", kd)) if v is not None}
     if gains and law_name != "fixed-pd":
         raise ValueError("kp/kd set the fixed-pd law's gains; eq. 3 laws take them from the policy")
-    rob = load_robot(robot, torque_limits)
+    if robot is not None and robot not in available_robots():
+        raise ValueError(f"unknown robot {robot!r}; available: {', '.join(available_robots())}")
+    if meta and robot is not None and robot != meta.get("robot", robot):
+        raise ValueError(f"robot {robot!r}: the checkpoint was trained on {meta['robot']!r}")
+    rob = load_robot(robot or meta.get("robot", "a1"), torque_limits)
     joint_law = make_law(law_name, rob.torque_limits, **gains)
     fields = dict(meta.get("reference", {}))
     if gravity_feedforward is not None:

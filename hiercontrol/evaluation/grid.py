@@ -3,11 +3,14 @@ ground: Fig. 11 and Fig. 12 of the paper.
 
 An episode spawns on a flat run-up (``RUN_UP`` m) before ``length`` m of random uneven ground
 of the given maximum height (4 cm sampling, a fresh map per episode) and runs the deployed
-controller at a constant forward command. **Success**: the base crosses the end of the uneven
-ground with no termination (a trunk/hip/thigh contact or a diverged simulation) within the
-time limit, twice what the command needs plus 2 s. ``no_fall_rate``: the share of episodes
-without a termination (a slow but upright robot counts). **Velocity**: the mean forward velocity
-over the uneven ground (over the part covered, when the episode stopped inside it).
+controller at a constant forward command; it ends at the finish line, 0.5 m past the uneven
+ground. **Success**: the base reaches the finish line with no termination (a trunk/hip/thigh
+contact or a diverged simulation) within the time limit, 2 s plus twice the time the command
+needs to the finish line (so a robot averaging under ~45 % of the command fails).
+``no_fall_rate``: the share of episodes without a termination (a slow but upright robot
+counts). **Velocity**: the mean forward velocity
+over the uneven ground (over the part covered, when the episode stopped inside it; an episode
+that ended on the run-up counts its whole-run velocity).
 Evaluation seeds are ``seed0 + episode`` with ``seed0 = 10_000``, disjoint from the training
 seeds (0 ..).
 """
@@ -73,7 +76,8 @@ class Episode:
     sim_time: float
 
 
-def _course(height: float, length: float, seed: int):
+def uneven_course(height: float, length: float = 10.0, seed: int = EVAL_SEED0):
+    """The course of one grid episode: the run-up, ``length`` m of uneven ground, the finish."""
     from hiercontrol.sim.course import CourseConfig, Segment
 
     seg = Segment(kind="uneven", length=length, height=height)
@@ -110,7 +114,7 @@ def run_one(spec: GridSpec, cmd_vel: float, height: float, episode: int) -> Epis
 
     dep = _deployment(spec)
     seed = spec.seed0 + episode
-    cfg = _course(height, spec.length, seed)
+    cfg = uneven_course(height, spec.length, seed)
     run = run_course(
         dep.robot,
         GroundTruthEstimator(),
@@ -128,7 +132,7 @@ def run_one(spec: GridSpec, cmd_vel: float, height: float, episode: int) -> Epis
         cmd_vel=cmd_vel,
         height=height,
         seed=seed,
-        success=bool(seg["passed"]),
+        success=bool(seg["passed"]) and not run.result.fell,
         velocity=float(run.result.mean_forward_velocity if v is None else v),
         fell=run.result.fell,
         sim_time=run.result.sim_time,

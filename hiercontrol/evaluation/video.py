@@ -83,10 +83,15 @@ class VideoRecorder:
             self.bar.refresh()
         return False
 
+    def close(self) -> None:
+        """Finish the file (also called by the runner when a run raises)."""
+        for name in ("writer", "bar", "renderer"):
+            obj = self.__dict__.pop(name, None)
+            if obj is not None:
+                obj.close()
+
     def summary(self) -> dict:
-        self.writer.close()
-        self.bar.close()
-        self.renderer.close()
+        self.close()
         return {"video": self.path, "video_frames": self.frames}
 
 

@@ -138,6 +138,8 @@ class OnnxPolicy(Policy):
         meta = read_metadata(path)
         if meta.get("producer") != "hiercontrol":
             raise ValueError(f"{path}: not exported by hiercontrol (no producer metadata)")
+        if [tuple(x) for x in meta.get("obs_layout", [])] != [tuple(x) for x in OBS_LAYOUT]:
+            raise ValueError(f"{path}: its observation layout differs from this hiercontrol's")
         self.meta = meta
         self.obs_dim, self.action_dim = int(meta["obs_dim"]), int(meta["action_dim"])
         opts = ort.SessionOptions()

@@ -30,6 +30,7 @@ SegmentKind = Literal[
 GROUND_KINDS = ("flat", "stairs", "obstacles", "lateral_stairs", "uneven")
 _EPS = 1e-9
 PIT = 0.12  # m, depth of the floating blocks' pit below z = 0
+SLAB = 0.03  # m, thickness of the slippery slab, set into the ground
 VISUAL_STRIDE = 4  # the drawn heightfield keeps every 4th sample (8 cm)
 
 
@@ -74,8 +75,13 @@ class Segment(BaseModel):
             raise ValueError(
                 f"seesaw: height must be in (0.04 m plank, length/2), got {self.height}"
             )
-        if self.kind == "floating_blocks" and self.block_size > self.length:
-            raise ValueError("floating_blocks: block_size must be <= length")
+        if self.kind == "floating_blocks":
+            n = self.length / self.block_size
+            if abs(n - round(n)) > 1e-6 or round(n) < 1:
+                raise ValueError(
+                    f"floating_blocks: length {self.length} must be a whole number of "
+                    f"block_size {self.block_size}"
+                )
         return self
 
 
@@ -250,10 +256,16 @@ def _add_seesaw(spec: mujoco.MjSpec, s: Segment, span: SegmentSpan, i: int) -> N
     body.quat = [np.cos(tilt / 2), 0.0, -np.sin(tilt / 2), 0.0]  # near (low-x) end down
 
 
-def _add_blocks(spec: mujoco.MjSpec, s: Segment, span: SegmentSpan, width: float, i: int) -> None:
-    thick, g = 0.1, 9.81
+def block_field(s: Segment, width: float) -> tuple[int, int]:
+    """Blocks along x and across y of a floating-blocks segment on a course ``width`` wide."""
     nx = max(1, int(np.floor(s.length / s.block_size + _EPS)))
     ny = max(1, int(np.floor(min(width, s.block_field_width) / s.block_size + _EPS)))
+    return nx, ny
+
+
+def _add_blocks(spec: mujoco.MjSpec, s: Segment, span: SegmentSpan, width: float, i: int) -> None:
+    thick, g = 0.1, 9.81
+    nx, ny = block_field(s, width)
     gap = 0.004  # blocks must not touch one another
     xs = span.x0 + s.block_size * (np.arange(nx) + 0.5)
     ys = s.block_size * (np.arange(ny) - (ny - 1) / 2)
@@ -272,7 +284,8 @@ def _add_blocks(spec: mujoco.MjSpec, s: Segment, span: SegmentSpan, width: float
             )
             body.add_geom(
                 type=mujoco.mjtGeom.mjGEOM_BOX,
-                # contype 2 / conaffinity 1: touches the robot (1, 1), not other blocks
+                # contype 2 / conaffinity 1: the robot's geoms (contype 1) touch it, other
+                # blocks (contype 2 & conaffinity 1 = 0) do not
                 contype=2,
                 conaffinity=1,
                 size=[s.block_size / 2 - gap, s.block_size / 2 - gap, thick / 2],
@@ -293,16 +306,25 @@ def build_course(spec: mujoco.MjSpec, cfg: CourseConfig | None = None) -> Course
     :func:`~hiercontrol.sim.terrain.write_terrain` does. The floor plane drops under the
     heightfield, so feet touch one surface, not two. Floating blocks sit in a pit (the
     heightfield is cut ``PIT`` deep under them) and ride on their springs alone: they do not
-    collide with the ground or with each other.
+    collide with the ground or with each other. The slippery slab is set ``SLAB`` deep into the
+    ground, its top flush with it, so feet sinking into the soft contact still touch only it.
     """
     cfg = cfg or CourseConfig()
     heights, x0, y0 = course_heights(cfg)
     spans = layout(cfg)
     res = cfg.resolution
     xs = x0 + res * np.arange(heights.shape[1])
+    ys = y0 + res * np.arange(heights.shape[0])
     for s, span in zip(cfg.segments, spans, strict=True):
+        # Cut strictly inside the covered area, so the pit's edge slopes lie under the blocks
+        # (or the slab) and no foot can step into a gap.
+        inside_x = (xs > span.x0 + _EPS) & (xs < span.x1 - _EPS)
         if s.kind == "floating_blocks":
-            heights[:, (xs >= span.x0 - res) & (xs <= span.x1 + res)] = -PIT
+            half_y = block_field(s, cfg.width)[1] * s.block_size / 2
+            inside_y = np.abs(ys) < half_y - _EPS
+            heights[np.ix_(inside_y, inside_x)] = -PIT
+        elif s.kind == "slippery":
+            heights[:, inside_x] = -SLAB
     elev = float(heights.max()) + PIT + 0.01
     nrow, ncol = heights.shape
     spec.add_hfield(
@@ -356,12 +378,12 @@ def build_course(spec: mujoco.MjSpec, cfg: CourseConfig | None = None) -> Course
         elif s.kind == "floating_blocks":
             _add_blocks(spec, s, span, cfg.width, i)
         elif s.kind == "slippery":
-            thick = 0.02
+            thick = SLAB
             spec.worldbody.add_geom(
                 name=f"slippery{i}",
                 type=mujoco.mjtGeom.mjGEOM_BOX,
                 size=[s.length / 2, cfg.width / 2, thick / 2],
-                pos=[(span.x0 + span.x1) / 2, 0.0, 0.002 - thick / 2],
+                pos=[(span.x0 + span.x1) / 2, 0.0, -thick / 2],  # top flush with the ground
                 friction=[s.friction, 0.005, 0.0001],
                 priority=2,  # above the ground's priority 1: its friction wins
                 rgba=[0.7, 0.85, 0.95, 1],

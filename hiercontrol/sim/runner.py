@@ -109,29 +109,38 @@ def run_episode(
     trace: list[tuple[float, float]] = []
     dec = rates.policy_decimation
     wall0 = time.perf_counter()
-    for i in range(steps):
-        tau = ctrl.step(meas, command)
-        sim.step(tau)
-        meas = sim.measure()
-        if sensors is not None:
-            meas = sensors(meas)
-        done = False
-        for mon in monitors:
-            done |= bool(mon.step(sim, ctrl))
-        h = float(sim.data.qpos[2])
-        min_h = min(min_h, h)
-        if sim.fell():  # every step: a short trunk contact still ends the run
-            fell = True
-        if (i + 1) % dec == 0:
-            trace.append((sim.time, float(sim.data.qvel[0])))
-            try:
+    t_last = sim.time
+    try:
+        for i in range(steps):
+            tau = ctrl.step(meas, command)
+            sim.step(tau)
+            try:  # every step, before anyone reads the state: MuJoCo may have reset it
                 sim.check_diverged()
             except SimulationDiverged:
                 diverged = fell = True
-        if fell or done:
-            break
+                break
+            t_last = sim.time
+            meas = sim.measure()
+            if sensors is not None:
+                meas = sensors(meas)
+            done = False
+            for mon in monitors:
+                done |= bool(mon.step(sim, ctrl))
+            min_h = min(min_h, float(sim.data.qpos[2]))
+            if sim.fell():  # every step: a short trunk contact still ends the run
+                fell = True
+            if (i + 1) % dec == 0:
+                trace.append((sim.time, float(sim.data.qvel[0])))
+            if fell or done:
+                break
+    except BaseException:
+        for mon in monitors:  # e.g. a video writer: leave a playable file
+            close = getattr(mon, "close", None)
+            if close is not None:
+                close()
+        raise
     wall = time.perf_counter() - wall0
-    t = sim.time
+    t = t_last
     dist = float(sim.data.qpos[0]) - x0 if not diverged else float("nan")
     return RunResult(
         mean_forward_velocity=dist / t if t > 0 else 0.0,

@@ -96,10 +96,16 @@ class Simulation:
         mujoco.mj_step1(self.model, self.data)
 
     def check_diverged(self) -> None:
-        """Raise :class:`SimulationDiverged` on a non-finite state or a MuJoCo warning."""
+        """Raise :class:`SimulationDiverged` on a non-finite state or a MuJoCo instability
+        warning (bad qpos, qvel or qacc: MuJoCo then resets the state by itself)."""
         d = self.data
         bad = not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all())
-        warned = d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0
+        w = d.warning
+        warned = (
+            w[mujoco.mjtWarning.mjWARN_BADQACC].number
+            + w[mujoco.mjtWarning.mjWARN_BADQVEL].number
+            + w[mujoco.mjtWarning.mjWARN_BADQPOS].number
+        ) > 0
         if bad or warned:
             raise SimulationDiverged(f"simulation diverged at t={d.time:.3f} s")
 
