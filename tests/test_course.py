@@ -233,3 +233,35 @@ def test_viewer_without_display_is_a_clear_error(monkeypatch, capsys):
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     assert main(["run", "--duration", "0.1", "--viewer"]) == 2
     assert "display" in capsys.readouterr().err
+
+
+class Kick:
+    """Monitor that blows the state up at step 50 (MuJoCo then resets it by itself)."""
+
+    def reset(self, sim, ctrl):
+        self.n = 0
+
+    def step(self, sim, ctrl):
+        self.n += 1
+        if self.n == 50:
+            sim.data.qvel[:] = 1e12
+        return False
+
+    def summary(self):
+        return {}
+
+
+def test_a_blow_up_is_caught_before_the_monitors_see_a_reset_state(a1):
+    from hiercontrol.estimators import GroundTruthEstimator
+    from hiercontrol.evaluation.course_run import run_course
+    from hiercontrol.factory import make_law, make_policy, make_reference
+
+    law = make_law("fixed-pd", a1.torque_limits)
+    run = run_course(a1, GroundTruthEstimator(), make_reference(a1, "stand", 0.0), law,
+                     make_policy("nominal", law), 0.5, one("flat", length=1.0), duration=1.0,
+                     monitors=[Kick()])  # fmt: skip
+    res = run.result
+    assert res.diverged and res.fell
+    assert res.sim_time == pytest.approx(0.05, abs=0.002)  # not MuJoCo's reset clock
+    v = [s["mean_forward_velocity"] for s in res.extra["segments"]]
+    assert all(x is None or np.isfinite(x) for x in v)
