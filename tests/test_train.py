@@ -161,7 +161,8 @@ def test_bench_env_prints_its_figures(capsys):
     assert out["physics_steps_per_s"] == pytest.approx(20 * out["env_steps_per_s"], rel=1e-3)
 
 
-def test_ctrl_c_saves_a_checkpoint(tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_ctrl_c_saves_a_checkpoint(tmp_path, sig):
     cfg = tiny(runner={"iterations": 200, "save_interval": 1000})
     run, cmd, env, proc = launch(tmp_path, cfg)
     deadline = time.time() + 120
@@ -170,7 +171,7 @@ def test_ctrl_c_saves_a_checkpoint(tmp_path):
     ):
         time.sleep(0.2)
     assert not (run / "checkpoint.pt").exists()  # save_interval not reached yet
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(sig)
     assert proc.wait(timeout=60) == 130
     saved = checkpoint.load(run / "checkpoint.pt")["iter"]
     assert saved == len(read_rows(run)) - 1  # the last finished iteration, nothing lost

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import csv
 import os
+import signal
+import threading
 import time
 from pathlib import Path
 
@@ -107,6 +109,7 @@ def train(
     obs = env.get_observations()
     alg.train_mode()
     bar = tqdm(range(start, start + cfg.runner.iterations), disable=not progress, unit="it")
+    restore = _interrupt_on_signals()
     try:
         for it in bar:
             t0 = time.perf_counter()
@@ -144,11 +147,30 @@ def train(
             save(done)  # the interrupted iteration did not finish: it is not in the checkpoint
         raise
     finally:
+        restore()
         csv_file.close()
         writer.close()
     if done >= start:
         save(done)
     return row
+
+
+def _interrupt_on_signals():
+    """SIGINT and SIGTERM raise KeyboardInterrupt (checkpoint, then exit) even in a process
+    started in the background, where the shell leaves SIGINT ignored; returns the undo."""
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+
+    def restore() -> None:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+    return restore
 
 
 def _metrics(it, start, sim_per_it, steps, dt, wall0, logs, rewards, loss, alg) -> dict:
