@@ -11,8 +11,8 @@ $HC bench control --estimator ekf --json > docs/results/bench_ekf.json 2>/dev/nu
 $HC run --json --plot docs/img/fig7_course_default.png > docs/results/course_default.json 2>/dev/null
 $HC run --estimator ekf --json --no-plot > docs/results/course_default_ekf.json 2>/dev/null
 $HC eval grid --policy trained/a1_vi_lat20/checkpoint.pt --velocities 2.2 --heights 0.06 --episodes 50 --workers 2 --json > docs/results/cell50_a1_vi_lat20.json 2>/dev/null
-$PY examples/fig12_velocity_tracking.py --episodes 5 --workers 2 --reuse > docs/results/fig12.md 2>runs/fig12.err
-$PY examples/fig11_success_grid.py --episodes 5 --workers 2 > docs/results/fig11.md 2>runs/fig11.err
+$PY examples/fig12_velocity_tracking.py --episodes 10 --workers 2 > docs/results/fig12.md 2>runs/fig12.err
+$PY examples/fig11_success_grid.py --episodes 10 --workers 2 > docs/results/fig11.md 2>runs/fig11.err
 $PY examples/course_results.py --cmd-vels 2.2,1.0 > docs/results/course.md 2>runs/course.err
 $PY examples/fig5_and_fig2.py > docs/results/fig5.md 2>runs/fig5.err
 for c in a1_vi_lat20 a1_vi_lat0 a1_pd_lat20 a1_pd_lat0; do echo "$c $($PY examples/training_summary.py trained/$c/metrics.csv)"; done > docs/results/training_summaries.txt
