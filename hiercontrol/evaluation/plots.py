@@ -22,7 +22,9 @@ def plot_success(grids: Mapping[str, Sequence[dict]], path: str) -> str:
     n = len(grids)
     cols = min(n, 2)
     rows = (n + cols - 1) // cols
-    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.4 * rows), squeeze=False)
+    fig, axes = plt.subplots(
+        rows, cols, figsize=(4.4 * cols, 3.6 * rows), squeeze=False, constrained_layout=True
+    )
     im = None
     for ax, (label, cells) in zip(axes.flat, grids.items(), strict=False):
         vs = sorted({c["cmd_vel"] for c in cells})
