@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import os
 import signal
@@ -126,8 +127,10 @@ def train(
             dt = time.perf_counter() - t0
             row = _metrics(it, start, sim_per_it, n_steps * env.num_envs, dt, wall0, logs, rewards,
                            loss, alg)  # fmt: skip
-            rows.writerow(row)
-            csv_file.flush()
+            with _signals_deferred():  # the row and ``done`` change together, or neither does
+                rows.writerow(row)
+                csv_file.flush()
+                done = it
             for k, v in row.items():
                 if k != "iteration":
                     writer.add_scalar(k, v, it)
@@ -139,7 +142,6 @@ def train(
                 v=f"{row['mean_forward_velocity']:.2f}", cmd=f"{row['curriculum_v_cmd']:.2f}",
                 h=f"{row['curriculum_h']:.3f}",
             )  # fmt: skip
-            done = it
             if (it + 1 - start) % cfg.runner.save_interval == 0:
                 save(it)
     except KeyboardInterrupt:
@@ -153,6 +155,17 @@ def train(
     if done >= start:
         save(done)
     return row
+
+
+@contextlib.contextmanager
+def _signals_deferred():
+    """Hold SIGINT and SIGTERM until the block ends (then the handler raises)."""
+    sigs = {signal.SIGINT, signal.SIGTERM}
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def _interrupt_on_signals():
