@@ -38,3 +38,29 @@ def cli(command: str) -> dict:
 
 def rel(path: Path) -> str:
     return str(Path(path).resolve().relative_to(ROOT))
+
+
+def policy_grids(
+    sub: str,
+    fig: str,
+    velocities: str,
+    heights: str,
+    episodes: int,
+    workers: int,
+    policies: str,
+    reuse: bool,
+) -> dict[str, tuple[str, list[dict]]]:
+    """``hiercontrol eval SUB`` for each shipped policy named in ``policies``: {name: (the
+    command, its cells)}; the cells go to docs/results/FIG_NAME.csv (read back with ``reuse``)."""
+    from hiercontrol.evaluation.grid import read_csv
+
+    out = {}
+    for name, ckpt in shipped(policies.split(",")).items():
+        csv = ROOT / "docs" / "results" / f"{fig}_{name}.csv"
+        cmd = (f"eval {sub} --policy {rel(ckpt)} --velocities {velocities} --heights {heights} "
+               f"--episodes {episodes} --workers {workers} --csv {rel(csv)}")  # fmt: skip
+        if reuse and csv.exists():
+            out[name] = (cmd + "  (read from the CSV)", read_csv(str(csv)))
+        else:
+            out[name] = (cmd, cli(cmd)["cells"])
+    return out

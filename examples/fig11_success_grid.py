@@ -11,9 +11,8 @@ from __future__ import annotations
 
 import argparse
 
-from _common import LABELS, ROOT, cli, rel, shipped
+from _common import LABELS, ROOT, policy_grids, rel, shipped
 
-from hiercontrol.evaluation.grid import read_csv
 from hiercontrol.evaluation.plots import plot_success
 
 
@@ -27,21 +26,14 @@ def main() -> None:
     ap.add_argument("--reuse", action="store_true", help="read a policy's CSV when it exists")
     args = ap.parse_args()
     grids = {}
-    for name, ckpt in shipped(args.policies.split(",")).items():
-        csv = ROOT / "docs" / "results" / f"fig11_{name}.csv"
-        cmd = (f"eval grid --policy {rel(ckpt)} --velocities {args.velocities} --heights "
-               f"{args.heights} --episodes {args.episodes} --workers {args.workers} "
-               f"--csv {rel(csv)}")  # fmt: skip
-        if args.reuse and csv.exists():
-            res = {"cells": read_csv(str(csv))}
-            cmd += "  (read from the CSV)"
-        else:
-            res = cli(cmd)
-        grids[LABELS[name]] = res["cells"]
+    runs = policy_grids("grid", "fig11", args.velocities, args.heights, args.episodes, args.workers,
+                        args.policies, args.reuse)  # fmt: skip
+    for name, (cmd, cells) in runs.items():
+        grids[LABELS[name]] = cells
         print(f"## {name}\n\n`hiercontrol {cmd}`\n")
         print("| cmd (m/s) | height (cm) | success | no fall | velocity (m/s) |")
         print("|---|---|---|---|---|")
-        for c in res["cells"]:
+        for c in cells:
             vel = f"{c['mean_velocity']:.2f} ± {c['std_velocity']:.2f}"
             print(f"| {c['cmd_vel']:.1f} | {100 * c['height']:.0f} | {c['success_rate']:.0%} | "
                   f"{c['no_fall_rate']:.0%} | {vel} |")  # fmt: skip

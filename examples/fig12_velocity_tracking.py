@@ -11,9 +11,8 @@ from __future__ import annotations
 
 import argparse
 
-from _common import LABELS, ROOT, cli, rel, shipped
+from _common import LABELS, ROOT, policy_grids, rel, shipped
 
-from hiercontrol.evaluation.grid import read_csv
 from hiercontrol.evaluation.plots import plot_tracking
 
 
@@ -27,20 +26,13 @@ def main() -> None:
     ap.add_argument("--reuse", action="store_true", help="read a policy's CSV when it exists")
     args = ap.parse_args()
     grids = {}
-    for name, ckpt in shipped(args.policies.split(",")).items():
-        csv = ROOT / "docs" / "results" / f"fig12_{name}.csv"
-        cmd = (f"eval velocity --policy {rel(ckpt)} --velocities {args.velocities} --heights "
-               f"{args.height} --episodes {args.episodes} --workers {args.workers} "
-               f"--csv {rel(csv)}")  # fmt: skip
-        if args.reuse and csv.exists():
-            res = {"cells": read_csv(str(csv))}
-            cmd += "  (read from the CSV)"
-        else:
-            res = cli(cmd)
-        grids[LABELS[name]] = res["cells"]
+    runs = policy_grids("velocity", "fig12", args.velocities, str(args.height), args.episodes,
+                        args.workers, args.policies, args.reuse)  # fmt: skip
+    for name, (cmd, cells) in runs.items():
+        grids[LABELS[name]] = cells
         print(f"## {name}\n\n`hiercontrol {cmd}`\n")
         print("| cmd (m/s) | achieved (m/s) | success | no fall |\n|---|---|---|---|")
-        for c in res["cells"]:
+        for c in cells:
             print(f"| {c['cmd_vel']:.1f} | {c['mean_velocity']:.2f} ± {c['std_velocity']:.2f} | "
                   f"{c['success_rate']:.0%} | {c['no_fall_rate']:.0%} |")  # fmt: skip
         print()
