@@ -1,14 +1,15 @@
 # hiercontrol train --config configs/a1_pd_lat20.yaml
-# Omitted keys take the defaults of hiercontrol/training/config.py (the paper's values).
+# Omitted keys take the defaults of hiercontrol/training/config.py; docs/training.md lists
+# where those depart from the paper (e.g. 512 envs here; the paper used 1024).
 name: a1_pd_lat20
 seed: 0
 env:
   robot: a1
   law: fixed-pd
   latency_ms: 20
-  num_envs: 1024
+  num_envs: 512
   episode_length_s: 20.0
 runner:
-  iterations: 1000
+  iterations: 5000
   num_steps_per_env: 24
   save_interval: 25

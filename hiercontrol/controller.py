@@ -65,8 +65,8 @@ class MultiRateController:
 
     Call :meth:`step` once per physics step with that step's measurement; it returns the joint
     torques to apply until the next call. Every field of the law's parameters (gains included)
-    is delayed together by ``rates.latency_s``; until the first action arrives the law runs its
-    nominal parameters (those of action 0).
+    is delayed together by ``rates.latency_s``. The first action after a reset acts at once
+    (no earlier action exists to be pending), as in training.
     """
 
     def __init__(
@@ -90,6 +90,7 @@ class MultiRateController:
         self.rates = rates or Rates()
         self._step = 0
         self.params: LawParams | None = None
+        self._fresh = True
         self._pending: deque[tuple[int, LawParams]] = deque()
         self.state: RobotState | None = None
         self.ref: Reference | None = None
@@ -114,6 +115,7 @@ class MultiRateController:
         self._step = 0
         self._pending.clear()
         self.params = self.law.nominal(meas.num_envs)
+        self._fresh = True
         self._t = np.zeros(meas.num_envs)
         self.state = self.ref = self.last_obs = self.last_action = self._tau = None
 
@@ -132,7 +134,9 @@ class MultiRateController:
             self.state = self.estimator.update(meas, self.ref)
             self.ref = self.reference.query(self._t, command)
             if i % r.policy_decimation == 0:
-                self._run_policy(command, activate_at=i + r.latency_steps)
+                lag = 0 if self._fresh else r.latency_steps
+                self._run_policy(command, activate_at=i + lag)
+                self._fresh = False
             while self._pending and self._pending[0][0] <= i:
                 self.params = self._pending.popleft()[1]
             self._tau = self.law.torque(self.state.q, self.state.qd, self.ref, self.params)

@@ -69,8 +69,17 @@ class JointLaw(ABC):
         """Map a policy action (N, action_dim) in [-1, 1] to law parameters."""
 
     def nominal(self, num_envs: int) -> LawParams:
-        """Parameters of the zero action: what the law runs before the first policy output."""
+        """Parameters of the zero action."""
         return self.decode(np.zeros((num_envs, self.action_dim)))
+
+    def action_groups(self) -> dict[str, np.ndarray]:
+        """Named index sets of the action (training gives each group its own initial std)."""
+        return {"action": np.arange(self.action_dim)}
+
+    def encode_gains(self, gains: dict[str, float]) -> np.ndarray:
+        """The action (action_dim,) whose decoded law has these gains (keys ``stance_kp``,
+        ``stance_kd``, ``swing_kp``, ``swing_kd``); zeros for a law whose gains are fixed."""
+        return np.zeros(self.action_dim)
 
     @abstractmethod
     def torque(

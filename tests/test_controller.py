@@ -88,18 +88,37 @@ def test_latency_delays_the_action_exactly(latency_ms):
 
 def test_gains_are_delayed_with_the_feedforward():
     class GainPolicy(Policy):
+        """Action 0 first, then all ones."""
+
         obs_dim, action_dim = OBS_DIM, 72
+        calls = 0
 
         def act(self, obs):
-            return np.ones((obs.shape[0], 72))
+            self.calls += 1
+            return np.full((obs.shape[0], 72), float(self.calls > 1))
 
     c = make(GainPolicy(), Rates(latency_s=0.02))
     cmd = Command.forward(0.0)
     m = meas()
     m.q[:] = Q0 - 0.01
-    taus = [c.step(m, cmd)[0, 1] for _ in range(25)]
-    assert taus[19] == pytest.approx(12 * 0.01)  # nominal gains, no feed-forward
-    assert taus[20] == pytest.approx(12 * np.exp(1.5) * 0.01 + 15)  # all fields switch together
+    taus = [c.step(m, cmd)[0, 1] for _ in range(45)]
+    assert taus[0] == pytest.approx(12 * 0.01)  # the first action acts at once: nothing pending
+    assert taus[39] == pytest.approx(12 * 0.01)  # action 0: kp 12, no feed-forward
+    assert taus[40] == pytest.approx(12 * np.exp(1.5) * 0.01 + 15)  # all fields switch together
+
+
+def test_first_action_after_reset_acts_at_once():
+    class OnesPolicy(Policy):
+        obs_dim, action_dim = OBS_DIM, 72
+
+        def act(self, obs):
+            return np.ones((obs.shape[0], 72))
+
+    c = make(OnesPolicy(), Rates(latency_s=0.02))
+    m = meas()
+    m.q[:] = Q0 - 0.01
+    tau = c.step(m, Command.forward(0.0))[0, 1]
+    assert tau == pytest.approx(12 * np.exp(1.5) * 0.01 + 15)  # not action 0's kp 12
 
 
 def test_control_rate_holds_torque_between_ticks():

@@ -50,8 +50,10 @@ def test_latency_action_shows_in_torques_exactly_later(latency_ms):
         randomization={"enabled": False},
         terrain={"kinds": ["flat"]},
     )
-    e2.sim.state[1] = e2.sim.state[0]
     e2.curriculum.v_cmd[:] = e2.curriculum.v_cmd[0]
+    e2.window.run(np.zeros((2, 72)), e2.t.copy(), e2.command())  # a previous action is pending
+    e2.t += 0.02
+    e2.sim.state[1] = e2.sim.state[0]
     r1 = e2.window.run(a.numpy().astype(float), e2.t.copy(), e2.command())
     e2.t += 0.02
     r2 = e2.window.run(np.zeros((2, 72)), e2.t.copy(), e2.command())
@@ -60,6 +62,20 @@ def test_latency_action_shows_in_torques_exactly_later(latency_ms):
     first = latency_ms  # substep index where the new parameters act
     assert np.all(diff[:first] == 0.0)
     assert np.allclose(diff[first], 7.5)
+
+
+def test_first_window_after_reset_runs_the_new_action_throughout():
+    """A reset leaves nothing pending: the first action acts from substep 0, not action 0."""
+    e = small_env(num_envs=2, latency_ms=20, seed=1, randomization={"enabled": False},
+                  terrain={"kinds": ["flat"]})  # fmt: skip
+    e.sim.state[1] = e.sim.state[0]
+    e.curriculum.v_cmd[:] = e.curriculum.v_cmd[0]
+    a = np.zeros((2, 72))
+    a[1, 24:36] = a[1, 60:72] = 0.5
+    r = e.window.run(a, e.t.copy(), e.command())
+    assert np.allclose(r.tau[1, 0] - r.tau[0, 0], 7.5)
+    e.window.reset(np.array([1]))
+    assert e.window.fresh.tolist() == [False, True]
 
 
 def test_affine_and_generic_paths_agree():

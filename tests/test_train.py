@@ -53,7 +53,8 @@ def test_two_iteration_smoke_run(tmp_path):
     assert row["iteration"] == 1
     rows = read_rows(tmp_path)
     assert [int(r["iteration"]) for r in rows] == [0, 1]
-    assert (tmp_path / "config.yaml").exists() and list((tmp_path / "tb").iterdir())
+    assert (tmp_path / "config.yaml").exists() and list(tmp_path.glob("events.out.tfevents.*"))
+    assert "# rsl-rl-lib: " in (tmp_path / "config.yaml").read_text()
     ckpt = checkpoint.load(tmp_path / "checkpoint.pt")
     assert ckpt["iter"] == 1 and ckpt["config"]["env"]["num_envs"] == 8
     assert TrainConfig.from_yaml(tmp_path / "config.yaml") == tiny()
@@ -118,7 +119,7 @@ def test_bad_config_names_the_key(tmp_path):
 @pytest.mark.parametrize("name", ["a1_vi_lat20", "a1_vi_lat0", "a1_pd_lat20", "a1_pd_lat0"])
 def test_presets_load(name):
     cfg = TrainConfig.from_yaml(ROOT / "configs" / f"{name}.yaml")
-    assert cfg.name == name and cfg.env.num_envs == 1024
+    assert cfg.name == name and cfg.env.num_envs in (512, 1024)
 
 
 @pytest.mark.slow
@@ -170,8 +171,69 @@ def test_ctrl_c_saves_a_checkpoint(tmp_path, sig):
         time.time() < deadline and len(read_rows(run) if (run / "metrics.csv").exists() else []) < 2
     ):
         time.sleep(0.2)
-    assert not (run / "checkpoint.pt").exists()  # save_interval not reached yet
     proc.send_signal(sig)
     assert proc.wait(timeout=60) == 130
     saved = checkpoint.load(run / "checkpoint.pt")["iter"]
+    assert saved >= 1  # newer than the periodic save of iteration 0: the signal wrote it
     assert saved == len(read_rows(run)) - 1  # the last finished iteration, nothing lost
+
+
+def test_initial_actor_outputs_the_configured_gains(tmp_path):
+    import numpy as np
+
+    from hiercontrol.joint_laws import VariableImpedance
+    from hiercontrol.training.env import HierEnv
+    from hiercontrol.training.runner import HierRunner
+
+    cfg = tiny()
+    env = HierEnv(cfg.env, seed=0)
+    runner = HierRunner(env, cfg, tmp_path)
+    actor = runner.alg.get_policy()
+    with torch.no_grad():
+        mean = actor(env.get_observations()).numpy()
+    params = VariableImpedance(env.robot.torque_limits).decode(mean)
+    g = cfg.actor.gains
+    assert np.allclose(params.kp[:, 0], g["stance_kp"], rtol=0.05)
+    assert np.allclose(params.kd[:, 1], g["swing_kd"], rtol=0.05)
+    assert np.abs(params.tau_ff).max() < 0.5  # near zero feed-forward
+    std = torch.exp(actor.distribution.log_std_param).detach().numpy()
+    groups = env.law.action_groups()
+    assert np.allclose(std[groups["gains"]], 0.4) and np.allclose(std[groups["feedforward"]], 0.1)
+
+
+def test_unknown_std_group_is_refused(tmp_path):
+    from hiercontrol.training.env import HierEnv
+    from hiercontrol.training.runner import HierRunner
+
+    cfg = tiny(actor={"std_groups": {"gainz": 0.3}})
+    with pytest.raises(ValueError, match="gainz"):
+        HierRunner(HierEnv(cfg.env, seed=0), cfg, tmp_path)
+
+
+def test_first_episode_is_scored_against_its_own_budget():
+    import numpy as np
+
+    from hiercontrol.training.env import HierEnv
+
+    env = HierEnv(tiny().env, seed=0)
+    env.spread_episode_starts()
+    start = env.episode_length_buf.numpy()
+    assert (env.ep_budget == env.max_episode_length - start).all() and start.std() > 0
+    env._reset(np.array([0]))
+    assert env.ep_budget[0] == env.max_episode_length
+
+
+def test_training_reward_is_scaled_and_critic_sees_the_pending_action():
+    import numpy as np
+
+    from hiercontrol.training.env import HierEnv
+
+    cfgs = [tiny(env={"reward_scale": s, "critic_pending_action": p}).env
+            for s, p in ((1.0, False), (0.02, True))]  # fmt: skip
+    plain, ours = (HierEnv(c, seed=0) for c in cfgs)
+    a = 0.3 * torch.ones(8, 72)
+    o1, r1, *_ = plain.step(a)
+    o2, r2, *_ = ours.step(a)
+    assert torch.allclose(r2, 0.02 * r1)
+    assert o2["critic"].shape[1] == o1["critic"].shape[1] + 72
+    assert np.allclose(o2["critic"][:, -72:].numpy(), 0.3)

@@ -20,9 +20,20 @@ COMMANDS = {
 }
 
 
+class _Version(argparse.Action):
+    def __call__(self, parser, namespace, values, option_string=None):
+        from hiercontrol.versions import versions
+
+        print("\n".join(f"{k} {v}" for k, v in versions().items()))
+        parser.exit()
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``hiercontrol`` console script; returns the exit code."""
     parser = argparse.ArgumentParser(prog="hiercontrol", description=__doc__)
+    parser.add_argument(
+        "--version", action=_Version, nargs=0, help="print the package versions and git commit"
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     for add, _ in COMMANDS.values():
         add(sub)

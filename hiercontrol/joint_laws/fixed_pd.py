@@ -29,6 +29,9 @@ class FixedPD(PDFamilyLaw):
                 raise ValueError(f"FixedPD.{name} must be finite and >= 0, got {value}")
         self.kp, self.kd, self.offset_scale = float(kp), float(kd), float(offset_scale)
 
+    def action_groups(self) -> dict[str, np.ndarray]:
+        return {"offsets": np.arange(12)}
+
     def decode(self, action: np.ndarray) -> LawParams:
         check_shape("FixedPD", "action", action, (None, 12))
         a = np.clip(action, -1.0, 1.0)

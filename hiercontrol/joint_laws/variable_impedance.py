@@ -47,3 +47,20 @@ class VariableImpedance(PDFamilyLaw):
     def decode(self, action: np.ndarray) -> LawParams:
         kp, kd, tau = scale_action(action, self.scaling)
         return LawParams(kp=kp, kd=kd, tau_ff=tau, q_offset=np.zeros_like(kp))
+
+    def action_groups(self) -> dict[str, np.ndarray]:
+        field = np.arange(72).reshape(2, 3, 12)  # (phase, field, joint), as in eq. 3
+        return {"gains": field[:, :2].ravel(), "feedforward": field[:, 2].ravel()}
+
+    def encode_gains(self, gains: dict[str, float]) -> np.ndarray:
+        """Eq. 3 inverted: kp^ = ln(kp / kp0) / alpha_p, kd^ = ln(kd / kd0) / alpha_d, tau^ = 0."""
+        s, a = self.scaling, np.zeros((2, 3, 12))
+        for k, phase in enumerate(("stance", "swing")):
+            kp, kd = gains[f"{phase}_kp"], gains[f"{phase}_kd"]
+            a[k, 0] = np.log(kp / s.kp0) / s.alpha_p if s.alpha_p else 0.0
+            a[k, 1] = np.log(kd / s.kd0) / s.alpha_d if s.alpha_d else 0.0
+        if np.abs(a).max() > 1.0:
+            raise ValueError(
+                f"gains {gains} are outside eq. 3's range kp0 e^±alpha_p, kd0 e^±alpha_d"
+            )
+        return a.ravel()

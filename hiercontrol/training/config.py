@@ -35,6 +35,12 @@ class EnvConfig(_Strict):
     reward: RewardConfig = RewardConfig()
     curriculum: CurriculumConfig = CurriculumConfig()
     max_joint_speed: float = Field(100.0, gt=0, description="rad/s beyond which a state diverged")
+    reward_scale: float = Field(
+        0.02, gt=0, description="training reward = scale x eq. 4 (paper: 1; 0.02 = the policy dt)"
+    )
+    critic_pending_action: bool = Field(
+        True, description="the critic sees the action still pending in the delay line (paper: no)"
+    )
 
 
 class PPOConfig(_Strict):
@@ -47,11 +53,45 @@ class PPOConfig(_Strict):
     lam: float = Field(0.95, gt=0, le=1)
     value_loss_coef: float = Field(1.0, ge=0)
     entropy_coef: float = Field(0.005, ge=0)
-    learning_rate: float = Field(1e-3, gt=0)
+    learning_rate: float = Field(3e-4, gt=0)
     max_grad_norm: float = Field(1.0, gt=0)
-    schedule: Literal["adaptive", "fixed"] = "adaptive"
+    schedule: Literal["adaptive", "fixed"] = Field(
+        "fixed", description="adaptive: rsl-rl's KL rule (its KL sums over all action dims)"
+    )
     desired_kl: float = Field(0.01, gt=0)
     init_std: float = Field(0.5, gt=0, description="initial action std of the Gaussian head")
+
+
+class ActorInitConfig(_Strict):
+    """The policy's first action: a law that stands and trots, not eq. 3's action 0 (kp 12).
+
+    ``gains`` null and ``last_layer_gain`` 1 give rsl-rl's plain initialisation (action 0);
+    ``std_groups`` overrides ``ppo.init_std`` for the law's named action groups
+    (variable impedance: ``gains``, ``feedforward``; fixed PD: ``offsets``).
+    """
+
+    gains: dict[Literal["stance_kp", "stance_kd", "swing_kp", "swing_kd"], float] | None = Field(
+        default_factory=lambda: {
+            "stance_kp": 40.0,
+            "stance_kd": 2.2,
+            "swing_kp": 28.0,
+            "swing_kd": 0.7,
+        }  # fmt: skip
+    )
+    last_layer_gain: float = Field(0.01, gt=0, le=1, description="x the output layer's weights")
+    std_groups: dict[str, float] = Field(default_factory=lambda: {"gains": 0.4, "feedforward": 0.1})
+
+    @model_validator(mode="after")
+    def _gains(self) -> ActorInitConfig:
+        if self.gains is not None:
+            missing = {"stance_kp", "stance_kd", "swing_kp", "swing_kd"} - set(self.gains)
+            if missing:
+                raise ValueError(f"actor.gains needs {sorted(missing)}")
+            if min(self.gains.values()) <= 0:
+                raise ValueError(f"actor.gains must be positive, got {self.gains}")
+        if any(v <= 0 for v in self.std_groups.values()):
+            raise ValueError(f"actor.std_groups must be positive, got {self.std_groups}")
+        return self
 
 
 class RunnerConfig(_Strict):
@@ -61,6 +101,10 @@ class RunnerConfig(_Strict):
     num_steps_per_env: int = Field(24, ge=1)
     save_interval: int = Field(50, ge=1, description="iterations between checkpoints")
     hidden_dims: tuple[int, ...] = (256, 256, 128, 128)
+    logger: Literal["tensorboard", "wandb", "neptune"] = "tensorboard"
+    keep_checkpoints: bool = Field(
+        False, description="also keep rsl-rl's model_<it>.pt at each save (checkpoint.pt always)"
+    )
 
 
 class TrainConfig(_Strict):
@@ -70,6 +114,7 @@ class TrainConfig(_Strict):
     seed: int = 0
     env: EnvConfig = EnvConfig()
     ppo: PPOConfig = PPOConfig()
+    actor: ActorInitConfig = ActorInitConfig()
     runner: RunnerConfig = RunnerConfig()
 
     @model_validator(mode="after")
@@ -90,7 +135,7 @@ class TrainConfig(_Strict):
         Path(path).write_text(yaml.safe_dump(self.model_dump(mode="json"), sort_keys=False))
 
     def rsl_rl(self) -> dict:
-        """The train_cfg dict of rsl-rl 5.x's runner/algorithm for this config."""
+        """The train_cfg dict of rsl-rl 6.x's ``OnPolicyRunner`` for this config."""
         model = {
             "class_name": "MLPModel",
             "hidden_dims": list(self.runner.hidden_dims),
@@ -115,4 +160,8 @@ class TrainConfig(_Strict):
             },
             "critic": model,
             "check_for_nan": True,
-        }
+            "logger": {"tensorboard": "tensorboard", "wandb": {"class_name": "WandbLogWriter",
+                       "project_name": "hiercontrol"}, "neptune": {"class_name": "NeptuneLogWriter",
+                       "project_name": "hiercontrol"}}[self.runner.logger],
+            "run_name": self.name,
+        }  # fmt: skip

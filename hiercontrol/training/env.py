@@ -61,6 +61,9 @@ class HierEnv(VecEnv):
         self.foot_touch = slice(f0, f0 + 4)
         self.max_episode_length = int(round(cfg.episode_length_s * 1000 / N_SIM))
         self.episode_length_buf = torch.zeros(n, dtype=torch.long)
+        self.ep_budget = np.full(n, self.max_episode_length)  # steps this episode may last
+        self.last_action = np.zeros((n, self.num_actions))  # pending in the delay line
+        self._logs: list[dict] = []
         self.t = np.zeros(n)  # seconds since the env's reset (reference phase)
         self.distance = np.zeros(n)  # forward distance this episode (wrap-aware)
         self.ep_return = np.zeros(n)  # sum of rewards this episode
@@ -72,9 +75,15 @@ class HierEnv(VecEnv):
     def get_observations(self) -> TensorDict:
         return self._obs
 
+    @property
+    def step_dt(self) -> float:
+        """Simulated seconds per env step (one policy period)."""
+        return N_SIM * self.sim.dt
+
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         a = np.clip(actions.detach().cpu().numpy().astype(np.float64), -1.0, 1.0)
         res = self.window.run(a, self.t, self.command())
+        self.last_action = a
         self.t += N_SIM * self.sim.dt
         self.episode_length_buf += 1
         x_before = res.x_before
@@ -104,19 +113,22 @@ class HierEnv(VecEnv):
             log["Episode/return"] = float(self.ep_return[done_ids].mean())
             log["Episode/length_s"] = float(ep_len.mean() * N_SIM * self.sim.dt)
             log["Episode/fell_share"] = float(fell[done_ids].mean())
-            self.curriculum.update(done_ids, ep_len, self.max_episode_length, v_mean, self.rng)
+            # scored against the episode's own budget: the first one starts part-way (spread)
+            self.curriculum.update(done_ids, ep_len, self.ep_budget[done_ids], v_mean, self.rng)
             self._reset(done_ids)
             state = ref_now = None  # the reset envs changed: observe afresh
         self.diverged_total += int(diverged.sum())
+        log["Env/reward"] = float(rew.mean())
         log["Env/diverged_total"] = float(self.diverged_total)
         log["Env/forward_velocity"] = float(inputs.v_xy[ok, 0].mean()) if ok.any() else 0.0
         for k, v in self.curriculum.stats().items():
             log[f"Curriculum/{k}"] = float(v)
         self._obs = self._observe(state, ref_now)
+        self._logs.append(log)
         extras = {"time_outs": torch.as_tensor(time_out & ~terminated), "log": log}
         return (
             self._obs,
-            torch.as_tensor(rew, dtype=torch.float32),
+            torch.as_tensor(rew * self.cfg.reward_scale, dtype=torch.float32),
             torch.as_tensor(done),
             extras,
         )
@@ -125,6 +137,18 @@ class HierEnv(VecEnv):
         """Start a new episode in every env (after loading a curriculum state)."""
         self._reset(np.arange(self.num_envs))
         self._obs = self._observe()
+
+    def spread_episode_starts(self) -> None:
+        """Start each env's episode clock at a random step so time-outs don't come in waves;
+        that first episode is scored by the curriculum against its shortened budget."""
+        start = self.rng.integers(0, self.max_episode_length, self.num_envs)
+        self.episode_length_buf[:] = torch.as_tensor(start)
+        self.ep_budget[:] = self.max_episode_length - start
+
+    def drain_logs(self) -> list[dict]:
+        """The per-step ``extras["log"]`` dicts since the last call."""
+        logs, self._logs = self._logs, []
+        return logs
 
     # -- pieces ------------------------------------------------------------------------------
     def command(self) -> Command:
@@ -146,6 +170,8 @@ class HierEnv(VecEnv):
         self.distance[ids] = 0.0
         self.ep_return[ids] = 0.0
         self.episode_length_buf[torch.as_tensor(ids)] = 0
+        self.ep_budget[ids] = self.max_episode_length
+        self.last_action[ids] = 0.0  # a fresh episode has no pending action (window.reset)
         ref0 = self.reference.query(np.zeros(len(ids)), self.command().index(ids))
         noise = self.cfg.init_joint_noise
         q = ref0.q + self.rng.uniform(-noise, noise, ref0.q.shape)
@@ -223,7 +249,8 @@ class HierEnv(VecEnv):
             ],
             axis=1,
         )
-        critic = np.concatenate([obs, priv], axis=1)
+        parts = [obs, priv, self.last_action] if self.cfg.critic_pending_action else [obs, priv]
+        critic = np.concatenate(parts, axis=1)
         return TensorDict(
             {
                 "policy": torch.as_tensor(obs, dtype=torch.float32),

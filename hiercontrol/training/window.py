@@ -24,8 +24,8 @@ class WindowResult:
 
 
 def _stack_params(old: LawParams, new: LawParams, old_first: np.ndarray) -> LawParams:
-    """Per-substep parameters (N*S, 2, 12): ``old`` while ``old_first``, then ``new``."""
-    mask = old_first[None, :, None, None]
+    """Per-substep parameters (N*S, 2, 12): ``old`` where ``old_first`` (N, S), else ``new``."""
+    mask = old_first[:, :, None, None]
     out = {}
     for f in fields(LawParams):
         a, b = getattr(old, f.name), getattr(new, f.name)
@@ -45,7 +45,8 @@ class WindowRunner:
     """Runs the law between policy steps; the action of step t acts ``latency_ms`` into the window.
 
     With latency L ms (0 <= L <= S), substeps 0..L-1 run the previous action's parameters and
-    L..S-1 the new ones: every field together, gains included. Affine laws run inside MuJoCo
+    L..S-1 the new ones: every field together, gains included. The first window of an episode
+    has no previous action: the new one acts from substep 0. Affine laws run inside MuJoCo
     (one rollout of S steps); others one step at a time with the torque computed in numpy.
     """
 
@@ -66,20 +67,20 @@ class WindowRunner:
         self.old_first = np.arange(n_sim) < latency_ms
         self.max_joint_speed = max_joint_speed
         self.params = law.nominal(sim.num_envs)
+        self.fresh = np.ones(sim.num_envs, dtype=bool)  # no previous action in the delay line
         self.force_generic = False  # tests compare both paths
         self.last_window: tuple[np.ndarray, np.ndarray] | None = None
 
     def reset(self, ids: np.ndarray) -> None:
-        """Episode start: the delayed parameters are the nominal ones."""
-        nominal = self.law.nominal(len(ids))
-        for f in fields(LawParams):
-            getattr(self.params, f.name)[ids] = getattr(nominal, f.name)
+        """Episode start: no previous action, the first one acts at once."""
+        self.fresh[ids] = True
 
     def run(self, action: np.ndarray, t: np.ndarray, command: Command) -> WindowResult:
         sim, s = self.sim, self.n_sim
         n = sim.num_envs
         new = self.law.decode(action)
-        params = _stack_params(self.params, new, self.old_first)
+        params = _stack_params(self.params, new, self.old_first[None, :] & ~self.fresh[:, None])
+        self.fresh[:] = False
         t_sub = (t[:, None] + sim.dt * np.arange(s)).ravel()
         cmd = Command.trusted(
             v_xy=np.repeat(command.v_xy, s, axis=0),

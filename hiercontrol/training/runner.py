@@ -1,0 +1,238 @@
+"""rsl-rl's ``OnPolicyRunner`` with the project's checkpoints, metrics and initial actor.
+
+``save``/``load`` carry what rsl-rl does not: the curriculum, the random states, the resolved
+config and the versions, written atomically to ``<run_dir>/checkpoint.pt``. An iteration
+callback writes ``metrics.csv``. Signals are held from the start of each update until its
+metrics row is written, so an interrupt always leaves a checkpoint and a CSV that agree.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from rsl_rl.runners import OnPolicyRunner
+
+from hiercontrol.joint_laws import LAWS
+from hiercontrol.training import checkpoint
+from hiercontrol.training.config import TrainConfig
+from hiercontrol.training.env import HierEnv
+from hiercontrol.versions import versions
+
+METRICS = (
+    "iteration", "env_steps", "sim_seconds", "wall_seconds", "steps_per_s", "collect_s",
+    "update_s", "mean_reward", "episode_return", "episode_length_s",
+    "mean_forward_velocity", "episode_forward_velocity", "curriculum_v_cmd", "curriculum_h",
+    "fell_share", "diverged_total", "value_loss", "surrogate_loss", "action_std", "learning_rate",
+)  # fmt: skip
+_SIGNALS = {signal.SIGINT, signal.SIGTERM}
+
+
+class HierRunner(OnPolicyRunner):
+    """PPO on :class:`HierEnv` through rsl-rl's own loop (``learn``) and logger."""
+
+    def __init__(self, env: HierEnv, cfg: TrainConfig, run_dir: str | Path, progress=None):
+        self.cfg_model, self.run_dir = cfg, Path(run_dir)
+        with contextlib.redirect_stdout(None):  # rsl-rl prints both models
+            super().__init__(env, cfg.rsl_rl(), log_dir=str(self.run_dir), device="cpu")
+        init_actor(self.alg.actor, env, cfg)
+        self.add_git_repo_to_log(__file__)
+        self.done = -1  # the last iteration whose metrics row is written
+        self.progress = progress  # a tqdm bar or None
+        self._csv = None
+        self._t_end = self._t_update = self._t_update_end = time.perf_counter()
+        self._wall0 = time.perf_counter()
+        update = self.alg.update
+
+        def held_update():  # signals wait until the metrics row of this update is written
+            signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
+            self._t_update = time.perf_counter()
+            try:
+                out = update()
+            except BaseException:
+                signal.pthread_sigmask(signal.SIG_UNBLOCK, _SIGNALS)
+                raise
+            self._t_update_end = time.perf_counter()
+            return out
+
+        self.alg.update = held_update
+        log = self.logger.log
+
+        def quiet_log(*args, **kwargs):  # rsl-rl's per-iteration text goes to a file
+            with (self.run_dir / "rsl_rl.log").open("a") as f, contextlib.redirect_stdout(f):
+                log(*args, **kwargs)
+
+        self.logger.log = quiet_log
+        self.iteration_callbacks.append(HierRunner._after_iteration)
+
+    # -- checkpoints ----------------------------------------------------------------------------
+    def save(self, path: str | None = None, infos: dict | None = None) -> None:
+        """Atomic ``checkpoint.pt`` at the last finished iteration (``path`` too if kept)."""
+        env: HierEnv = self.env  # type: ignore[assignment]
+        state = self.alg.save()
+        state.update(
+            iter=self.done,
+            infos=infos,
+            learning_rate=self.alg.learning_rate,
+            curriculum=env.curriculum.state_dict(),
+            env_rng=env.rng.bit_generator.state,
+            torch_rng=torch.get_rng_state(),
+            config=self.cfg_model.model_dump(mode="json"),
+            versions=versions(),
+        )
+        out = checkpoint.save_atomic(state, self.run_dir / "checkpoint.pt")
+        if path is not None and self.cfg_model.runner.keep_checkpoints and Path(path) != out:
+            checkpoint.save_atomic(state, path)
+        self.logger.save_model(str(out), self.done)
+
+    def load(self, path, load_cfg=None, strict: bool = True, map_location=None) -> dict | None:
+        """Resume: models, optimiser, learning rate, iteration, curriculum and random state."""
+        env: HierEnv = self.env  # type: ignore[assignment]
+        ckpt = checkpoint.load(path)
+        check_fits(ckpt, self.cfg_model, self.alg)
+        self.alg.load(ckpt, load_cfg, strict)
+        self.alg.learning_rate = ckpt.get("learning_rate", self.alg.learning_rate)
+        env.curriculum.load_state_dict(ckpt["curriculum"])
+        env.rng.bit_generator.state = ckpt["env_rng"]
+        torch.set_rng_state(ckpt["torch_rng"])
+        self.current_learning_iteration = self.done = ckpt["iter"]
+        env.reset_all()
+        return ckpt.get("infos")
+
+    # -- metrics --------------------------------------------------------------------------------
+    def open_metrics(self, resumed: bool) -> None:
+        """``metrics.csv``: rows past the resumed checkpoint (e.g. before a SIGKILL) are redone."""
+        path = self.run_dir / "metrics.csv"
+        kept = []
+        if resumed and path.exists():
+            with path.open() as f:
+                kept = [r for r in csv.DictReader(f) if int(r["iteration"]) <= self.done]
+        self._csv = path.open("w", newline="")
+        self._rows = csv.DictWriter(self._csv, fieldnames=METRICS, extrasaction="ignore")
+        self._rows.writeheader()
+        self._rows.writerows(kept)
+        self._csv.flush()
+        self._t_end = time.perf_counter()
+
+    def close_metrics(self) -> None:
+        if self._csv is not None:
+            self._csv.close()
+            self._csv = None
+
+    def _after_iteration(self, it: int, loss: dict, stats: dict) -> None:
+        try:
+            env: HierEnv = self.env  # type: ignore[assignment]
+            logs = env.drain_logs()
+            steps = self.cfg["num_steps_per_env"] * env.num_envs
+            now = time.perf_counter()
+            self.last_row = row = metrics_row(
+                it, steps, env.step_dt, logs, loss, stats, now - self._wall0,
+                collect=self._t_update - self._t_end, update=self._t_update_end - self._t_update,
+            )  # fmt: skip
+            if self._csv is not None:
+                self._rows.writerow(row)
+                self._csv.flush()
+            self.done = it
+            self._t_end = now
+        finally:
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, _SIGNALS)  # a held signal lands here
+        if self.progress is not None:
+            self.progress.update(1)
+            self.progress.set_postfix(
+                sps=f"{row['steps_per_s']:.0f}", ret=f"{row['episode_return']:.1f}",
+                len=f"{row['episode_length_s']:.2f}s", v=f"{row['mean_forward_velocity']:.2f}",
+                cmd=f"{row['curriculum_v_cmd']:.2f}", h=f"{row['curriculum_h']:.3f}",
+            )  # fmt: skip
+
+
+def init_actor(actor: torch.nn.Module, env: HierEnv, cfg: TrainConfig) -> None:
+    """The first action: output bias at ``actor.gains`` (eq. 3 inverted), small output weights,
+    per-group initial std (``ppo.init_std`` where no group is given)."""
+    a, law = cfg.actor, env.law
+    groups = law.action_groups()
+    known = {g for cls in LAWS.values() for g in _groups_of(cls, env)}
+    std = np.full(law.action_dim, cfg.ppo.init_std)
+    for name, value in a.std_groups.items():
+        if name in groups:
+            std[groups[name]] = value
+        elif name not in known:
+            raise ValueError(
+                f"actor.std_groups: {name!r} is no action group of {cfg.env.law} "
+                f"(its groups: {', '.join(groups)})"
+            )
+    last = actor.mlp[-1]
+    with torch.no_grad():
+        last.weight.mul_(a.last_layer_gain)
+        if a.gains is not None:
+            last.bias.copy_(torch.as_tensor(law.encode_gains(a.gains), dtype=last.bias.dtype))
+        actor.distribution.log_std_param.copy_(torch.log(torch.as_tensor(std)))
+
+
+def _groups_of(cls, env: HierEnv) -> list[str]:
+    try:
+        return list(cls(env.robot.torque_limits).action_groups())
+    except TypeError:
+        return []
+
+
+def check_fits(ckpt: dict, cfg: TrainConfig, alg) -> None:
+    """A checkpoint must come from the same robot and law and fit both networks (one line)."""
+    old = ckpt["config"]["env"]
+    for key in ("robot", "law"):
+        if old[key] != getattr(cfg.env, key):
+            raise ValueError(
+                f"checkpoint was trained with env.{key}={old[key]!r}, the config says "
+                f"{getattr(cfg.env, key)!r}"
+            )
+    for part, model in (("actor", alg.get_policy()), ("critic", alg._raw_critic)):
+        mine = model.state_dict()
+        theirs = ckpt[f"{part}_state_dict"]
+        for k in sorted(set(mine) | set(theirs)):
+            a, b = theirs.get(k), mine.get(k)
+            if a is None or b is None or tuple(a.shape) != tuple(b.shape):
+                hint = (
+                    " (checkpoints from before the critic saw the pending action: set "
+                    "env.critic_pending_action=false)"
+                    if part == "critic" and old.get("critic_pending_action") is None
+                    else ""
+                )
+                raise ValueError(
+                    f"checkpoint {part} {k} has shape {None if a is None else tuple(a.shape)}, "
+                    f"this config builds {None if b is None else tuple(b.shape)}{hint}"
+                )
+
+
+def metrics_row(it, steps, step_dt, logs, loss, stats, wall, collect, update) -> dict:
+    """One ``metrics.csv`` row from the env's per-step logs and rsl-rl's losses and stats."""
+
+    def mean(key: str) -> float:
+        vals = [lg[key] for lg in logs if key in lg]
+        return float(np.mean(vals)) if vals else float("nan")
+
+    return {
+        "iteration": it,
+        "env_steps": (it + 1) * steps,
+        "sim_seconds": round((it + 1) * steps * step_dt, 3),
+        "wall_seconds": round(wall, 3),
+        "steps_per_s": round(steps / max(collect + update, 1e-9), 1),
+        "collect_s": round(collect, 4),
+        "update_s": round(update, 4),
+        "mean_reward": round(mean("Env/reward"), 5),
+        "episode_return": round(mean("Episode/return"), 4),
+        "episode_length_s": round(mean("Episode/length_s"), 4),
+        "mean_forward_velocity": round(mean("Env/forward_velocity"), 4),
+        "episode_forward_velocity": round(mean("Episode/forward_velocity"), 4),
+        "curriculum_v_cmd": round(mean("Curriculum/v_cmd_mean"), 4),
+        "curriculum_h": round(mean("Curriculum/h_mean"), 5),
+        "fell_share": round(mean("Episode/fell_share"), 4),
+        "diverged_total": int(logs[-1].get("Env/diverged_total", 0)) if logs else 0,
+        "value_loss": round(float(loss.get("value", np.nan)), 5),
+        "surrogate_loss": round(float(loss.get("surrogate", np.nan)), 5),
+        "action_std": round(float(stats.get("Model/mean_policy_std", np.nan)), 4),
+        "learning_rate": stats.get("Optimizer/learning_rate", np.nan),
+    }
