@@ -237,3 +237,31 @@ def test_training_reward_is_scaled_and_critic_sees_the_pending_action():
     assert torch.allclose(r2, 0.02 * r1)
     assert o2["critic"].shape[1] == o1["critic"].shape[1] + 72
     assert np.allclose(o2["critic"][:, -72:].numpy(), 0.3)
+
+
+def test_a_checkpoint_from_before_rsl_rl_6_is_refused_in_one_line(tmp_path):
+    """The shipped a1_vi_lat0 (rsl-rl 5.5.1, critic without the pending action) still deploys;
+    resuming it under today's default config names the mismatch and the key that fits it."""
+    old = ROOT / "trained" / "a1_vi_lat0" / "checkpoint.pt"
+    with pytest.raises(ValueError, match="critic_pending_action=false") as e:
+        train(tiny(), tmp_path, resume=old, progress=False)
+    assert "\n" not in str(e.value)
+    row = train(tiny(env={"critic_pending_action": False, "latency_ms": 0, "num_envs": 512},
+                     runner={"iterations": 1}), tmp_path / "b", resume=old,
+                progress=False)  # fmt: skip
+    assert row["iteration"] == checkpoint.load(old)["iter"] + 1
+
+
+def test_versions_travel_with_results(capsys):
+    import json
+
+    from hiercontrol.cli import main
+
+    with pytest.raises(SystemExit):
+        main(["--version"])
+    text = capsys.readouterr().out
+    assert "rsl-rl-lib 6." in text and "mujoco 4." in text and "commit " in text
+    assert main(["reference", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out["versions"]) >= {"mujoco", "pin", "example-robot-data", "rsl-rl-lib",
+                                    "torch", "numpy", "commit"}  # fmt: skip
