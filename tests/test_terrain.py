@@ -306,3 +306,25 @@ def test_robot_stands_on_terrain(a1, kind, x):
     assert np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all()
     assert data.qpos[2] > ground + 0.15
     assert terrain_id in touched and model.geom("floor").id not in touched
+
+
+def test_fitted_elevation_keeps_the_surface_and_matches_mj_setconst(rng):
+    """``fit`` shrinks the heightfield's box to the map (fewer narrowphase calls); the surface
+    is MuJoCo's same, and the box and sphere are what mj_setConst derives."""
+    model = bare_model()
+    m = height_map("uneven", 0.05, CFG, rng)
+    write_terrain(model, m, fit=True)
+    gid, hid = model.geom("terrain").id, model.hfield("terrain").id
+    assert model.hfield_size[hid, 2] == pytest.approx(m.max())
+    box, sphere = model.geom_aabb[gid].copy(), float(model.geom_rbound[gid])
+    mujoco.mj_setConst(model, mujoco.MjData(model))
+    np.testing.assert_allclose(model.geom_aabb[gid], box, atol=1e-12)
+    assert model.geom_rbound[gid] == pytest.approx(sphere)
+    x = rng.uniform(0, CFG.length, 100)
+    y = rng.uniform(-0.5, 0.5, 100)
+    np.testing.assert_allclose(ray_heights(model, x, y), terrain_height(m, CFG, x, y), atol=1e-5)
+    higher = height_map("obstacles", 0.08, CFG, rng)  # a later, higher map is not cut off
+    write_terrain(model, higher, fit=True)
+    np.testing.assert_allclose(
+        ray_heights(model, x, y), terrain_height(higher, CFG, x, y), atol=1e-5
+    )

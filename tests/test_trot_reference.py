@@ -230,3 +230,22 @@ def test_other_gaits_batch_one_equals_batched(a1, offsets, mu):
     fz = -np.einsum("nlj,nlj->nl", tau, jz) / np.einsum("nlj,nlj->nl", jz, jz)
     loaded = b.stance.any(axis=1)
     np.testing.assert_allclose(fz[loaded].sum(axis=1), a1.mass * GRAVITY, rtol=1e-9)
+
+
+def test_cache_survives_switching_batch_sizes(a1):
+    """The env queries N envs and N x 20 substeps in turn: each batch size keeps its cache,
+    and answers stay those of a fresh generator."""
+    ref = TrotReference(a1, TrotConfig())
+    v = np.linspace(0.2, 2.5, 6)
+    small, big = Command.forward(v, 6), Command.forward(np.repeat(v, 20), 120)
+    t_small, t_big = np.full(6, 0.013), np.repeat(np.full(6, 0.013), 20)
+    ref.query(t_small, small)
+    ref.query(t_big, big)
+    calls = []
+    original = ref._cells
+    ref._cells = lambda vv: calls.append(len(vv)) or original(vv)
+    out = ref.query(t_small, small)
+    ref.query(t_big, big)
+    assert calls == []  # both cached
+    fresh = TrotReference(a1, TrotConfig()).query(t_small, small)
+    np.testing.assert_array_equal(out.q, fresh.q)

@@ -123,6 +123,7 @@ class TrotReference(ReferenceGenerator):
             self._stance_patterns,
         )
         self._key: bytes | None = None
+        self._entries: dict[int, dict] = {}
         self._v = np.zeros((0, 2))
 
     # -- tables ------------------------------------------------------------------------------
@@ -156,18 +157,28 @@ class TrotReference(ReferenceGenerator):
     def _update_cache(self, v: np.ndarray) -> None:
         # Batch 1 caches the velocity-interpolated slice; larger batches cache only each env's
         # grid cell and weights (a slice is 116 kB per env: 119 MB for 1024 envs).
+        # One cache per batch size: the batched env queries N envs and N x 20 substeps in turn.
         n = v.shape[0]
+        key = v.tobytes()
+        entry = self._entries.get(n)
+        if entry is not None and entry["_key"] == key:
+            self.__dict__.update(entry)
+            return
         if n == 1 and self._two_groups:
             self._sparse = self._sparse_rows(self._slices(v)[0])
         else:
-            if self._v.shape != v.shape:
+            if entry is None:
                 self._v = np.full(v.shape, np.nan)
                 self._cbase = np.zeros((n, 1), dtype=np.intp)
                 self._vmono = np.zeros((n, self._coef.shape[1] // (2 * _C)))
+            else:
+                self.__dict__.update(entry)
             changed = np.flatnonzero(np.any(v != self._v, axis=1))
             self._cbase[changed, 0], self._vmono[changed] = self._cells(v[changed])
         self._v = v.copy()
-        self._key = v.tobytes()
+        self._key = key
+        names = ("_key", "_v", "_cbase", "_vmono", "_sparse")
+        self._entries[n] = {k: self.__dict__[k] for k in names if k in self.__dict__}
 
     def _sparse_rows(self, sl: np.ndarray) -> np.ndarray:
         """Batch-1 lookup rows (group, variant, i) -> [q (12), qd (12), tau_ff (12)] from the

@@ -275,6 +275,20 @@ def build_mj_spec(robot: Robot) -> mujoco.MjSpec:
     return spec
 
 
+def prune_for_training(spec: mujoco.MjSpec) -> mujoco.MjSpec:
+    """The batched env's model: the same physics with only the sensors it reads (touch).
+
+    Training observes the state itself, so the IMU, velocimeter and joint sensors are dead
+    weight (the accelerometer alone forces ``mj_rnePostConstraint`` every step); islands are
+    off because a single robot is one island anyway. Replays stay bit-identical (tested).
+    """
+    for sensor in list(spec.sensors):
+        if not sensor.name.startswith("touch_"):
+            spec.delete(sensor)
+    spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_ISLAND
+    return spec
+
+
 def load_robot(name: str = "a1", torque_limits: TorqueLimits = "default") -> Robot:
     """Load a quadruped from example-robot-data.
 

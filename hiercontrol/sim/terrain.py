@@ -262,8 +262,11 @@ def add_terrain(spec: mujoco.MjSpec, cfg: TerrainConfig) -> None:
     )
 
 
+_MIN_FIT = 1e-3  # m: the elevation of a fitted flat map (MuJoCo needs a positive one)
+
+
 def write_terrain(
-    model: mujoco.MjModel, heights: np.ndarray, max_height: float | None = None
+    model: mujoco.MjModel, heights: np.ndarray, max_height: float | None = None, fit: bool = False
 ) -> None:
     """Write ``heights`` (nrow, ncol), m, into ``model``'s "terrain" hfield in place.
 
@@ -271,7 +274,10 @@ def write_terrain(
     compiled one (``TerrainConfig.max_elevation``) unless ``max_height`` (not above it) is
     given: contact bounding boxes come from it, and ``mj_setConst`` (domain randomisation)
     recomputes them from the current value, so shrinking it for one flat map would make every
-    later, higher map fall through. Array sizes never change, so models stay rollout-compatible.
+    later, higher map fall through. ``fit`` sets the elevation to the map's own top instead and
+    the geom's bounding box and sphere with it (as ``mj_setConst`` would): robot geoms above the
+    map then skip the heightfield narrowphase (the batched env; the surface is the same up to
+    float rounding). Array sizes never change, so models stay rollout-compatible.
     A viewer must re-upload the hfield (``mjr_uploadHField``) to show the change.
     """
     hid, gid = model.hfield("terrain").id, model.geom("terrain").id
@@ -283,6 +289,8 @@ def write_terrain(
         raise ValueError("heights must be finite and >= 0")
     top = float(heights.max())
     compiled = float(model.geom_aabb[gid, 2] + model.geom_aabb[gid, 5])  # aabb top = elevation
+    if fit:
+        compiled = max_height = max(top, _MIN_FIT)
     elev = compiled if max_height is None else float(max_height)
     if top > elev * (1 + 1e-9):
         what = "the compiled TerrainConfig.max_elevation" if max_height is None else "max_height"
@@ -294,6 +302,10 @@ def write_terrain(
     adr = int(model.hfield_adr[hid])
     model.hfield_data[adr : adr + nrow * ncol] = (heights / elev).ravel()
     model.hfield_size[hid, 2] = elev
+    if fit:
+        sx, sy, _, base = model.hfield_size[hid]
+        model.geom_aabb[gid, 2], model.geom_aabb[gid, 5] = (elev - base) / 2, (elev + base) / 2
+        model.geom_rbound[gid] = np.sqrt(sx * sx + sy * sy + max(elev, base) ** 2)
 
 
 def wrap_xy(

@@ -2,7 +2,10 @@
 
 Baselines measured in the same run: ``raw`` re-runs ``mujoco.rollout`` on the very models,
 start states and control rows the env produced (so ``ratio`` is the share of time the env spends
-in MuJoCo); ``naive`` computes the law in numpy every 1 ms and calls ``mj_step`` env by env.
+in MuJoCo); ``unpruned`` replays the same rows on the full robot model (every sensor, islands
+on; ``speedup_vs_unpruned``); ``naive`` computes the law in numpy every 1 ms and calls
+``mj_step`` env by env. ``terrain`` "flat" is the curriculum's start; "mixed" gives every env
+its terrain kind (stairs, lateral stairs, uneven, obstacles) at ``height``.
 """
 
 from __future__ import annotations
@@ -18,11 +21,30 @@ from hiercontrol.training.config import EnvConfig
 from hiercontrol.training.env import N_SIM, HierEnv
 
 
-def bench_env(num_envs: int = 256, windows: int = 10, seed: int = 0) -> dict:
-    """Env steps/s, physics steps/s, the raw and naive baselines, their ratios, peak RSS."""
+def _env(num_envs: int, terrain: str, height: float, seed: int, prune: bool) -> HierEnv:
+    kinds = {"terrain": {"kinds": ["flat"]}} if terrain == "flat" else {}
+    env = HierEnv(EnvConfig(num_envs=num_envs, prune_model=prune, **kinds), seed=seed)
+    if terrain == "mixed":
+        env.curriculum.h[:] = height
+        env.reset_all()
+    return env
+
+
+def bench_env(
+    num_envs: int = 256,
+    windows: int = 10,
+    seed: int = 0,
+    terrain: str = "flat",
+    height: float = 0.05,
+) -> dict:
+    """Env steps/s, physics steps/s, the raw, unpruned and naive baselines, ratios, peak RSS."""
     if windows < 2:
         raise ValueError(f"windows must be >= 2, got {windows}")
-    env = HierEnv(EnvConfig(num_envs=num_envs), seed=seed)
+    if terrain not in ("flat", "mixed"):
+        raise ValueError(f"terrain must be 'flat' or 'mixed', got {terrain!r}")
+    if not 0.0 <= height <= 0.2:
+        raise ValueError(f"height must be in [0, 0.2] m, got {height}")
+    env = _env(num_envs, terrain, height, seed, prune=True)
     gen = torch.Generator().manual_seed(seed)
 
     def actions() -> torch.Tensor:
@@ -38,29 +60,44 @@ def bench_env(num_envs: int = 256, windows: int = 10, seed: int = 0) -> dict:
         start, control = env.window.last_window
         recorded.append((start.copy(), control))
 
-    sim, t_raw = env.sim, 0.0
-    for start, control in recorded:
-        t0 = time.perf_counter()
-        sim._rollout.rollout(sim.models, sim.datas, start, control)
-        t_raw += time.perf_counter() - t0
+    sim = env.sim
+    t_raw = _replay(sim, recorded)
+    full = _env(num_envs, terrain, height, seed, prune=False).sim  # same seed: same maps
+    t_full = _replay(full, recorded)
 
     t_naive, naive_steps = _naive(env, recorded[:2])
     physics = num_envs * N_SIM * windows
     out = {
         "num_envs": num_envs,
         "windows": windows,
+        "terrain": terrain,
+        "height": height if terrain == "mixed" else 0.0,
         "nthread": sim.nthread,
         "env_steps_per_s": round(num_envs * windows / t_env, 1),
         "physics_steps_per_s": round(physics / t_env, 1),
         "raw_physics_steps_per_s": round(physics / t_raw, 1),
         "naive_physics_steps_per_s": round(naive_steps / t_naive, 1),
     }
+    out["physics_us_per_step"] = round(1e6 * t_raw * sim.nthread / physics, 2)
+    out["unpruned_physics_us_per_step"] = round(1e6 * t_full * sim.nthread / physics, 2)
+    out["speedup_vs_unpruned"] = round(t_full / t_raw, 3)
     out["ratio"] = round(out["physics_steps_per_s"] / out["raw_physics_steps_per_s"], 3)
     out["speedup_vs_naive"] = round(
         out["physics_steps_per_s"] / out["naive_physics_steps_per_s"], 2
     )
     out["rss_mib"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
     return out
+
+
+def _replay(sim, recorded) -> float:
+    """Seconds to re-run the recorded windows with ``mujoco.rollout`` (best of two passes)."""
+    best = np.inf
+    for _ in range(2):
+        t0 = time.perf_counter()
+        for start, control in recorded:
+            sim._rollout.rollout(sim.models, sim.datas, start, control)
+        best = min(best, time.perf_counter() - t0)
+    return best
 
 
 def _naive(env: HierEnv, recorded) -> tuple[float, int]:

@@ -35,6 +35,9 @@ class EnvConfig(_Strict):
     reward: RewardConfig = RewardConfig()
     curriculum: CurriculumConfig = CurriculumConfig()
     max_joint_speed: float = Field(100.0, gt=0, description="rad/s beyond which a state diverged")
+    prune_model: bool = Field(
+        True, description="only the sensors training reads, islands off (the physics is the same)"
+    )
     reward_scale: float = Field(
         0.02, gt=0, description="training reward = scale x eq. 4 (paper: 1; 0.02 = the policy dt)"
     )

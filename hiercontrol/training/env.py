@@ -18,6 +18,7 @@ from hiercontrol.policies.observation import build_observation
 from hiercontrol.references import TrotReference
 from hiercontrol.robots import load_robot
 from hiercontrol.robots.conventions import quat_to_matrix, quat_to_rpy
+from hiercontrol.robots.model import prune_for_training
 from hiercontrol.sim.batched import BatchedSim
 from hiercontrol.sim.terrain import add_terrain
 from hiercontrol.training.config import EnvConfig
@@ -39,6 +40,8 @@ class HierEnv(VecEnv):
         self.rng = np.random.default_rng(seed)
         self.robot = load_robot(cfg.robot)
         spec = self.robot.mj_spec()
+        if cfg.prune_model:
+            prune_for_training(spec)
         add_terrain(spec, cfg.terrain)
         self.num_envs = n = cfg.num_envs
         self.sim = BatchedSim(self.robot, n, spec, cfg.nthread)

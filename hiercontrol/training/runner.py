@@ -4,14 +4,21 @@
 config and the versions, written atomically to ``<run_dir>/checkpoint.pt``. An iteration
 callback writes ``metrics.csv``. Signals are held from the start of each update until its
 metrics row is written, so an interrupt always leaves a checkpoint and a CSV that agree.
+
+Several processes (``torchrun``): :func:`dist_info` reads ``WORLD_SIZE``/``RANK``/``LOCAL_RANK``;
+``_configure_multi_gpu`` joins the process group with gloo on CPU (nccl on CUDA) and hands
+rsl-rl's PPO its ``multi_gpu`` dict, so gradients are averaged over the ranks. Only rank 0
+writes into the run dir (checkpoint, metrics, TensorBoard, logs).
 """
 
 from __future__ import annotations
 
 import contextlib
 import csv
+import os
 import signal
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -33,13 +40,43 @@ METRICS = (
 _SIGNALS = {signal.SIGINT, signal.SIGTERM}
 
 
+@dataclass(frozen=True)
+class DistInfo:
+    """This process's place in a ``torchrun`` job (world size 1: a plain single process)."""
+
+    world_size: int = 1
+    rank: int = 0
+    local_rank: int = 0
+    local_world_size: int = 1
+
+    @property
+    def is_distributed(self) -> bool:
+        return self.world_size > 1
+
+    @property
+    def is_main(self) -> bool:
+        return self.rank == 0
+
+
+def dist_info() -> DistInfo:
+    """Rank and world size from torchrun's environment variables (rsl-rl reads the same)."""
+    world = int(os.getenv("WORLD_SIZE", "1"))
+    rank, local = int(os.getenv("RANK", "0")), int(os.getenv("LOCAL_RANK", "0"))
+    if world < 1 or not 0 <= rank < world or not 0 <= local < world:
+        raise ValueError(f"bad torchrun environment: WORLD_SIZE={world}, RANK={rank}, "
+                         f"LOCAL_RANK={local}")  # fmt: skip
+    return DistInfo(world, rank, local, int(os.getenv("LOCAL_WORLD_SIZE", str(world))))
+
+
 class HierRunner(OnPolicyRunner):
     """PPO on :class:`HierEnv` through rsl-rl's own loop (``learn``) and logger."""
 
     def __init__(self, env: HierEnv, cfg: TrainConfig, run_dir: str | Path, progress=None):
         self.cfg_model, self.run_dir = cfg, Path(run_dir)
+        main = dist_info().is_main  # other ranks get no log dir: rsl-rl writes nothing for them
         with contextlib.redirect_stdout(None):  # rsl-rl prints both models
-            super().__init__(env, cfg.rsl_rl(), log_dir=str(self.run_dir), device="cpu")
+            super().__init__(env, cfg.rsl_rl(), log_dir=str(self.run_dir) if main else None,
+                             device="cpu")  # fmt: skip
         init_actor(self.alg.actor, env, cfg)
         self.add_git_repo_to_log(__file__)
         self.done = -1  # the last iteration whose metrics row is written
@@ -64,15 +101,53 @@ class HierRunner(OnPolicyRunner):
         log = self.logger.log
 
         def quiet_log(*args, **kwargs):  # rsl-rl's per-iteration text goes to a file
+            if self.logger.writer is None:  # not rank 0 (or no writer yet): nothing to log
+                return
             with (self.run_dir / "rsl_rl.log").open("a") as f, contextlib.redirect_stdout(f):
                 log(*args, **kwargs)
 
         self.logger.log = quiet_log
         self.iteration_callbacks.append(HierRunner._after_iteration)
 
+    # -- several processes ----------------------------------------------------------------------
+    def _configure_multi_gpu(self) -> None:
+        """rsl-rl's set-up for torchrun, on CPU too: gloo for CPU ranks, nccl for CUDA ones.
+
+        rsl-rl 6.1 hard-codes nccl and ``cuda:<local_rank>``; the rest is kept, in particular
+        ``cfg["multi_gpu"]``, from which PPO averages the gradients (``reduce_parameters``) and
+        the adaptive learning rate over the ranks; ``learn`` broadcasts rank 0's parameters
+        (normalisers included) before the first rollout.
+        """
+        d = dist_info()
+        self.gpu_world_size, self.is_distributed = d.world_size, d.is_distributed
+        self.gpu_local_rank, self.gpu_global_rank = d.local_rank, d.rank
+        if not d.is_distributed:
+            self.cfg["multi_gpu"] = None
+            return
+        self.cfg["multi_gpu"] = {
+            "global_rank": d.rank,
+            "local_rank": d.local_rank,
+            "world_size": d.world_size,
+        }
+        cuda = str(self.device).startswith("cuda")
+        if cuda and self.device != f"cuda:{d.local_rank}":
+            raise ValueError(f"device {self.device!r} on local rank {d.local_rank}: want "
+                             f"'cuda:{d.local_rank}'")  # fmt: skip
+        if not torch.distributed.is_initialized():
+            torch.distributed.init_process_group(
+                backend="nccl" if cuda else "gloo", rank=d.rank, world_size=d.world_size
+            )
+        if cuda:
+            torch.cuda.set_device(d.local_rank)
+
     # -- checkpoints ----------------------------------------------------------------------------
     def save(self, path: str | None = None, infos: dict | None = None) -> None:
-        """Atomic ``checkpoint.pt`` at the last finished iteration (``path`` too if kept)."""
+        """Atomic ``checkpoint.pt`` at the last finished iteration (``path`` too if kept).
+
+        Only rank 0 saves; its curriculum and random states are the checkpoint's (the ranks'
+        networks and optimisers are identical)."""
+        if self.gpu_global_rank != 0:
+            return
         env: HierEnv = self.env  # type: ignore[assignment]
         state = self.alg.save()
         state.update(
@@ -84,6 +159,7 @@ class HierRunner(OnPolicyRunner):
             torch_rng=torch.get_rng_state(),
             config=self.cfg_model.model_dump(mode="json"),
             versions=versions(),
+            world_size=self.gpu_world_size,  # env.num_envs is per rank
         )
         out = checkpoint.save_atomic(state, self.run_dir / "checkpoint.pt")
         if path is not None and self.cfg_model.runner.keep_checkpoints and Path(path) != out:
@@ -101,12 +177,20 @@ class HierRunner(OnPolicyRunner):
         env.rng.bit_generator.state = ckpt["env_rng"]
         torch.set_rng_state(ckpt["torch_rng"])
         self.current_learning_iteration = self.done = ckpt["iter"]
+        if self.gpu_global_rank > 0:  # rank 0's random state: the other ranks draw anew
+            seq = np.random.SeedSequence([self.cfg_model.seed, self.gpu_global_rank, ckpt["iter"]])
+            env.rng.bit_generator.state = np.random.PCG64(seq).state  # the curriculum's rng too
+            torch.manual_seed(int(seq.generate_state(1)[0]))
         env.reset_all()
         return ckpt.get("infos")
 
     # -- metrics --------------------------------------------------------------------------------
     def open_metrics(self, resumed: bool) -> None:
-        """``metrics.csv``: rows past the resumed checkpoint (e.g. before a SIGKILL) are redone."""
+        """``metrics.csv``: rows past the resumed checkpoint (e.g. before a SIGKILL) are redone.
+        Rank 0 only: other ranks write no metrics."""
+        if self.gpu_global_rank != 0:
+            self._t_end = time.perf_counter()
+            return
         path = self.run_dir / "metrics.csv"
         kept = []
         if resumed and path.exists():
@@ -128,7 +212,7 @@ class HierRunner(OnPolicyRunner):
         try:
             env: HierEnv = self.env  # type: ignore[assignment]
             logs = env.drain_logs()
-            steps = self.cfg["num_steps_per_env"] * env.num_envs
+            steps = self.cfg["num_steps_per_env"] * env.num_envs * self.gpu_world_size
             now = time.perf_counter()
             self.last_row = row = metrics_row(
                 it, steps, env.step_dt, logs, loss, stats, now - self._wall0,

@@ -34,7 +34,7 @@ class TerrainBank:
         for i, h in zip(ids, heights, strict=True):
             hm = height_map(self.kind[i], float(h), self.cfg, rng)
             model = self.sim.models[i]
-            write_terrain(model, hm)
+            write_terrain(model, hm, fit=True)
             self.maps[i] = hm
             # A flat map is the floor plane raised to 0: one contact per foot instead of the
             # heightfield's 2-4, about half the cost of a physics step.

@@ -12,7 +12,7 @@ from tqdm import tqdm
 
 from hiercontrol.training.config import TrainConfig
 from hiercontrol.training.env import HierEnv
-from hiercontrol.training.runner import METRICS, HierRunner
+from hiercontrol.training.runner import METRICS, HierRunner, dist_info
 from hiercontrol.versions import versions
 
 __all__ = ["METRICS", "train"]
@@ -29,23 +29,38 @@ def train(
     ``checkpoint.pt`` (atomic) every ``save_interval`` iterations, at the end and on SIGINT or
     SIGTERM (then KeyboardInterrupt is raised); ``resume`` continues the iteration count,
     optimiser, learning rate, curriculum and random state.
+
+    Under ``torchrun`` (``WORLD_SIZE`` > 1) each rank runs ``cfg.env.num_envs`` envs of its own
+    (the batch is world size x num_envs) seeded ``cfg.seed + rank``, with its share of the
+    machine's cores; PPO averages the gradients over the ranks (gloo on CPU) and only rank 0
+    writes into ``run_dir``.
     """
+    d = dist_info()
     run_dir = Path(run_dir)
-    run_dir.mkdir(parents=True, exist_ok=True)
-    torch.manual_seed(cfg.seed)
-    torch.set_num_threads(os.cpu_count() or 1)  # rollout and update alternate: no contention
-    env = HierEnv(cfg.env, seed=cfg.seed)
+    if d.is_main:
+        run_dir.mkdir(parents=True, exist_ok=True)
+    torch.manual_seed(cfg.seed + d.rank)  # each rank explores with its own noise
+    cores = max(1, (os.cpu_count() or 1) // d.local_world_size)  # ranks on a machine share it
+    torch.set_num_threads(cores)  # rollout and update alternate: no contention
+    env_cfg = cfg.env
+    if d.is_distributed and env_cfg.nthread is None:
+        env_cfg = env_cfg.model_copy(update={"nthread": cores})
+    env = HierEnv(env_cfg, seed=cfg.seed + d.rank)
     runner = HierRunner(env, cfg, run_dir)
     if resume is not None:
         runner.load(resume)
     env.spread_episode_starts()  # rsl-rl's init_at_random_ep_len, scored per env (curriculum)
     header = "".join(f"# {k}: {v}\n" for k, v in versions().items())
-    (run_dir / "config.yaml").write_text(
-        header + yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False)
-    )
+    if d.is_distributed:
+        header += f"# world_size: {d.world_size} (env.num_envs is per rank)\n"
+    if d.is_main:
+        (run_dir / "config.yaml").write_text(
+            header + yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False)
+        )
     runner.open_metrics(resumed=resume is not None)
     start = runner.done + 1
-    runner.progress = tqdm(total=cfg.runner.iterations, disable=not progress, unit="it")
+    show = progress and d.is_main
+    runner.progress = tqdm(total=cfg.runner.iterations, disable=not show, unit="it")
     restore = _interrupt_on_signals()
     try:
         runner.learn(cfg.runner.iterations)
@@ -57,6 +72,8 @@ def train(
         restore()
         runner.close_metrics()
         runner.progress.close()
+        if d.is_distributed and torch.distributed.is_initialized():
+            torch.distributed.destroy_process_group()
     return runner.last_row
 
 
