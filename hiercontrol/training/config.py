@@ -105,6 +105,9 @@ class RunnerConfig(_Strict):
     save_interval: int = Field(50, ge=1, description="iterations between checkpoints")
     hidden_dims: tuple[int, ...] = (256, 256, 128, 128)
     logger: Literal["tensorboard", "wandb", "neptune"] = "tensorboard"
+    torch_threads: int | None = Field(
+        None, ge=1, description="threads of the PPO update (default: the cores; 1 on a shared box)"
+    )
     keep_checkpoints: bool = Field(
         False, description="also keep rsl-rl's model_<it>.pt at each save (checkpoint.pt always)"
     )

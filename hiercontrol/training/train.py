@@ -41,7 +41,9 @@ def train(
         run_dir.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(cfg.seed + d.rank)  # each rank explores with its own noise
     cores = max(1, (os.cpu_count() or 1) // d.local_world_size)  # ranks on a machine share it
-    torch.set_num_threads(cores)  # rollout and update alternate: no contention
+    # rollout and update alternate, so both may take every core; on a shared machine one
+    # thread is safer: OpenMP's spinning threads slow the update many-fold under contention
+    torch.set_num_threads(cfg.runner.torch_threads or cores)
     env_cfg = cfg.env
     if d.is_distributed and env_cfg.nthread is None:
         env_cfg = env_cfg.model_copy(update={"nthread": cores})
