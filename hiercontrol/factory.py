@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from hiercontrol.assets import default_policy
 from hiercontrol.interfaces import JointLaw, Policy, ReferenceGenerator
 from hiercontrol.joint_laws import FixedPD, VariableImpedance, make_law
 from hiercontrol.policies import MLPPolicy, NominalPolicy
@@ -28,8 +29,9 @@ def make_reference(
 
 POLICIES = ("nominal", "baseline-gains", "default")
 
-#: the shipped default policy (variable impedance, 20 ms latency), in the source checkout
-DEFAULT_POLICY = Path(__file__).resolve().parents[1] / "trained" / "a1_vi_lat20" / "checkpoint.pt"
+#: the shipped default policy (variable impedance, 20 ms latency): package data
+#: (``hiercontrol/assets``, in the source tree a link to ``trained/a1_vi_lat20``)
+DEFAULT_POLICY = default_policy("checkpoint.pt")
 
 
 def resolve_policy(name: str) -> str:
@@ -38,7 +40,7 @@ def resolve_policy(name: str) -> str:
         return name
     if not DEFAULT_POLICY.is_file():
         raise ValueError(
-            f"the default policy {DEFAULT_POLICY} is missing (a source checkout ships it)"
+            f"the default policy {DEFAULT_POLICY} is missing (package data of hiercontrol.assets)"
         )
     return str(DEFAULT_POLICY)
 

@@ -1,8 +1,12 @@
-"""Output helpers shared by the subcommands."""
+"""Output helpers shared by the subcommands: printing, run folders, output files."""
 
 from __future__ import annotations
 
+import argparse
 import json
+import sys
+import time
+from pathlib import Path
 
 from hiercontrol.versions import versions
 
@@ -16,3 +20,77 @@ def emit(out: dict, as_json: bool) -> int:
         for k, v in out.items():
             print(f"{k:>{width}}: {v}")
     return 0
+
+
+# Names the flags accept (argparse ``choices``), kept here so parsing imports nothing heavy;
+# tests/test_cli_errors.py checks them against the library's registries.
+ROBOTS = ("a1", "go1")
+LAWS = ("fixed-pd", "variable-impedance", "cubic-spring")
+ESTIMATORS = ("ground-truth", "ekf")
+REFERENCES = ("auto", "trot", "stand")
+POLICIES = ("default", "nominal", "baseline-gains")
+
+
+def choice(kind: str, options: tuple[str, ...]):
+    """An argparse ``type`` for an enumerated flag (give ``choices=options`` too, for help and
+    completion): an unknown name is ``argument --x: unknown <kind> 'y'; available: ...``."""
+
+    def convert(text: str) -> str:
+        if text not in options:
+            raise argparse.ArgumentTypeError(
+                f"unknown {kind} {text!r}; available: {', '.join(options)}"
+            )
+        return text
+
+    convert.__name__ = kind
+    return convert
+
+
+def check_policy(name: str) -> None:
+    """A ``--policy``: a built-in name or an existing file (checked before anything loads)."""
+    if name not in POLICIES and not Path(name).is_file():
+        raise ValueError(f"--policy {name!r}: no such file (or one of {', '.join(POLICIES)})")
+
+
+#: files whose presence marks a folder as holding a training run
+RUN_FILES = ("checkpoint.pt", "metrics.csv")
+
+
+def new_run_dir(root: str | Path, name: str, create: bool = True) -> Path:
+    """A fresh ``root/name/YYYYmmdd-HHMMSS`` (``-2``, ``-3``... if that second is taken)."""
+    base = Path(root) / name / time.strftime("%Y%m%d-%H%M%S")
+    path, n = base, 1
+    while path.exists():
+        n += 1
+        path = base.with_name(f"{base.name}-{n}")
+    if create:
+        path.mkdir(parents=True)
+    return path
+
+
+def check_run_dir(path: str | Path, resume: bool = False, force: bool = False) -> None:
+    """Refuse (ValueError) a folder that already holds a training run unless resuming it or
+    ``force``: a new run would overwrite its ``metrics.csv`` and ``checkpoint.pt``."""
+    found = [f for f in RUN_FILES if (Path(path) / f).exists()]
+    if found and not (resume or force):
+        raise ValueError(
+            f"run dir {str(path)!r} already holds a run ({', '.join(found)}); "
+            "pass --resume CKPT to continue it, --force to overwrite it, or another --run-dir"
+        )
+
+
+def note_overwrite(path: str | Path) -> None:
+    """Say on stderr that a file the user named is replaced (never silently)."""
+    if Path(path).exists():
+        print(f"note: overwriting {path}", file=sys.stderr)
+
+
+def output_file(user: str | None, kind: str, name: str, root: str | Path = "runs") -> Path:
+    """Where a command writes ``name``: the user's path (a note if it replaces a file), else
+    a new folder ``root/kind/YYYYmmdd-HHMMSS/``, so no earlier output is overwritten."""
+    if user:
+        note_overwrite(user)
+        path = Path(user)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        return path
+    return new_run_dir(root, kind) / name

@@ -9,9 +9,13 @@ reference config — so a robot computer needs only onnxruntime and this file.
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import json
+import logging
 import os
 import tempfile
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -57,24 +61,26 @@ def export_onnx(checkpoint: str | Path, out: str | Path, check: bool = True) -> 
     fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
     os.close(fd)
     try:
-        torch.onnx.export(
-            policy,
-            (torch.zeros(1, OBS_DIM),),
-            tmp,
-            input_names=["obs"],
-            output_names=["action"],
-            dynamic_shapes=({0: torch.export.Dim("batch", min=1, max=65536)},),
-            dynamo=True,
-            external_data=False,
-            verbose=False,
-        )
+        with _quiet_exporter():
+            torch.onnx.export(
+                policy,
+                (torch.zeros(1, OBS_DIM),),
+                tmp,
+                input_names=["obs"],
+                output_names=["action"],
+                dynamic_shapes=({0: torch.export.Dim("batch", min=1, max=65536)},),
+                dynamo=True,
+                external_data=False,
+                verbose=False,
+            )
         model = onnx.load(tmp)
         rates = Rates(latency_s=dep.latency_ms / 1000.0)
         stand = StandReference(dep.robot, dep.reference_config)
         q_stand = stand.query(np.zeros(1), _zero_command()).q[0]
         meta = {
             "producer": "hiercontrol",
-            "checkpoint": str(checkpoint),
+            "checkpoint": portable_path(checkpoint),
+            "checkpoint_sha256": _sha256(checkpoint),
             "iteration": dep.meta.get("iteration"),
             "robot": dep.meta.get("robot", "a1"),
             "law": dep.law_name,
@@ -99,10 +105,51 @@ def export_onnx(checkpoint: str | Path, out: str | Path, check: bool = True) -> 
             report["max_abs_diff"] = _check(tmp, policy)
             if report["max_abs_diff"] > 1e-4:
                 raise ValueError(f"ONNX output differs from torch by {report['max_abs_diff']}")
+        os.chmod(tmp, 0o644)  # mkstemp made it private; the export is a plain file
         os.replace(tmp, out)
     finally:
         Path(tmp).unlink(missing_ok=True)
     return report
+
+
+@contextlib.contextmanager
+def _quiet_exporter():
+    """Silence the exporter's third-party noise (torchvision ops it skips, torch's own
+    deprecation warnings); errors still raise."""
+    names = ("torch.onnx._internal.exporter._registration", "torch.onnx", "torch.export")
+    loggers = [logging.getLogger(n) for n in names]
+    levels = [lg.level for lg in loggers]
+    try:
+        for lg in loggers:
+            lg.setLevel(logging.ERROR)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FutureWarning)
+            warnings.simplefilter("ignore", DeprecationWarning)
+            warnings.simplefilter("ignore", UserWarning)
+            yield
+    finally:
+        for lg, level in zip(loggers, levels, strict=True):
+            lg.setLevel(level)
+
+
+def portable_path(path: str | Path) -> str:
+    """How the metadata names a file: never an absolute path of this machine. The packaged
+    default policy is ``hiercontrol.assets:<file>``; a file under the working directory is
+    relative to it; any other file is its name alone (the SHA-256 identifies it)."""
+    from hiercontrol.assets import default_policy
+
+    p = Path(path).resolve()
+    for kind in ("checkpoint.pt", "policy.onnx"):
+        if p == default_policy(kind):
+            return f"hiercontrol.assets:{default_policy(kind).parent.name}/{kind}"
+    try:
+        return p.relative_to(Path.cwd().resolve()).as_posix()
+    except ValueError:
+        return p.name
+
+
+def _sha256(path: str | Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def _zero_command():

@@ -1,0 +1,128 @@
+"""A deployment bundle: what a robot computer needs to run a policy without hiercontrol.
+
+``hiercontrol export [CKPT] --bundle DIR`` writes
+
+* ``policy.onnx`` — the actor (:func:`hiercontrol.policies.export.export_onnx`, with metadata);
+* ``deploy.yaml`` — joint order, the law and its constants, rates, latency, torque limits, the
+  stand pose, gait constants, the observation layout and the MuJoCo names the script reads
+  (written as JSON, which is YAML too, so the script parses it with the standard library);
+* ``reference.npz`` — the reference per control tick over one gait period for each forward
+  command of the reference grid (``trot_*``), and the stand pose (``stand_*``);
+* ``robot.mjb`` — the compiled MuJoCo model the evaluation runs (free base, floor, sensors,
+  motors; MuJoCo's binary format, for the MuJoCo version in ``deploy.yaml``);
+* ``deploy_mujoco.py`` — a standalone loop (numpy, mujoco, onnxruntime only): the 1 kHz law
+  and the 50 Hz policy with the latency, on ``robot.mjb``.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+SCRIPT = "deploy_mujoco.py"
+
+
+def _tables(dep, control_hz: int) -> dict[str, np.ndarray]:
+    """The reference the deployed controller queries, tick by tick over one period."""
+    from hiercontrol.references import StandReference, TrotReference
+    from hiercontrol.types import Command
+
+    cfg = dep.reference_config
+    period = cfg.gait[0]
+    ticks = round(period * control_hz)
+    if abs(ticks - period * control_hz) > 1e-9:
+        raise ValueError(f"gait period {period} s is not a whole number of control ticks")
+    trot = TrotReference(dep.robot, cfg)
+    vx = np.asarray(trot.vx_grid, float)
+    q, qd = np.zeros((vx.size, ticks, 12)), np.zeros((vx.size, ticks, 12))
+    tau, stance = np.zeros((vx.size, ticks, 12)), np.zeros((vx.size, ticks, 4), bool)
+    for m, v in enumerate(vx):
+        cmd = Command.forward(float(v))
+        for k in range(ticks):
+            r = trot.query(np.array([k / control_hz]), cmd)
+            q[m, k], qd[m, k], stance[m, k] = r.q[0], r.qd[0], r.stance[0]
+            if r.tau_ff is not None:
+                tau[m, k] = r.tau_ff[0]
+    stand = StandReference(dep.robot, cfg).query(np.zeros(1), Command.forward(0.0))
+    return {
+        "trot_vx": vx,
+        "trot_q": q,
+        "trot_qd": qd,
+        "trot_tau_ff": tau,
+        "trot_stance": stance,
+        "stand_q": stand.q[0],
+        "stand_tau_ff": np.zeros(12) if stand.tau_ff is None else stand.tau_ff[0],
+    }
+
+
+def write_bundle(checkpoint: str | Path, out_dir: str | Path, check: bool = True) -> dict:
+    """Write the bundle of ``checkpoint`` (a ``hiercontrol train`` checkpoint) into
+    ``out_dir``; returns a report with the files written."""
+    import mujoco
+
+    from hiercontrol.controller import Rates
+    from hiercontrol.evaluation.deploy import load_deployment
+    from hiercontrol.policies.export import _law_meta, export_onnx, portable_path
+    from hiercontrol.policies.observation import OBS_LAYOUT
+    from hiercontrol.sim import Simulation
+    from hiercontrol.versions import versions
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    report = export_onnx(checkpoint, out / "policy.onnx", check=check)
+    dep = load_deployment(str(checkpoint))
+    rates = Rates(latency_s=dep.latency_ms / 1000.0)
+    sim = Simulation(dep.robot)
+    mujoco.mj_saveModel(sim.model, str(out / "robot.mjb"), None)
+    tables = _tables(dep, rates.control_hz)
+    np.savez_compressed(out / "reference.npz", **tables)
+    names = list(dep.robot.joint_names)
+    period, mu, h = dep.reference_config.gait
+    deploy = {
+        "producer": "hiercontrol",
+        "checkpoint": portable_path(checkpoint),
+        "versions": {k: versions().get(k) for k in ("hiercontrol", "commit", "mujoco")},
+        "robot": dep.meta.get("robot", dep.robot.name),
+        "joint_names": names,
+        "law": dep.law_name,
+        "law_params": _law_meta(dep.law),
+        "torque_limits": [float(x) for x in dep.robot.torque_limits],
+        "rates": {
+            "physics_hz": rates.physics_hz,
+            "control_hz": rates.control_hz,
+            "policy_hz": rates.policy_hz,
+            "latency_ms": dep.latency_ms,
+            "latency_steps": rates.latency_steps,
+        },
+        "gait": {"period": period, "stance_ratio": mu, "h_torso_ref": h},
+        "stand_pose": [round(float(x), 9) for x in tables["stand_q"]],
+        "init_joint_noise": 0.02,
+        "obs_layout": [list(x) for x in OBS_LAYOUT],
+        "reference": {
+            "file": "reference.npz",
+            "ticks_per_period": int(tables["trot_q"].shape[1]),
+            "commands": "trot_* rows: forward commands trot_vx (linear in between); 0 m/s: stand",
+        },
+        "mujoco": {
+            "model": "robot.mjb",
+            "ctrl": "ctrl[0:12] = joint torques in joint_names order (motor_<joint>)",
+            "joint_pos_sensors": [f"q_{j}" for j in names],
+            "joint_vel_sensors": [f"qd_{j}" for j in names],
+            "base_lin_vel_sensor": "true_lin_vel",
+            "gravity_sensor": "true_gravity",
+            "step": "mj_step2 then mj_step1 (sensors describe the state after the step)",
+        },
+    }
+    (out / "deploy.yaml").write_text(json.dumps(deploy, indent=2) + "\n")
+    src = resources.files(__name__).joinpath(SCRIPT)
+    with resources.as_file(src) as path:
+        shutil.copyfile(path, out / SCRIPT)
+    files = sorted(p.name for p in out.iterdir())
+    return {"bundle": str(out), "files": files, **report}
+
+
+__all__ = ["SCRIPT", "write_bundle"]

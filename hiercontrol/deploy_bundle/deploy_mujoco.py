@@ -1,0 +1,226 @@
+#!/usr/bin/env python3
+"""Run an exported hiercontrol policy on its MuJoCo model with numpy, mujoco and onnxruntime only.
+
+    python deploy_mujoco.py [--cmd-vel 0.5] [--duration 2] [--seed 0] [--out traj.npz]
+
+Reads ``deploy.yaml`` (JSON), ``policy.onnx``, ``reference.npz`` and ``robot.mjb`` from the
+folder it lives in (or ``--bundle DIR``). Every control tick (1 kHz): the state from the
+simulator's sensors, the reference of this tick, the joint law
+``tau = kp (q_ref + dq - q) + kd (qd_ref - qd) + tau_ff + tau_ref`` clamped to the torque limits,
+with the (kp, kd, tau_ff, dq) set of the leg's phase (stance / swing). Every policy tick (50 Hz):
+the 67-D observation, the ONNX policy, and the decoded law parameters, which act ``latency_ms``
+later (the very first action acts at once). This mirrors hiercontrol's ``MultiRateController``
+with the ground-truth estimator; on a real robot, replace ``read_state`` and ``apply_torque``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections import deque
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import onnxruntime as ort
+
+LEG_OF_JOINT = np.repeat(np.arange(4), 3)
+
+
+class Bundle:
+    """The bundle's files: config, reference tables, ONNX session; the law and observation."""
+
+    def __init__(self, folder: Path):
+        self.folder = folder
+        self.cfg = json.loads((folder / "deploy.yaml").read_text())
+        self.tables = dict(np.load(folder / self.cfg["reference"]["file"]))
+        opts = ort.SessionOptions()
+        opts.intra_op_num_threads = 1
+        self.sess = ort.InferenceSession(
+            str(folder / "policy.onnx"), opts, providers=["CPUExecutionProvider"]
+        )
+        self.limits = np.asarray(self.cfg["torque_limits"], float)
+        slices, i = {}, 0
+        for name, size in self.cfg["obs_layout"]:
+            slices[name] = slice(i, i + size)
+            i += size
+        self.obs_slices, self.obs_dim = slices, i
+
+    # -- reference ---------------------------------------------------------------------------
+    def reference(self, kind: str, cmd_vel: float):
+        """A function tick -> (q_ref, qd_ref, stance, tau_ref) for a constant command."""
+        t = self.tables
+        if kind == "stand" or (kind == "auto" and cmd_vel == 0.0):
+            q, qd, st, tau = t["stand_q"], np.zeros(12), np.ones(4, bool), t["stand_tau_ff"]
+            return lambda tick: (q, qd, st, tau)
+        vx = t["trot_vx"]
+        if not vx[0] <= cmd_vel <= vx[-1]:
+            raise SystemExit(f"--cmd-vel {cmd_vel} is outside the reference [{vx[0]}, {vx[-1]}]")
+        a = int(np.clip(np.searchsorted(vx, cmd_vel, side="right") - 1, 0, vx.size - 2))
+        w = (cmd_vel - vx[a]) / (vx[a + 1] - vx[a])
+        if w == 1.0:
+            a, w = a + 1, 0.0
+        rows = {}
+        for f in ("q", "qd", "tau_ff"):
+            tab = t[f"trot_{f}"]
+            rows[f] = tab[a] if w == 0.0 else (1.0 - w) * tab[a] + w * tab[a + 1]
+        stance, ticks = t["trot_stance"][a], rows["q"].shape[0]
+
+        def at(tick: int):
+            k = tick % ticks
+            return rows["q"][k], rows["qd"][k], stance[k], rows["tau_ff"][k]
+
+        return at
+
+    # -- law ---------------------------------------------------------------------------------
+    def decode(self, action: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Action (A,) -> per-phase (kp, kd, tau_ff, dq), each (2, 12)."""
+        p, a = self.cfg["law_params"], np.clip(action, -1.0, 1.0)
+        if self.cfg["law"] == "variable-impedance":
+            a = a.reshape(2, 3, 12)
+            kp = p["kp0"] * np.exp(p["alpha_p"] * a[:, 0])
+            kd = p["kd0"] * np.exp(p["alpha_d"] * a[:, 1])
+            return kp, kd, p["tau0"] * a[:, 2], np.zeros((2, 12))
+        if self.cfg["law"] == "fixed-pd":
+            full = np.ones((2, 12))
+            dq = np.repeat((p["offset_scale"] * a)[None], 2, axis=0)
+            return p["kp"] * full, p["kd"] * full, np.zeros((2, 12)), dq
+        raise SystemExit(f"law {self.cfg['law']!r} is not supported by this script")
+
+    def torque(self, q, qd, ref, params) -> np.ndarray:
+        q_ref, qd_ref, stance, tau_ref = ref
+        swing = ~stance[LEG_OF_JOINT]
+        kp, kd, tau_ff, dq = (np.where(swing, x[1], x[0]) for x in params)
+        tau = kp * (q_ref - q)
+        tau += kd * (qd_ref - qd)
+        tau += kp * dq + tau_ff
+        tau += tau_ref
+        return np.minimum(np.maximum(tau, -self.limits), self.limits)
+
+    # -- policy ------------------------------------------------------------------------------
+    def observation(self, state: dict, ref, cmd_vel: float) -> np.ndarray:
+        g, sl = self.cfg["gait"], self.obs_slices
+        w, x, y, z = state["quat"]
+        dyaw = 0.0 - np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+        q_ref, qd_ref, stance, _ = ref
+        obs = np.empty(self.obs_dim)
+        obs[sl["base_lin_vel"]] = state["lin_vel"]
+        obs[sl["base_ang_vel"]] = state["ang_vel"]
+        obs[sl["gravity"]] = state["gravity"]
+        obs[sl["cmd_v_xy"]] = (cmd_vel, 0.0)
+        obs[sl["cmd_yaw_rate"]] = 0.0
+        obs[sl["sin_cos_dyaw"]] = (np.sin(dyaw), np.cos(dyaw))
+        obs[sl["period"]] = g["period"]
+        obs[sl["stance_ratio"]] = g["stance_ratio"]
+        obs[sl["h_torso_ref"]] = g["h_torso_ref"]
+        obs[sl["q_ref"]] = q_ref
+        obs[sl["qd_ref"]] = qd_ref
+        obs[sl["q_err"]] = q_ref - state["q"]
+        obs[sl["qd_err"]] = qd_ref - state["qd"]
+        obs[sl["stance_pairs"]] = stance[:2]
+        return obs
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        (out,) = self.sess.run(["action"], {"obs": obs[None].astype(np.float32)})
+        return out[0].astype(np.float64)
+
+
+class MujocoRobot:
+    """The simulated robot: ``read_state`` and ``apply_torque`` are what a real robot swaps."""
+
+    def __init__(self, bundle: Bundle):
+        mj = bundle.cfg["mujoco"]
+        self.model = mujoco.MjModel.from_binary_path(str(bundle.folder / mj["model"]))
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        names = bundle.cfg["joint_names"]
+        self.qpos_adr = np.array([m.joint(j).qposadr[0] for j in names])
+
+        def span(name: str, count: int = 1) -> slice:
+            adr = m.sensor(name).adr[0]
+            return slice(adr, adr + m.sensor(name).dim[0] * count)
+
+        self.s_q = span(mj["joint_pos_sensors"][0], 12)
+        self.s_qd = span(mj["joint_vel_sensors"][0], 12)
+        self.s_v, self.s_g = span(mj["base_lin_vel_sensor"]), span(mj["gravity_sensor"])
+
+    def reset(self, q: np.ndarray, base_pos) -> None:
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[:3] = base_pos
+        self.data.qpos[3:7] = (1.0, 0.0, 0.0, 0.0)
+        self.data.qpos[self.qpos_adr] = q
+        mujoco.mj_forward(self.model, self.data)
+
+    def read_state(self) -> dict:
+        d, s = self.data, self.data.sensordata.copy()
+        return {
+            "quat": d.qpos[3:7].copy(),
+            "lin_vel": s[self.s_v],
+            "ang_vel": d.qvel[3:6].copy(),
+            "gravity": s[self.s_g],
+            "q": s[self.s_q],
+            "qd": s[self.s_qd],
+        }
+
+    def apply_torque(self, tau: np.ndarray) -> None:
+        self.data.ctrl[:12] = tau
+        mujoco.mj_step2(self.model, self.data)
+        mujoco.mj_step1(self.model, self.data)
+
+
+def run(bundle: Bundle, cmd_vel: float, duration: float, seed: int = 0, reference: str = "auto"):
+    """Run ``duration`` s; returns the base position and joint angles at every policy tick."""
+    r = bundle.cfg["rates"]
+    cdec = r["physics_hz"] // r["control_hz"]
+    pdec = r["physics_hz"] // r["policy_hz"]
+    lag = r["latency_steps"]
+    ref_at = bundle.reference(reference, cmd_vel)
+    rng = np.random.default_rng(seed)
+    noise = bundle.cfg["init_joint_noise"]
+    q0 = ref_at(0)[0] + rng.uniform(-noise, noise, 12)
+    robot = MujocoRobot(bundle)
+    robot.reset(q0, (0.0, 0.0, bundle.cfg["gait"]["h_torso_ref"]))
+    pending, params, tau, fresh = deque(), None, np.zeros(12), True
+    x0 = float(robot.data.qpos[0])
+    times, base, joints = [], [], []
+    for i in range(round(duration * r["physics_hz"])):
+        if i % cdec == 0:
+            state = robot.read_state()
+            ref = ref_at(i // cdec)
+            if i % pdec == 0:
+                obs = bundle.observation(state, ref, cmd_vel)
+                pending.append((i + (0 if fresh else lag), bundle.decode(bundle.act(obs))))
+                fresh = False
+            while pending and pending[0][0] <= i:
+                params = pending.popleft()[1]
+            tau = bundle.torque(state["q"], state["qd"], ref, params)
+        robot.apply_torque(tau)
+        if (i + 1) % pdec == 0:
+            d = robot.data
+            times.append(d.time)
+            base.append(d.qpos[:7].copy())
+            joints.append(d.qpos[robot.qpos_adr].copy())
+    return {"t": np.array(times), "base": np.array(base), "q": np.array(joints), "x0": x0}
+
+
+def main(argv=None) -> int:
+    """Command line: run the bundle, print a JSON summary, optionally save the trajectory."""
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--bundle", default=str(Path(__file__).resolve().parent))
+    p.add_argument("--cmd-vel", type=float, default=0.5, help="forward command, m/s")
+    p.add_argument("--reference", default="auto", choices=("auto", "trot", "stand"))
+    p.add_argument("--duration", type=float, default=10.0, help="s")
+    p.add_argument("--seed", type=int, default=0, help="initial joint perturbation")
+    p.add_argument("--out", help="write the trajectory (.npz)")
+    args = p.parse_args(argv)
+    res = run(Bundle(Path(args.bundle)), args.cmd_vel, args.duration, args.seed, args.reference)
+    if args.out:
+        np.savez(args.out, **res)
+    dist = float(res["base"][-1, 0] - res["x0"]) if len(res["t"]) else 0.0
+    print(json.dumps({"sim_time": float(res["t"][-1]), "distance": dist,
+                      "min_torso_height": float(res["base"][:, 2].min())}))  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,97 @@
+"""Learning curves of a training run from its ``metrics.csv`` (``hiercontrol plot-training``)."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+#: (title, y label, [(column, legend label)]) per panel; columns from runner.METRICS
+PANELS = (
+    ("episode return", "return", [("episode_return", None)]),
+    ("episode length", "s", [("episode_length_s", None)]),
+    (
+        "forward velocity",
+        "m/s",
+        [
+            ("episode_forward_velocity", "tracked (episode mean)"),
+            ("mean_forward_velocity", "tracked (step mean)"),
+            ("curriculum_v_cmd", "curriculum command"),
+        ],
+    ),
+    ("curriculum height", "m", [("curriculum_h", None)]),
+    ("throughput", "env steps/s", [("steps_per_s", None)]),
+)
+
+
+def metrics_path(source: str | Path) -> Path:
+    """``source`` is a run folder (its ``metrics.csv``) or a CSV file."""
+    path = Path(source)
+    if path.is_dir():
+        path = path / "metrics.csv"
+    if not path.is_file():
+        raise ValueError(f"{str(path)!r}: no such metrics file (give a run dir or metrics.csv)")
+    return path
+
+
+def read_metrics(path: str | Path) -> dict[str, list[float]]:
+    """Columns of ``metrics.csv`` as floats (NaN where a cell is empty or not a number)."""
+
+    def num(x: str | None) -> float:
+        try:
+            return float(x) if x not in (None, "") else math.nan
+        except ValueError:
+            return math.nan
+
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        raise ValueError(f"{str(path)!r} has no rows")
+    if "iteration" not in rows[0]:
+        raise ValueError(f"{str(path)!r} is not a metrics.csv (no 'iteration' column)")
+    return {k: [num(r.get(k)) for r in rows] for k in rows[0]}
+
+
+def plot_training(source: str | Path, out: str | Path) -> dict:
+    """Draw the learning curves (one panel each: episode return, episode length, tracked forward
+    velocity against the curriculum command, curriculum height, steps/s) over the iteration;
+    returns ``{"metrics", "plot", "iterations", "last_iteration"}``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    path = metrics_path(source)
+    cols = read_metrics(path)
+    it = cols["iteration"]
+    fig, axes = plt.subplots(len(PANELS), 1, figsize=(7, 2.1 * len(PANELS)), sharex=True)
+    for ax, (title, unit, series) in zip(axes, PANELS, strict=True):
+        drawn = 0
+        for col, label in series:
+            if col in cols and not all(math.isnan(v) for v in cols[col]):
+                ax.plot(it, cols[col], lw=1.2, label=label)
+                drawn += 1
+        if not drawn:
+            ax.text(0.5, 0.5, "not in this metrics.csv", ha="center", va="center",
+                    transform=ax.transAxes)  # fmt: skip
+        if drawn > 1:
+            ax.legend(fontsize=8, loc="best")
+        ax.set_title(title, fontsize=10)
+        ax.set_ylabel(unit)
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("iteration")
+    fig.suptitle(str(path), fontsize=9)
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return {
+        "metrics": str(path),
+        "plot": str(out),
+        "iterations": len(it),
+        "last_iteration": int(it[-1]) if not math.isnan(it[-1]) else None,
+    }
+
+
+__all__ = ["PANELS", "metrics_path", "plot_training", "read_metrics"]

@@ -1,0 +1,163 @@
+"""A non-editable install carries the default policy and the presets as package data and runs
+from outside the checkout."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from hiercontrol import assets, factory
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_assets_resolve_through_importlib_resources():
+    assert factory.DEFAULT_POLICY == assets.default_policy() and factory.DEFAULT_POLICY.is_file()
+    assert assets.default_policy("policy.onnx").is_file()
+    assert set(assets.presets()) >= {"a1_vi_lat20", "a1_vi_lat0", "a1_pd_lat20", "a1_pd_lat0"}
+    assert assets.resolve_config(None) == assets.preset("a1_vi_lat20")
+    assert assets.resolve_config("a1_pd_lat0") == assets.preset("a1_pd_lat0.yaml")
+    with pytest.raises(ValueError, match="no such file.*a1_vi_lat20"):
+        assets.resolve_config("configs/nosuch.yaml")
+    with pytest.raises(ValueError, match="unknown preset"):
+        assets.preset("nosuch")
+
+
+def test_in_the_checkout_the_assets_are_the_repo_files():
+    # one copy: hiercontrol/assets links to trained/a1_vi_lat20 and configs
+    assert assets.default_policy() == (ROOT / "trained/a1_vi_lat20/checkpoint.pt").resolve()
+    assert assets.preset("a1_vi_lat20") == (ROOT / "configs/a1_vi_lat20.yaml").resolve()
+
+
+def _source_copy(dst: Path) -> Path:
+    """What a wheel build reads: pyproject, README, the package (links kept), and the folders
+    the links point to."""
+    src = dst / "src"
+    src.mkdir()
+    for f in ("pyproject.toml", "README.md"):
+        shutil.copy2(ROOT / f, src / f)
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
+    shutil.copytree(ROOT / "hiercontrol", src / "hiercontrol", symlinks=True, ignore=ignore)
+    shutil.copytree(ROOT / "configs", src / "configs")
+    shutil.copytree(ROOT / "trained" / "a1_vi_lat20", src / "trained" / "a1_vi_lat20")
+    return src
+
+
+def test_pip_install_runs_the_default_policy_outside_the_checkout(tmp_path):
+    src = _source_copy(tmp_path)
+    site = tmp_path / "site"
+    pip = [sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation",
+           "--target", str(site), str(src)]  # fmt: skip
+    subprocess.run(pip, check=True, cwd=tmp_path, capture_output=True, timeout=300)
+    shipped = site / "hiercontrol" / "assets"
+    for rel in ("a1_vi_lat20/checkpoint.pt", "a1_vi_lat20/policy.onnx", "configs/a1_vi_lat20.yaml"):
+        path = shipped / rel
+        assert path.is_file() and not path.is_symlink(), rel  # copied at build time
+    want = (ROOT / "trained/a1_vi_lat20/checkpoint.pt").read_bytes()
+    assert (shipped / "a1_vi_lat20/checkpoint.pt").read_bytes() == want
+
+    away = tmp_path / "elsewhere"
+    away.mkdir()
+    env = {**os.environ, "PYTHONPATH": str(site), "GIT_PYTHON_REFRESH": "quiet",
+           "MPLBACKEND": "Agg"}  # fmt: skip
+    probe = "import hiercontrol.factory as f; print(f.__file__); print(f.DEFAULT_POLICY)"
+    where = subprocess.run([sys.executable, "-c", probe], cwd=away, env=env, check=True,
+                           capture_output=True, text=True).stdout.split()  # fmt: skip
+    assert all(Path(p).is_relative_to(site) for p in where), where
+    cli = [str(site / "bin" / "hiercontrol")]
+    argv = [*cli, "run", "--course", "flat", "--duration", "2", "--json"]
+    run = subprocess.run(argv, cwd=away, env=env, capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    out = json.loads(run.stdout)
+    assert out["policy"] == "default" and out["law"] == "variable-impedance"
+    assert out["sim_time"] == pytest.approx(2.0) and out["fell"] is False
+    dry = subprocess.run([*cli, "train", "--dry-run", "env.num_envs=8"], cwd=away, env=env,
+                         capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert dry.returncode == 0, dry.stderr
+    assert str(shipped / "configs" / "a1_vi_lat20.yaml") in dry.stdout
+    assert "num_envs: 8" in dry.stdout
+    assert sorted(p.name for p in away.iterdir()) == []  # nothing written where it ran
+
+
+BLOCK = """
+import runpy, sys
+for name in ("hiercontrol", "torch", "pinocchio", "yaml", "pydantic", "rsl_rl"):
+    sys.modules[name] = None  # importing any of them raises ImportError
+sys.argv = sys.argv[1:]
+runpy.run_path(sys.argv[0], run_name="__main__")
+"""
+
+
+class _Recorder:
+    """Base pose and joints after every 20th physics step, as deploy_mujoco.py records."""
+
+    def __init__(self):
+        self.base, self.q, self.n = [], [], 0
+
+    def reset(self, sim, ctrl):
+        self.n = 0
+
+    def step(self, sim, ctrl):
+        self.n += 1
+        if self.n % 20 == 0:
+            self.base.append(sim.data.qpos[:7].copy())
+            self.q.append(sim.data.qpos[sim.qpos_adr].copy())
+        return False
+
+    def summary(self):
+        return {}
+
+
+def test_bundle_runs_standalone_and_matches_hiercontrol_run(tmp_path, capsys):
+    import numpy as np
+
+    from hiercontrol.cli import main
+    from hiercontrol.evaluation.deploy import load_deployment
+    from hiercontrol.sim.runner import run_episode
+
+    bundle = tmp_path / "bundle"
+    assert main(["export", "--bundle", str(bundle), "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    want = ["deploy.yaml", "deploy_mujoco.py", "policy.onnx", "reference.npz", "robot.mjb"]
+    assert rep["files"] == want
+    deploy = json.loads((bundle / "deploy.yaml").read_text())  # JSON: YAML too
+    assert deploy["rates"]["latency_steps"] == 20 and len(deploy["joint_names"]) == 12
+    assert deploy["law"] == "variable-impedance" and deploy["law_params"]["kp0"] == 12.0
+    assert len(deploy["torque_limits"]) == 12 and len(deploy["stand_pose"]) == 12
+    assert main(["export", "--bundle", str(bundle)]) == 2  # no silent replacement
+    assert "--force" in capsys.readouterr().err
+
+    dep = load_deployment(str(bundle / "policy.onnx"))
+    for cmd, exact_until in ((0.0, 100), (0.5, 20)):
+        out = tmp_path / f"traj_{cmd}.npz"
+        argv = [str(bundle / "deploy_mujoco.py"), "--cmd-vel", str(cmd), "--duration", "2",
+                "--out", str(out)]  # fmt: skip
+        proc = subprocess.run([sys.executable, "-c", BLOCK, *argv], cwd=tmp_path,
+                              capture_output=True, text=True, timeout=120)  # fmt: skip
+        assert proc.returncode == 0, proc.stderr
+        got = np.load(out)
+        rec = _Recorder()
+        from hiercontrol.estimators import GroundTruthEstimator
+
+        run_episode(dep.robot, GroundTruthEstimator(), dep.reference("auto", cmd), dep.law,
+                    dep.policy, cmd, 2.0, rates=dep.rates, monitors=[rec])  # fmt: skip
+        base, q = np.array(rec.base), np.array(rec.q)
+        assert base.shape == got["base"].shape == (100, 7)
+        # identical (1e-9) while the reference is the same to the bit: the whole stand run,
+        # the first 0.4 s of the trot (then the tables' 1e-15 phase rounding grows through
+        # the contacts: stated tolerance 1 cm base position, 0.05 rad joints over 2 s)
+        np.testing.assert_allclose(got["base"][:exact_until], base[:exact_until], atol=1e-9)
+        np.testing.assert_allclose(got["q"][:exact_until], q[:exact_until], atol=1e-9)
+        np.testing.assert_allclose(got["base"][:, :3], base[:, :3], atol=0.01)
+        np.testing.assert_allclose(got["q"], q, atol=0.05)
+        summary = json.loads(proc.stdout)
+        argv = ["run", "--policy", str(bundle / "policy.onnx"), "--course", "flat",
+                "--cmd-vel", str(cmd), "--duration", "2", "--json"]  # fmt: skip
+        assert main(argv) == 0
+        run = json.loads(capsys.readouterr().out)
+        assert summary["distance"] == pytest.approx(run["distance"], abs=0.01)
+        assert summary["min_torso_height"] == pytest.approx(run["min_torso_height"], abs=0.01)
