@@ -125,3 +125,24 @@ def test_run_on_the_course_writes_its_plot_into_a_new_run_folder(tmp_path, monke
     assert plots[0] != plots[1] and all(p.stat().st_size > 10_000 for p in plots)
     for p in plots:
         assert p.name == "course_velocity.png" and p.parent.parent == tmp_path / "runs" / "run"
+
+
+def test_wall_hours_add_up_over_resumed_segments_and_runs_compare():
+    from hiercontrol.training.plot import x_values
+
+    cols = {"iteration": [0, 1, 2, 3], "sim_seconds": [86400.0, 172800.0, 259200.0, 345600.0],
+            "wall_seconds": [1800.0, 3600.0, 1800.0, 3600.0]}  # fmt: skip
+    assert x_values(cols, "wall_hours") == [0.5, 1.0, 1.5, 2.0]  # resumed after 1 h
+    assert x_values(cols, "sim_days") == [1.0, 2.0, 3.0, 4.0]
+    with pytest.raises(ValueError, match="x must be"):
+        x_values(cols, "epochs")
+
+
+def test_plot_training_against_another_run(tmp_path):
+    a, b = tmp_path / "a" / "metrics.csv", tmp_path / "b" / "metrics.csv"
+    for p in (a, b):
+        p.parent.mkdir()
+        fake_metrics(p)
+    out = tmp_path / "cmp.png"
+    assert plot_training(a, out, x="sim_days", compare=b)["plot"] == str(out)
+    assert out.stat().st_size > 20_000

@@ -141,6 +141,8 @@ def _add_plot_training(sub) -> None:
     p = sub.add_parser("plot-training", help="learning curves of a run's metrics.csv")
     p.add_argument("source", metavar="RUN_DIR_or_metrics.csv")
     p.add_argument("--out", metavar="FILE.png", help="default: learning_curves.png beside it")
+    p.add_argument("--x", choices=("iteration", "sim_days", "wall_hours"), default="iteration")
+    p.add_argument("--compare", metavar="RUN_DIR_or_metrics.csv", help="another run, dashed")
     p.add_argument("--json", action="store_true")
 
 
@@ -153,7 +155,7 @@ def _plot_training(args) -> int:
     if out.suffix != ".png":
         raise ValueError(f"--out must end in .png, got {str(out)!r}")
     note_overwrite(out)
-    return emit(plot_training(csv, out), args.json)
+    return emit(plot_training(csv, out, x=args.x, compare=args.compare), args.json)
 
 
 def _add_curriculum(sub) -> None:

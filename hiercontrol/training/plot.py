@@ -52,10 +52,35 @@ def read_metrics(path: str | Path) -> dict[str, list[float]]:
     return {k: [num(r.get(k)) for r in rows] for k in rows[0]}
 
 
-def plot_training(source: str | Path, out: str | Path) -> dict:
+#: x axes of the plot: label and how to compute it from the columns
+X_AXES = ("iteration", "sim_days", "wall_hours")
+
+
+def x_values(cols: dict[str, list[float]], x: str) -> list[float]:
+    """The x axis: iterations, simulated days, or wall hours summed over resumed segments
+    (``wall_seconds`` restarts at each resume; the gaps between segments are not counted)."""
+    if x == "iteration":
+        return cols["iteration"]
+    if x == "sim_days":
+        return [v / 86400 for v in cols["sim_seconds"]]
+    if x == "wall_hours":
+        out, offset, last = [], 0.0, 0.0
+        for w in cols["wall_seconds"]:
+            if w < last:  # a new segment (resume)
+                offset += last
+            out.append((offset + w) / 3600)
+            last = w
+        return out
+    raise ValueError(f"x must be one of {', '.join(X_AXES)}, got {x!r}")
+
+
+def plot_training(
+    source: str | Path, out: str | Path, x: str = "iteration", compare: str | Path | None = None
+) -> dict:
     """Draw the learning curves (one panel each: episode return, episode length, tracked forward
-    velocity against the curriculum command, curriculum height, steps/s) over the iteration;
-    returns ``{"metrics", "plot", "iterations", "last_iteration"}``."""
+    velocity against the curriculum command, curriculum height, steps/s) over ``x``
+    (iteration, sim_days or wall_hours); ``compare``, another run's metrics, is drawn dashed.
+    Returns ``{"metrics", "plot", "iterations", "last_iteration"}``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -64,13 +89,21 @@ def plot_training(source: str | Path, out: str | Path) -> dict:
     path = metrics_path(source)
     cols = read_metrics(path)
     it = cols["iteration"]
+    xs = x_values(cols, x)
+    other = read_metrics(metrics_path(compare)) if compare is not None else None
+    other_name = metrics_path(compare).parent.name if compare is not None else ""
     fig, axes = plt.subplots(len(PANELS), 1, figsize=(7, 2.1 * len(PANELS)), sharex=True)
     for ax, (title, unit, series) in zip(axes, PANELS, strict=True):
         drawn = 0
         for col, label in series:
             if col in cols and not all(math.isnan(v) for v in cols[col]):
-                ax.plot(it, cols[col], lw=1.2, label=label)
+                line = ax.plot(xs, cols[col], lw=1.2, label=label or path.parent.name)[0]
                 drawn += 1
+                if other is not None and col in other:
+                    tag = f"{label or ''} ({other_name})".strip()
+                    ax.plot(x_values(other, x), other[col], lw=1.0, ls="--",
+                            color=line.get_color(), label=tag)  # fmt: skip
+                    drawn += 1
         if not drawn:
             ax.text(0.5, 0.5, "not in this metrics.csv", ha="center", va="center",
                     transform=ax.transAxes)  # fmt: skip
@@ -79,7 +112,8 @@ def plot_training(source: str | Path, out: str | Path) -> dict:
         ax.set_title(title, fontsize=10)
         ax.set_ylabel(unit)
         ax.grid(alpha=0.3)
-    axes[-1].set_xlabel("iteration")
+    axes[-1].set_xlabel({"iteration": "iteration", "sim_days": "simulated days",
+                         "wall_hours": "wall hours"}[x])  # fmt: skip
     fig.suptitle(str(path), fontsize=9)
     fig.tight_layout()
     out = Path(out)
@@ -94,4 +128,4 @@ def plot_training(source: str | Path, out: str | Path) -> dict:
     }
 
 
-__all__ = ["PANELS", "metrics_path", "plot_training", "read_metrics"]
+__all__ = ["PANELS", "X_AXES", "metrics_path", "plot_training", "read_metrics", "x_values"]
