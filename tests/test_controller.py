@@ -145,6 +145,15 @@ def test_bad_rates_name_the_field(kwargs, field):
         Rates(**kwargs)
 
 
+def test_rates_is_one_class_reexported_by_the_controller():
+    import hiercontrol.controller
+    import hiercontrol.rates
+
+    assert hiercontrol.controller.Rates is hiercontrol.rates.Rates
+    r = Rates(policy_hz=100, latency_s=0.007)
+    assert (r.policy_decimation, r.latency_steps, r.policy_dt) == (10, 7, pytest.approx(0.01))
+
+
 def test_policy_and_law_sizes_must_match():
     with pytest.raises(ValueError, match="action_dim"):
         make(NominalPolicy(12), Rates(), law=VariableImpedance(LIMITS))

@@ -124,6 +124,28 @@ def test_bad_env_config_names_the_key():
         EnvConfig(num_env=3)
 
 
+def test_law_is_any_registered_name():
+    from pydantic import ValidationError
+
+    from hiercontrol.joint_laws import LAWS, VariableImpedance
+
+    with pytest.raises(ValidationError, match="unknown law 'nope'; registered laws: fixed-pd, "):
+        EnvConfig(law="nope")
+    assert EnvConfig(law="cubic-spring").law == "cubic-spring"  # in LAWS, not in a Literal
+
+    class Mine(VariableImpedance):
+        pass
+
+    LAWS["test-mine"] = Mine  # a new law is one registry line away from training
+    try:
+        e = small_env(num_envs=1, law="test-mine")
+        assert isinstance(e.law, Mine) and e.num_actions == 72
+    finally:
+        del LAWS["test-mine"]
+    with pytest.raises(ValidationError, match="test-mine"):
+        EnvConfig(law="test-mine")
+
+
 def test_flat_terrain_uses_the_plane():
     e = small_env(num_envs=2, terrain={"kinds": ["uneven"]})
     e.terrain.regenerate(np.array([0, 1]), np.array([0.0, 0.05]), e.rng)
@@ -137,3 +159,27 @@ def test_flat_terrain_uses_the_plane():
     # the robot stands on the plane at the same height as on a flat heightfield would give
     h = e.sim.state[0, 3] - e.terrain.height(np.array([0]), e.sim.state[:1, 1], e.sim.state[:1, 2])
     assert 0.2 < h[0] < 0.35
+
+
+def test_pruned_model_replays_the_unpruned_one_on_flat_ground():
+    """prune_model drops every sensor but touch, islands and the shank boxes' ends inside the
+    feet: on flat ground a closed-loop replay is the unpruned one to rounding."""
+    import mujoco
+
+    runs = []
+    for prune in (True, False):
+        e = small_env(num_envs=2, seed=5, prune_model=prune, terrain={"kinds": ["flat"]})
+        base = torch.as_tensor(e.law.encode_gains({"stance_kp": 40.0, "stance_kd": 2.2,
+                                                   "swing_kp": 28.0, "swing_kd": 0.7}))  # fmt: skip
+        w = 0.02 * torch.randn(OBS_DIM, 72, generator=torch.Generator().manual_seed(0))
+        xs = []
+        for _ in range(25):
+            e.step((base + 0.3 * torch.tanh(e.get_observations()["policy"] @ w)).float())
+            xs.append(e.sim.state.copy())
+        runs.append((e, np.array(xs)))
+    (pruned, a), (full, b) = runs
+    np.testing.assert_allclose(a, b, atol=1e-10)
+    m = pruned.sim.nominal
+    assert all(m.sensor(i).name.startswith("touch_") for i in range(m.nsensor))
+    assert m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_ISLAND
+    assert full.sim.nominal.nsensor > m.nsensor

@@ -118,14 +118,15 @@ class Robot:
                 out[n, k] = data.oMf[fid].translation
         return out
 
-    def mj_spec(self) -> mujoco.MjSpec:
+    def mj_spec(self, trim_shanks: bool = True) -> mujoco.MjSpec:
         """A fresh MuJoCo spec: free base, 1 ms step, floor, foot sites, IMU, 36 actuators.
 
         Actuators per joint (canonical order) let affine laws run inside MuJoCo:
         ``motor_<j>`` (force = ctrl), ``kp_<j>`` (force = -ctrl * q), ``kd_<j>``
         (force = -ctrl * qd). The joint's actuatorfrcrange clamps their sum to ``torque_limits``.
+        ``trim_shanks=False`` keeps the URDF's calf boxes as imported (see ``_trim_shanks``).
         """
-        return build_mj_spec(self)
+        return build_mj_spec(self, trim_shanks)
 
     def mj_model(self) -> mujoco.MjModel:
         return self.mj_spec().compile()
@@ -182,7 +183,37 @@ def _add_body_touch_sites(spec: mujoco.MjSpec, robot: Robot, pad: float = 0.005)
     return names
 
 
-def build_mj_spec(robot: Robot) -> mujoco.MjSpec:
+def _trim_shanks(spec: mujoco.MjSpec, robot: Robot) -> None:
+    """End each calf's collision box where the foot sphere begins.
+
+    The URDF's calf box runs to the foot's centre, so its lower end lies inside the foot sphere:
+    it adds next to no contact (the sphere touches first) but its narrowphase against each
+    heightfield triangle under the foot costs as much as the foot's own. Cut at the sphere's
+    top, the box and the sphere still meet: the shank is as long as before.
+    """
+    r = robot.foot_radius
+    for foot_name in robot.foot_names:
+        foot = spec.body(foot_name)
+        calf = foot.parent
+        centre = np.asarray(foot.pos, dtype=float)  # the foot sphere's centre in the calf frame
+        for g in calf.geoms:
+            if g.type != mujoco.mjtGeom.mjGEOM_BOX:
+                continue
+            rot = np.zeros(9)
+            mujoco.mju_quat2Mat(rot, np.asarray(g.quat, dtype=float))
+            axis = rot.reshape(3, 3)[:, 0]  # the box's long (x) axis in the calf frame
+            half = float(g.size[0])
+            ends = [np.asarray(g.pos) + half * axis, np.asarray(g.pos) - half * axis]
+            near = min(ends, key=lambda e: np.linalg.norm(e - centre))
+            far = ends[1] if near is ends[0] else ends[0]
+            if np.linalg.norm(near - centre) >= r:
+                continue
+            new_near = centre + r * (far - centre) / np.linalg.norm(far - centre)
+            g.size = [np.linalg.norm(far - new_near) / 2, g.size[1], g.size[2]]
+            g.pos = (far + new_near) / 2
+
+
+def build_mj_spec(robot: Robot, trim_shanks: bool = True) -> mujoco.MjSpec:
     """The MuJoCo spec described in :meth:`Robot.mj_spec`."""
     spec = mujoco.MjSpec.from_string(_strip_meshes(robot.urdf_xml))
     spec.option.timestep = 0.001
@@ -199,6 +230,8 @@ def build_mj_spec(robot: Robot) -> mujoco.MjSpec:
     for b in spec.bodies:
         for i, g in enumerate(b.geoms):
             g.name = b.name if b.name in robot.foot_names else f"{b.name}_col{i}"
+    if trim_shanks:
+        _trim_shanks(spec, robot)
     for fname in robot.foot_names:
         foot = spec.body(fname)
         foot.add_site(name=f"{fname}_site", size=[robot.foot_radius * 1.2, 0, 0])

@@ -18,7 +18,7 @@ import numpy as np
 import torch
 
 from hiercontrol.training.config import EnvConfig
-from hiercontrol.training.env import N_SIM, HierEnv
+from hiercontrol.training.env import HierEnv
 
 
 def _env(num_envs: int, terrain: str, height: float, seed: int, prune: bool) -> HierEnv:
@@ -66,7 +66,7 @@ def bench_env(
     t_full = _replay(full, recorded)
 
     t_naive, naive_steps = _naive(env, recorded[:2])
-    physics = num_envs * N_SIM * windows
+    physics = num_envs * env.rates.policy_decimation * windows
     out = {
         "num_envs": num_envs,
         "windows": windows,

@@ -6,8 +6,17 @@ from pathlib import Path
 from typing import Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
 
+from hiercontrol.joint_laws import LAWS
+from hiercontrol.rates import Rates
 from hiercontrol.references.config import TrotConfig
 from hiercontrol.sim.terrain import TerrainConfig
 from hiercontrol.training.curriculum import CurriculumConfig
@@ -23,8 +32,11 @@ class EnvConfig(_Strict):
     """The batched environment: robot, law, latency, episode and the managers' configs."""
 
     robot: Literal["a1", "go1"] = "a1"
-    law: Literal["variable-impedance", "fixed-pd"] = "variable-impedance"
-    latency_ms: int = Field(20, ge=0, le=20, description="policy latency, whole ms, <= one step")
+    law: str = Field("variable-impedance", description="a name registered in joint_laws.LAWS")
+    # timing (see ``rates``); physics_hz and policy_hz come first: latency_ms is checked on them
+    physics_hz: int = Field(1000, gt=0, description="physics (and joint-law) rate; the model's dt")
+    policy_hz: int = Field(50, gt=0, description="policy rate; must divide physics_hz")
+    latency_ms: int = Field(20, ge=0, description="policy latency, whole ms, <= one policy step")
     num_envs: int = Field(1024, ge=1, le=8192)
     nthread: int | None = Field(None, ge=1, description="rollout threads (default: all cores)")
     episode_length_s: float = Field(20.0, gt=0, le=120)
@@ -36,7 +48,9 @@ class EnvConfig(_Strict):
     curriculum: CurriculumConfig = CurriculumConfig()
     max_joint_speed: float = Field(100.0, gt=0, description="rad/s beyond which a state diverged")
     prune_model: bool = Field(
-        True, description="only the sensors training reads, islands off (the physics is the same)"
+        True,
+        description="only the sensors training reads, islands off, shank boxes ending at the foot"
+        " (as deployed), heightfield box fitted to each map; false: the plain URDF import",
     )
     reward_scale: float = Field(
         0.02, gt=0, description="training reward = scale x eq. 4 (paper: 1; 0.02 = the policy dt)"
@@ -44,6 +58,50 @@ class EnvConfig(_Strict):
     critic_pending_action: bool = Field(
         True, description="the critic sees the action still pending in the delay line (paper: no)"
     )
+
+    @field_validator("law")
+    @classmethod
+    def _registered_law(cls, name: str) -> str:
+        # LAWS is read at validation time, so a law registered at run time is accepted
+        if name not in LAWS:
+            raise ValueError(f"unknown law {name!r}; registered laws: {', '.join(LAWS)}")
+        return name
+
+    @field_validator("policy_hz")
+    @classmethod
+    def _policy_divides(cls, hz: int, info: ValidationInfo) -> int:
+        physics = info.data.get("physics_hz")
+        if physics is not None and physics % hz:
+            raise ValueError(f"policy_hz={hz} must divide physics_hz={physics}")
+        return hz
+
+    @field_validator("latency_ms")
+    @classmethod
+    def _latency_fits(cls, ms: int, info: ValidationInfo) -> int:
+        physics, policy = info.data.get("physics_hz"), info.data.get("policy_hz")
+        if physics is None or policy is None:
+            return ms  # their own errors are reported
+        if ms > 1000.0 / policy:
+            raise ValueError(
+                f"latency_ms={ms} exceeds one policy step ({1000.0 / policy:g} ms at "
+                f"policy_hz={policy})"
+            )
+        if (ms * physics) % 1000:
+            raise ValueError(
+                f"latency_ms={ms} is not a whole number of physics steps (1/{physics} s)"
+            )
+        return ms
+
+    @property
+    def rates(self) -> Rates:
+        """The timing of training, the same model deployment runs (``MultiRateController``):
+        the joint law at the physics rate, the policy at ``policy_hz``, ``latency_ms`` delay."""
+        return Rates(
+            physics_hz=self.physics_hz,
+            control_hz=self.physics_hz,
+            policy_hz=self.policy_hz,
+            latency_s=self.latency_ms / 1000.0,
+        )
 
 
 class PPOConfig(_Strict):

@@ -1,9 +1,11 @@
 """The paper's training environment as an rsl-rl ``VecEnv``: N robots, one policy step = 20 ms.
 
-Per step: decode the action (eq. 3 or fixed-PD offsets), delay it by the latency, build the 20
-control rows of the window from the offline reference (affine laws run inside MuJoCo through
-``mujoco.rollout``), roll out, then rewards (Table 3), terminations (a body other than foot or
-calf touched the ground), time-outs, curriculum (eq. 5, 6) and resets (terrain, randomisation).
+Timing comes from ``EnvConfig.rates`` (:class:`~hiercontrol.rates.Rates`, the model deployment
+runs). Per step: decode the action (eq. 3 or fixed-PD offsets), delay it by the latency, build
+the 20 control rows of the window from the offline reference (affine laws run inside MuJoCo
+through ``mujoco.rollout``), roll out, then rewards (Table 3), terminations (a body other than
+foot or calf touched the ground), time-outs, curriculum (eq. 5, 6) and resets (terrain,
+randomisation).
 """
 
 from __future__ import annotations
@@ -29,7 +31,9 @@ from hiercontrol.training.terrain_bank import TerrainBank
 from hiercontrol.training.window import WindowRunner
 from hiercontrol.types import Command, RobotState
 
-N_SIM = 20  # physics steps per policy step (1 kHz / 50 Hz)
+#: physics steps per policy step of the default config (1 kHz / 50 Hz); an env's own is
+#: ``env.rates.policy_decimation``, from ``EnvConfig.rates`` like everything timed in training
+N_SIM = EnvConfig().rates.policy_decimation
 
 
 class HierEnv(VecEnv):
@@ -39,7 +43,7 @@ class HierEnv(VecEnv):
         self.cfg, self.device = cfg, device
         self.rng = np.random.default_rng(seed)
         self.robot = load_robot(cfg.robot)
-        spec = self.robot.mj_spec()
+        spec = self.robot.mj_spec(trim_shanks=cfg.prune_model)
         if cfg.prune_model:
             prune_for_training(spec)
         add_terrain(spec, cfg.terrain)
@@ -48,10 +52,11 @@ class HierEnv(VecEnv):
         self.law = make_law(cfg.law, self.robot.torque_limits)
         self.num_actions = self.law.action_dim
         self.reference = TrotReference(self.robot, cfg.reference)
+        self.rates = cfg.rates  # the one timing model, shared with MultiRateController
         self.window = WindowRunner(
-            self.sim, self.law, self.reference, N_SIM, cfg.latency_ms, cfg.max_joint_speed
+            self.sim, self.law, self.reference, self.rates, cfg.max_joint_speed
         )
-        self.terrain = TerrainBank(self.sim, cfg.terrain, n)
+        self.terrain = TerrainBank(self.sim, cfg.terrain, n, fit=cfg.prune_model)
         m = self.sim.nominal
         robot_bodies = [b for b in range(1, m.nbody) if m.body_rootid[b] == m.body("base").id]
         ground = [m.geom("floor").id, m.geom("terrain").id]
@@ -62,7 +67,7 @@ class HierEnv(VecEnv):
         self.touch = self.robot.body_touch_sensors(m)
         f0 = m.sensor(f"touch_{self.robot.foot_names[0]}").adr[0]
         self.foot_touch = slice(f0, f0 + 4)
-        self.max_episode_length = int(round(cfg.episode_length_s * 1000 / N_SIM))
+        self.max_episode_length = int(round(cfg.episode_length_s / self.step_dt))
         self.episode_length_buf = torch.zeros(n, dtype=torch.long)
         self.ep_budget = np.full(n, self.max_episode_length)  # steps this episode may last
         self.last_action = np.zeros((n, self.num_actions))  # pending in the delay line
@@ -80,14 +85,14 @@ class HierEnv(VecEnv):
 
     @property
     def step_dt(self) -> float:
-        """Simulated seconds per env step (one policy period)."""
-        return N_SIM * self.sim.dt
+        """Simulated seconds per env step (one policy period, ``rates.policy_dt``)."""
+        return self.rates.policy_dt
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         a = np.clip(actions.detach().cpu().numpy().astype(np.float64), -1.0, 1.0)
         res = self.window.run(a, self.t, self.command())
         self.last_action = a
-        self.t += N_SIM * self.sim.dt
+        self.t += self.step_dt
         self.episode_length_buf += 1
         x_before = res.x_before
         diverged = res.diverged
@@ -110,11 +115,11 @@ class HierEnv(VecEnv):
         done_ids = np.flatnonzero(done)
         if len(done_ids):
             # the true length: the step counter may start at a random value (spread time-outs)
-            ep_len = self.t[done_ids] / (N_SIM * self.sim.dt)
+            ep_len = self.t[done_ids] / self.step_dt
             v_mean = self.distance[done_ids] / np.maximum(self.t[done_ids], 1e-9)
             log["Episode/forward_velocity"] = float(v_mean.mean())
             log["Episode/return"] = float(self.ep_return[done_ids].mean())
-            log["Episode/length_s"] = float(ep_len.mean() * N_SIM * self.sim.dt)
+            log["Episode/length_s"] = float(ep_len.mean() * self.step_dt)
             log["Episode/fell_share"] = float(fell[done_ids].mean())
             # scored against the episode's own budget: the first one starts part-way (spread)
             self.curriculum.update(done_ids, ep_len, self.ep_budget[done_ids], v_mean, self.rng)

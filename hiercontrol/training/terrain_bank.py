@@ -21,8 +21,8 @@ class TerrainBank:
     period is moved back by one period (:meth:`wrap`) without changing what it stands on.
     """
 
-    def __init__(self, sim: BatchedSim, cfg: TerrainConfig, num_envs: int):
-        self.sim, self.cfg = sim, cfg
+    def __init__(self, sim: BatchedSim, cfg: TerrainConfig, num_envs: int, fit: bool = True):
+        self.sim, self.cfg, self.fit = sim, cfg, fit
         self.kind = [cfg.kinds[j % len(cfg.kinds)] for j in range(num_envs)]
         self.maps = np.zeros((num_envs, cfg.nrow, cfg.ncol), dtype=np.float32)
         m = sim.nominal
@@ -34,7 +34,7 @@ class TerrainBank:
         for i, h in zip(ids, heights, strict=True):
             hm = height_map(self.kind[i], float(h), self.cfg, rng)
             model = self.sim.models[i]
-            write_terrain(model, hm, fit=True)
+            write_terrain(model, hm, fit=self.fit)  # fit: robot geoms above it skip it
             self.maps[i] = hm
             # A flat map is the floor plane raised to 0: one contact per foot instead of the
             # heightfield's 2-4, about half the cost of a physics step.

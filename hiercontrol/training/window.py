@@ -1,4 +1,5 @@
-"""One policy window: 20 physics steps of the joint law with delayed parameters."""
+"""One policy window: ``rates.policy_decimation`` physics steps of the joint law with delayed
+parameters. The timing is a :class:`~hiercontrol.rates.Rates`, the model deployment runs."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from hiercontrol.interfaces import JointLaw, ReferenceGenerator
+from hiercontrol.rates import Rates
 from hiercontrol.sim.batched import BatchedSim
 from hiercontrol.types import Command, LawParams, Reference
 
@@ -42,12 +44,15 @@ def _rows(ref: Reference, n: int, s: int, k: int) -> Reference:
 
 
 class WindowRunner:
-    """Runs the law between policy steps; the action of step t acts ``latency_ms`` into the window.
+    """Runs the law between policy steps; the action of step t acts ``rates.latency_s`` into the
+    window, as in :class:`~hiercontrol.controller.MultiRateController` under the same ``rates``.
 
-    With latency L ms (0 <= L <= S), substeps 0..L-1 run the previous action's parameters and
-    L..S-1 the new ones: every field together, gains included. The first window of an episode
-    has no previous action: the new one acts from substep 0. Affine laws run inside MuJoCo
-    (one rollout of S steps); others one step at a time with the torque computed in numpy.
+    A window is S = ``rates.policy_decimation`` physics substeps. With a latency of L =
+    ``rates.latency_steps`` substeps (0 <= L <= S), substeps 0..L-1 run the previous action's
+    parameters and L..S-1 the new ones: every field together, gains included. The law runs at
+    every physics step, so ``rates.control_hz`` must equal ``rates.physics_hz``. The first window
+    of an episode has no previous action: the new one acts from substep 0. Affine laws run inside
+    MuJoCo (one rollout of S steps); others one step at a time with the torque computed in numpy.
     """
 
     def __init__(
@@ -55,16 +60,28 @@ class WindowRunner:
         sim: BatchedSim,
         law: JointLaw,
         reference: ReferenceGenerator,
-        n_sim: int,
-        latency_ms: int,
+        rates: Rates,
         max_joint_speed: float = 100.0,
     ):
-        if not 0 <= latency_ms <= n_sim:
+        if rates.control_hz != rates.physics_hz:
             raise ValueError(
-                f"latency_ms must be in [0, {n_sim}] (one policy step), got {latency_ms}"
+                f"the training window runs the joint law at every physics step: rates.control_hz="
+                f"{rates.control_hz} must equal rates.physics_hz={rates.physics_hz}"
             )
-        self.sim, self.law, self.reference, self.n_sim = sim, law, reference, n_sim
-        self.old_first = np.arange(n_sim) < latency_ms
+        if abs(sim.dt - rates.physics_dt) > 1e-12:
+            raise ValueError(
+                f"rates.physics_hz={rates.physics_hz} does not match the model's timestep "
+                f"{sim.dt} s ({1.0 / sim.dt:g} Hz)"
+            )
+        n_sim, lag = rates.policy_decimation, rates.latency_steps
+        if not 0 <= lag <= n_sim:
+            raise ValueError(
+                f"rates.latency_s={rates.latency_s} is {lag} physics steps; the training window "
+                f"delays by at most one policy step ({n_sim})"
+            )
+        self.sim, self.law, self.reference, self.rates = sim, law, reference, rates
+        self.n_sim = n_sim
+        self.old_first = np.arange(n_sim) < lag
         self.max_joint_speed = max_joint_speed
         self.params = law.nominal(sim.num_envs)
         self.fresh = np.ones(sim.num_envs, dtype=bool)  # no previous action in the delay line

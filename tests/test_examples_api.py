@@ -1,0 +1,71 @@
+"""The library-API examples (custom law, reference, estimator) run and print sane numbers.
+
+Each runs in a subprocess as a user would run it; its last line is ``summary <json>``.
+"""
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import torch
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run_example(name: str, *args: str) -> tuple[dict, str]:
+    env = {**os.environ, "GIT_PYTHON_REFRESH": "quiet", "MPLBACKEND": "Agg"}
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / name), *args],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    lines = proc.stdout.strip().splitlines()
+    assert lines and lines[-1].startswith("summary "), proc.stdout[-2000:]
+    return json.loads(lines[-1].removeprefix("summary ")), proc.stdout
+
+
+def test_custom_joint_law_trains_and_deploys(tmp_path):
+    run = tmp_path / "run"
+    out, text = run_example("custom_joint_law.py", "--run-dir", str(run))
+    assert out["law"] == "saturating-pd" and out["iterations"] == 2
+    assert "trained saturating-pd: 2 iterations" in text
+    # the checkpoint records the law by its registered name, with the config's timing
+    ckpt = torch.load(run / "checkpoint.pt", map_location="cpu", weights_only=False)
+    assert ckpt["config"]["env"]["law"] == "saturating-pd"
+    assert ckpt["config"]["env"]["latency_ms"] == 20
+    saved = yaml.safe_load((run / "config.yaml").read_text())
+    assert saved["env"]["law"] == "saturating-pd"
+    # deployed under the config's Rates: 20 substeps per policy step, 20 ms late
+    assert (out["policy_decimation"], out["latency_steps"]) == (20, 20)
+    assert not out["diverged"] and math.isfinite(out["distance"])
+    assert abs(out["distance"]) < 2.0
+    # it stood or trotted for a while on the flat course (a fall ends the run early)
+    assert out["sim_time"] > 0.5 and out["min_torso_height"] > 0.1
+
+
+def test_custom_reference_sways_the_standing_robot():
+    out, text = run_example("custom_reference.py")
+    assert "swayed 1.0 s (50 policy steps)" in text
+    assert out["sim_time"] == 1.0 and out["policy_calls"] == 50
+    assert not out["fell"] and out["min_torso_height"] > 0.2
+    assert 0.01 < out["base_y_range"] < 0.2  # the torso rocks sideways, the robot stays put
+    assert out["hip_rms_error"] < 0.1  # the law tracks the custom reference
+
+
+def test_custom_estimator_filters_the_velocity_the_policy_sees():
+    out, text = run_example("custom_estimator.py")
+    gt, lp = out["ground_truth"], out["low_pass"]
+    assert "ground_truth:" in text and "low_pass:" in text
+    for r in (gt, lp):
+        assert r["sim_time"] == 1.0 and not r["fell"] and 0.05 < r["distance_x"] < 1.5
+    assert gt["velocity_rms_error"] == 0.0  # ground truth is the truth
+    assert 0.0 < lp["velocity_rms_error"] < 0.2  # the filter lags a little
+    assert lp["vx_jitter"] < gt["vx_jitter"]  # and smooths
