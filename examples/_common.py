@@ -64,3 +64,19 @@ def policy_grids(
         else:
             out[name] = (cmd, cli(cmd)["cells"])
     return out
+
+
+def velocity(cell: dict) -> str:
+    """ "mean ± std" over the cell's non-diverged episodes, or why there is none."""
+    if cell.get("mean_velocity") is None:
+        return "all diverged"
+    return f"{cell['mean_velocity']:.2f} ± {cell['std_velocity']:.2f}"
+
+
+def wilson(rate: float, n: int, z: float = 1.96) -> tuple[float, float]:
+    """The 95 % Wilson score interval of a success rate over n episodes."""
+    if n <= 0:
+        return (0.0, 1.0)
+    centre = (rate + z * z / (2 * n)) / (1 + z * z / n)
+    half = z / (1 + z * z / n) * (rate * (1 - rate) / n + z * z / (4 * n * n)) ** 0.5
+    return (max(0.0, centre - half), min(1.0, centre + half))

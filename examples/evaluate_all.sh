@@ -1,14 +1,23 @@
 #!/bin/bash
 set -x
-# Every evaluation number of docs/results.md (issue 4, 5), into docs/results/ and docs/img/.
-# About 30 min on 2 idle cores: bash examples/evaluate_all.sh
+# Every evaluation number of docs/results.md, into docs/results/ and docs/img/; each JSON
+# carries the versions and commit it was made with. About 35 min on 2 idle cores:
+#   bash examples/evaluate_all.sh
 cd "$(dirname "$0")/.."
 mkdir -p runs docs/results
 PY=.venv/bin/python
 HC=.venv/bin/hiercontrol
 $HC bench control --json > docs/results/bench_gt.json 2>/dev/null
 $HC bench control --estimator ekf --json > docs/results/bench_ekf.json 2>/dev/null
+$HC --version > docs/results/versions.txt
 $HC run --json --plot docs/img/fig7_course_default.png > docs/results/course_default.json 2>/dev/null
+for v in 1.0 2.0 2.2 3.0; do $HC run --course flat --cmd-vel $v --duration 10 --seed 7 --json --no-plot; done > docs/results/flat_default.jsonl 2>/dev/null
+REF=../shared/reference-runs/recipe-2026-12-15; CMP=$([ -d $REF ] && echo "--compare $REF")
+$HC plot-training trained/a1_vi_lat20 --x sim_days $CMP --out docs/img/learning_curve_a1_vi_lat20.png --json > docs/results/learning_curve.json 2>/dev/null
+$HC plot-training trained/a1_vi_lat20 --x wall_hours --out docs/img/learning_curve_a1_vi_lat20_wall.png --json >> docs/results/learning_curve.json 2>/dev/null
+$HC bench env --num-envs 1024 --windows 5 --terrain flat --json > docs/results/bench_env_flat.json 2>/dev/null
+$HC bench env --num-envs 1024 --windows 5 --terrain mixed --height 0.05 --json > docs/results/bench_env_mixed.json 2>/dev/null
+$PY examples/prune_replay.py > docs/results/prune_replay.json 2>/dev/null
 $HC run --estimator ekf --json --no-plot > docs/results/course_default_ekf.json 2>/dev/null
 $HC eval grid --policy trained/a1_vi_lat20/checkpoint.pt --velocities 2.2 --heights 0.06 --episodes 50 --workers 2 --json > docs/results/cell50_a1_vi_lat20.json 2>/dev/null
 $PY examples/fig12_velocity_tracking.py --episodes 10 --workers 2 > docs/results/fig12.md 2>runs/fig12.err

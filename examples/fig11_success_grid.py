@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import argparse
 
-from _common import LABELS, ROOT, policy_grids, rel, shipped
+from _common import LABELS, ROOT, policy_grids, rel, shipped, velocity, wilson
 
 from hiercontrol.evaluation.plots import plot_success
 
@@ -31,12 +31,13 @@ def main() -> None:
     for name, (cmd, cells) in runs.items():
         grids[LABELS[name]] = cells
         print(f"## {name}\n\n`hiercontrol {cmd}`\n")
-        print("| cmd (m/s) | height (cm) | success | no fall | velocity (m/s) |")
-        print("|---|---|---|---|---|")
+        print("| cmd (m/s) | height (cm) | success [95 % interval] | no fall | diverged "
+              "| velocity (m/s) |\n|---|---|---|---|---|---|")  # fmt: skip
         for c in cells:
-            vel = f"{c['mean_velocity']:.2f} ± {c['std_velocity']:.2f}"
-            print(f"| {c['cmd_vel']:.1f} | {100 * c['height']:.0f} | {c['success_rate']:.0%} | "
-                  f"{c['no_fall_rate']:.0%} | {vel} |")  # fmt: skip
+            lo, hi = wilson(c["success_rate"], int(c["episodes"]))
+            print(f"| {c['cmd_vel']:.1f} | {100 * c['height']:.0f} | {c['success_rate']:.0%} "
+                  f"[{lo:.0%}, {hi:.0%}] | {c['no_fall_rate']:.0%} | "
+                  f"{c.get('diverged_rate', 0):.0%} | {velocity(c)} |")  # fmt: skip
         print()
     png = plot_success(grids, str(ROOT / "docs" / "img" / "fig11_success.png"))
     print(f"plot: {rel(png)}")

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import argparse
 
-from _common import LABELS, ROOT, policy_grids, rel, shipped
+from _common import LABELS, ROOT, policy_grids, rel, shipped, velocity
 
 from hiercontrol.evaluation.plots import plot_tracking
 
@@ -33,7 +33,7 @@ def main() -> None:
         print(f"## {name}\n\n`hiercontrol {cmd}`\n")
         print("| cmd (m/s) | achieved (m/s) | success | no fall |\n|---|---|---|---|")
         for c in cells:
-            print(f"| {c['cmd_vel']:.1f} | {c['mean_velocity']:.2f} ± {c['std_velocity']:.2f} | "
+            print(f"| {c['cmd_vel']:.1f} | {velocity(c)} | "
                   f"{c['success_rate']:.0%} | {c['no_fall_rate']:.0%} |")  # fmt: skip
         print()
     png = plot_tracking(grids, str(ROOT / "docs" / "img" / "fig12_tracking.png"), args.height)

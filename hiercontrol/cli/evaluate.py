@@ -32,6 +32,33 @@ def _common(p, velocities: str, heights: str) -> None:
     p.add_argument("--label", help="plot title (default: the policy)")
     p.add_argument("--episodes-json", action="store_true", help="include every episode")
     p.add_argument("--json", action="store_true")
+    r = p.add_argument_group("robustness (docs/robustness.md)")
+    r.add_argument(
+        "--push",
+        action="append",
+        default=[],
+        metavar="N@T[:DEG[:DUR]]",
+        help="a push on the base in every episode (repeatable), as in `run --push`",
+    )
+    r.add_argument("--push-force", type=float, help="shortcut for one push: N")
+    r.add_argument(
+        "--push-direction",
+        type=float,
+        default=0.0,
+        help="deg, horizontal: 0 forward (+x), 90 left (+y), 180 backward",
+    )
+    r.add_argument("--push-time", type=float, default=2.0, help="push onset, s")
+    r.add_argument("--push-duration", type=float, default=0.1, help="push duration, s")
+    r.add_argument(
+        "--fault",
+        action="append",
+        default=[],
+        metavar="KIND[=V][:JOINT]@T[+DUR]",
+        help="an actuator/sensor fault in every episode (repeatable), as in `run`",
+    )
+    r.add_argument("--perturb", metavar="FIELD=V[,...]",
+                   help="model error: joint_damping, frictionloss, armature, motor_strength, "
+                   "solref_timeconst, solref_dampratio, cone, impratio, mass_scale")  # fmt: skip
 
 
 def add(sub) -> None:
@@ -46,9 +73,24 @@ def add(sub) -> None:
 
 def main(args) -> int:
     """Run ``hiercontrol eval grid|velocity``."""
+    from hiercontrol.cli.common import check_policy
+
+    check_policy(args.policy)  # a missing file is refused before anything loads
     from hiercontrol.evaluation.grid import GridSpec, run_grid, write_csv
     from hiercontrol.evaluation.plots import plot_success, plot_tracking
+    from hiercontrol.sim.faults import Push, parse_fault, parse_push
+    from hiercontrol.sim.perturb import parse_perturbation
 
+    pushes = [parse_push(t) for t in args.push]
+    if args.push_force is not None:
+        pushes.append(
+            Push(
+                force=args.push_force,
+                time=args.push_time,
+                direction_deg=args.push_direction,
+                duration=args.push_duration,
+            )
+        )
     spec = GridSpec(
         policy=args.policy,
         law=args.law,
@@ -60,6 +102,9 @@ def main(args) -> int:
         seed0=args.seed0,
         kp=args.kp,
         kd=args.kd,
+        pushes=tuple(pushes),
+        faults=tuple(parse_fault(t) for t in args.fault),
+        perturbation=parse_perturbation(args.perturb) if args.perturb else None,
     )
     if args.eval == "velocity" and len(spec.heights) != 1:
         raise ValueError(f"eval velocity takes one --heights value, got {spec.heights}")
@@ -77,13 +122,23 @@ def main(args) -> int:
         res.pop("episode_results")
     if args.json:
         return emit(res, True)
-    head = (("cmd_vel", 8), ("height", 7), ("success", 8), ("no fall", 8), ("velocity", 16))
-    print(" ".join(f"{k:>{w}}" for k, w in head) + f" {'episodes':>8}")
+    head = (("cmd_vel", 8), ("height", 7), ("success", 8), ("no fall", 8), ("diverged", 8),
+            ("velocity", 16))  # fmt: skip
+    surv = spec.disturbance_window() is not None
+    extra = f" {'up@onset':>8} {'survived':>8}" if surv else ""
+    print(" ".join(f"{k:>{w}}" for k, w in head) + f" {'episodes':>8}" + extra)
+
+    def pct(x):
+        return "-" if x is None else f"{x:.0%}"
+
     for c in res["cells"]:
-        vel = f"{c['mean_velocity']:.2f} +- {c['std_velocity']:.2f}"
+        vel = "-" if c["mean_velocity"] is None else (
+            f"{c['mean_velocity']:.2f} +- {c['std_velocity']:.2f}")  # fmt: skip
+        tail = f" {pct(c['up_at_onset_rate']):>8} {pct(c['survival_rate']):>8}" if surv else ""
         print(
             f"{c['cmd_vel']:>8.2f} {c['height']:>7.3f} {c['success_rate']:>8.0%} "
-            f"{c['no_fall_rate']:>8.0%} {vel:>16} {c['episodes']:>8}"
+            f"{c['no_fall_rate']:>8.0%} {c['diverged_rate']:>8.0%} {vel:>16} {c['episodes']:>8}"
+            + tail
         )
     for k in ("csv", "plot"):
         if k in res:
@@ -96,18 +151,33 @@ def add_export(sub) -> None:
     p = sub.add_parser("export", help="export a trained policy to ONNX (with metadata)")
     p.add_argument("checkpoint", nargs="?", default="default", help="default | a checkpoint.pt")
     p.add_argument("--out", default="policy.onnx", help="the .onnx file to write")
+    p.add_argument(
+        "--bundle",
+        metavar="DIR",
+        help="write a deployment bundle instead: policy.onnx, deploy.yaml, reference.npz, "
+        "robot.mjb and the standalone deploy_mujoco.py (numpy, mujoco, onnxruntime)",
+    )
+    p.add_argument("--force", action="store_true", help="--bundle: replace a bundle in DIR")
     p.add_argument("--no-check", action="store_true", help="skip the onnxruntime comparison")
     p.add_argument("--json", action="store_true")
 
 
 def export(args) -> int:
     """Run ``hiercontrol export``."""
+    if not args.out.endswith(".onnx"):
+        raise ValueError(f"--out must end in .onnx, got {args.out!r}")
+    if args.checkpoint != "default" and not Path(args.checkpoint).is_file():
+        raise ValueError(f"checkpoint {args.checkpoint!r}: no such file")
+    from hiercontrol.cli.common import note_overwrite
     from hiercontrol.factory import resolve_policy
     from hiercontrol.policies.export import export_onnx
 
-    if not args.out.endswith(".onnx"):
-        raise ValueError(f"--out must end in .onnx, got {args.out!r}")
     ckpt = resolve_policy(args.checkpoint)
-    if not Path(ckpt).is_file():
-        raise ValueError(f"checkpoint {ckpt!r} does not exist")
+    if args.bundle:
+        from hiercontrol.deploy_bundle import write_bundle
+
+        if (Path(args.bundle) / "deploy.yaml").exists() and not args.force:
+            raise ValueError(f"{args.bundle!r} already holds a bundle; pass --force to replace it")
+        return emit(write_bundle(ckpt, args.bundle, check=not args.no_check), args.json)
+    note_overwrite(args.out)
     return emit(export_onnx(ckpt, args.out, check=not args.no_check), args.json)

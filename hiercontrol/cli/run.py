@@ -5,9 +5,17 @@ from __future__ import annotations
 
 import os
 import sys
-from pathlib import Path
 
-from hiercontrol.cli.common import emit
+from hiercontrol.cli.common import (
+    ESTIMATORS,
+    LAWS,
+    REFERENCES,
+    ROBOTS,
+    check_policy,
+    choice,
+    emit,
+    output_file,
+)
 
 COURSES = ("paper", "flat", "uneven")
 
@@ -15,7 +23,12 @@ COURSES = ("paper", "flat", "uneven")
 def add(sub) -> None:
     """Register ``hiercontrol run``."""
     p = sub.add_parser("run", help="run a controller: by default the shipped policy on the course")
-    p.add_argument("--robot", help="a1 | go1 (default: the checkpoint's, else a1)")
+    p.add_argument(
+        "--robot",
+        type=choice("robot", ROBOTS),
+        choices=ROBOTS,
+        help="default: the checkpoint's, else a1",
+    )
     p.add_argument(
         "--policy",
         default="default",
@@ -25,12 +38,19 @@ def add(sub) -> None:
     p.add_argument(
         "--law",
         default="auto",
-        help="auto (the checkpoint's; fixed-pd otherwise) | fixed-pd | variable-impedance | "
-        "cubic-spring",
+        type=choice("law", ("auto", *LAWS)),
+        choices=("auto", *LAWS),
+        help="auto: the checkpoint's; fixed-pd otherwise",
     )
     p.add_argument("--kp", type=float, help="fixed-pd stiffness, Nm/rad (default 28)")
     p.add_argument("--kd", type=float, help="fixed-pd damping, Nms/rad (default 0.7)")
-    p.add_argument("--reference", default="auto", help="auto (stand at 0 m/s) | trot | stand")
+    p.add_argument(
+        "--reference",
+        default="auto",
+        type=choice("reference", REFERENCES),
+        choices=REFERENCES,
+        help="auto: stand at 0 m/s",
+    )
     p.add_argument(
         "--course",
         default="paper",
@@ -58,7 +78,12 @@ def add(sub) -> None:
         action="store_true",
         help="the paper's law exactly: no model feed-forward along the reference",
     )
-    p.add_argument("--estimator", default="ground-truth", help="ground-truth | ekf")
+    p.add_argument(
+        "--estimator",
+        default="ground-truth",
+        type=choice("estimator", ESTIMATORS),
+        choices=ESTIMATORS,
+    )
     p.add_argument(
         "--sensor-noise",
         choices=["none", "default"],
@@ -67,15 +92,44 @@ def add(sub) -> None:
     p.add_argument(
         "--plot",
         metavar="FILE.png",
-        help="Fig. 7 velocity plot (course runs; default runs/course_velocity.png)",
+        help="Fig. 7 velocity plot (course runs; default runs/run/<YYYYmmdd-HHMMSS>/"
+        "course_velocity.png)",
     )
     p.add_argument("--no-plot", action="store_true")
     p.add_argument("--video", metavar="FILE.mp4", help="record the run offscreen (EGL)")
     p.add_argument("--viewer", action="store_true", help="open MuJoCo's viewer (needs a display)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--push", action="append", default=[], metavar="N@T[:DEG[:DUR]]",
+                   help="push the base with N newtons from T s, DEG degrees from +x towards +y "
+                   "(default 0: forward), for DUR s (default 0.1); repeatable")  # fmt: skip
+    p.add_argument("--fault", action="append", default=[], metavar="KIND[=V][:JOINT]@T[+DUR]",
+                   help="torque_limit=F | locked | free | encoder_stuck | encoder_dropout "
+                   "(on JOINT, e.g. FR_calf) | imu_dropout, from T s for DUR s (default: to "
+                   "the end); repeatable (docs/robustness.md)")  # fmt: skip
+    p.add_argument("--perturb", metavar="FIELD=V[,...]",
+                   help="model error, e.g. joint_damping=2,motor_strength=0.8 "
+                   "(docs/robustness.md)")  # fmt: skip
+    p.add_argument(
+        "overrides",
+        nargs="*",
+        metavar="course.KEY=VALUE",
+        help="course config overrides, e.g. course.seed=3 course.segments.0.height=0.1",
+    )
 
 
 def _course_config(args):
+    cfg = _base_course_config(args)
+    overrides = getattr(args, "overrides", None) or []
+    if overrides and cfg is None:
+        raise ValueError("course.KEY=VALUE overrides need a course (not --course flat)")
+    if overrides:
+        from hiercontrol.overrides import override_model
+
+        cfg = override_model(cfg, overrides, prefix="course.")
+    return cfg
+
+
+def _base_course_config(args):
     from hiercontrol.sim.course import CourseConfig, Segment
 
     if args.course_config:
@@ -92,16 +146,81 @@ def _course_config(args):
     return None
 
 
+#: ``stuck``: a run that did not fall but moved less than this share of the commanded distance
+STUCK_DISTANCE_SHARE = 0.2
+#: ... or whose torso was below this share of the reference torso height ...
+STUCK_HEIGHT_SHARE = 0.6
+#: ... for more than this share of the run
+STUCK_TIME_SHARE = 0.5
+
+
+class StuckMonitor:
+    """Watches the torso height for the ``stuck`` flag (see :func:`stuck`)."""
+
+    def __init__(self, torso_ref: float):
+        self.low_h, self.low, self.n = STUCK_HEIGHT_SHARE * torso_ref, 0, 0
+
+    def reset(self, sim, ctrl) -> None:
+        self.low = self.n = 0
+
+    def step(self, sim, ctrl) -> bool:
+        self.n += 1
+        self.low += bool(sim.data.qpos[2] < self.low_h)
+        return False
+
+    def summary(self) -> dict:
+        return {"low_torso_share": round(self.low / max(self.n, 1), 4)}
+
+
+def stuck(summary: dict, cmd_vel: float) -> bool:
+    """Did not fall, yet made no progress: moved less than 20 % of the commanded distance
+    (``cmd_vel`` x time, when the command is > 0), or spent more than half the run with the
+    torso below 60 % of the reference torso height (sitting or lying)."""
+    if summary.get("fell") or summary.get("diverged"):
+        return False
+    dist, t = summary.get("distance"), summary.get("sim_time") or 0.0
+    slow = cmd_vel > 0 and dist is not None and dist < STUCK_DISTANCE_SHARE * cmd_vel * t
+    return bool(slow or summary.get("low_torso_share", 0.0) > STUCK_TIME_SHARE)
+
+
+def _with_stuck(out: dict, cmd_vel: float) -> dict:
+    """``out`` with ``stuck`` placed right after ``fell``."""
+    flag = stuck(out, cmd_vel)
+    items = [(k, v) for k, v in out.items() if k != "stuck"]
+    at = next((i + 1 for i, (k, _) in enumerate(items) if k == "fell"), len(items))
+    return dict([*items[:at], ("stuck", flag), *items[at:]])
+
+
+def _check_args(args) -> None:
+    """Bad values and missing files, before anything heavy loads."""
+    if args.duration is not None and args.duration <= 0:
+        raise ValueError(f"--duration must be > 0 s, got {args.duration}")
+    if args.latency_ms is not None and args.latency_ms < 0:
+        raise ValueError(f"--latency-ms must be >= 0, got {args.latency_ms}")
+    check_policy(args.policy)
+    if args.course_config and not os.path.isfile(args.course_config):
+        raise ValueError(f"--course-config {args.course_config!r}: no such file")
+    if args.plot and not args.plot.endswith((".png", ".pdf", ".svg")):
+        raise ValueError(f"--plot must end in .png, .pdf or .svg, got {args.plot!r}")
+    if args.video and not args.video.endswith((".mp4", ".gif")):
+        raise ValueError(f"--video must end in .mp4 or .gif, got {args.video!r}")
+    headless = not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    if args.viewer and sys.platform.startswith("linux") and headless:
+        raise ValueError(
+            "--viewer needs a display (DISPLAY is not set); record the run offscreen with "
+            "--video FILE.mp4 instead"
+        )
+
+
 def main(args) -> int:
     """Run ``hiercontrol run``: build the controller, run it, print or plot the result."""
+    _check_args(args)
     if args.video:
         os.environ.setdefault("MUJOCO_GL", "egl")  # before MuJoCo's renderer is imported
     from hiercontrol.estimators import make_estimator
     from hiercontrol.evaluation.deploy import load_deployment
     from hiercontrol.sim.runner import run_episode
 
-    if args.duration is not None and args.duration <= 0:
-        raise ValueError(f"--duration must be > 0 s, got {args.duration}")
     course_cfg = _course_config(args)
     on_course = course_cfg is not None
     cmd = args.cmd_vel if args.cmd_vel is not None else (2.2 if on_course else 0.0)
@@ -126,7 +245,7 @@ def main(args) -> int:
         from hiercontrol.sim.sensors import SensorModel, SensorNoiseConfig
 
         sensors = SensorModel(SensorNoiseConfig.default())
-    monitors = []
+    monitors = [StuckMonitor(float(reference.gait[2]))]
     if args.estimator != "ground-truth" or sensors is not None:
         from hiercontrol.estimators.metrics import EstimatorErrorMonitor
 
@@ -140,12 +259,20 @@ def main(args) -> int:
     if args.video:
         from hiercontrol.evaluation.video import VideoRecorder
 
-        monitors.append(VideoRecorder(args.video, duration, progress=sys.stderr.isatty()))
+        video = str(output_file(args.video, "run", "run.mp4"))
+        monitors.append(VideoRecorder(video, duration, progress=sys.stderr.isatty()))
     if args.viewer:
         from hiercontrol.evaluation.video import LiveViewer
 
         monitors.append(LiveViewer())
 
+    from hiercontrol.sim.faults import Faults, Pushes, parse_fault, parse_push
+    from hiercontrol.sim.perturb import parse_perturbation
+
+    pushes = [parse_push(t) for t in args.push]
+    faults = [parse_fault(t) for t in args.fault]
+    disturbances = [d for d in (Pushes(pushes), Faults(faults)) if d.summary()]
+    perturbation = parse_perturbation(args.perturb) if args.perturb else None
     run = None
     if on_course:
         from hiercontrol.evaluation.course_run import run_course
@@ -163,9 +290,16 @@ def main(args) -> int:
             rates=rates,
             sensors=sensors,
             monitors=monitors,
+            disturbances=disturbances,
+            perturbation=perturbation,
         )
         res = run.result
     else:
+        from hiercontrol.sim.single import Simulation
+
+        sim = Simulation(robot)
+        if perturbation is not None:
+            perturbation.apply(sim)
         res = run_episode(
             robot,
             estimator,
@@ -176,8 +310,10 @@ def main(args) -> int:
             duration,
             seed=args.seed,
             rates=rates,
+            sim=sim,
             sensors=sensors,
             monitors=monitors,
+            disturbances=disturbances,
         )
     out = {
         "robot": robot.name,
@@ -185,19 +321,21 @@ def main(args) -> int:
         "policy": args.policy,
         **gains,
         "course": "custom" if args.course_config else args.course,
+        **({"course_overrides": list(args.overrides)} if getattr(args, "overrides", None) else {}),
         "reference": type(reference).__name__,
         "estimator": args.estimator,
         "sensor_noise": noise,
         "cmd_vel": cmd,
         "latency_ms": latency,
         "seed": args.seed,
+        **({"perturbation": perturbation.label()} if perturbation is not None else {}),
         **res.summary(),
     }
+    out = _with_stuck(out, cmd)
     if on_course and not args.no_plot:
         from hiercontrol.evaluation.course_run import plot_velocity
 
-        path = Path(args.plot or "runs/course_velocity.png")
-        path.parent.mkdir(parents=True, exist_ok=True)
+        path = output_file(args.plot, "run", "course_velocity.png")
         out["plot"] = plot_velocity(run, str(path), cmd)
     if args.json or not on_course:
         return emit(out, args.json)

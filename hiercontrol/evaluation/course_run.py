@@ -11,7 +11,7 @@ from hiercontrol.controller import MultiRateController, Rates
 from hiercontrol.interfaces import JointLaw, Policy, ReferenceGenerator, StateEstimator
 from hiercontrol.robots import Robot
 from hiercontrol.sim.course import Course, CourseConfig, build_course
-from hiercontrol.sim.runner import Monitor, RunResult, SensorModel, run_episode
+from hiercontrol.sim.runner import Disturbance, Monitor, RunResult, SensorModel, run_episode
 from hiercontrol.sim.single import Simulation
 
 
@@ -20,7 +20,10 @@ class CourseMonitor:
 
     A segment's ``mean_forward_velocity`` is its length over the time between the base
     crossing its start and its end; for a segment the run stopped in (a fall or the time
-    limit), the x progress over the time spent in it. ``passed``: its end was crossed.
+    limit), the x progress over the time spent in it; null when the run stopped on the very
+    step the base entered it (no time inside: the progress over 0 s is no velocity, and over
+    the old 1e-9 s floor it read 383837.8 m/s for grid seed 10011). ``passed``: its end was
+    crossed.
     """
 
     def __init__(self, course: Course):
@@ -54,9 +57,11 @@ class CourseMonitor:
             if t0 is None:
                 v = None
             elif t1 is not None:
-                v = (span.x1 - span.x0) / max(t1 - t0, 1e-9)
-            else:
-                v = (self.x - span.x0) / max(self.t - t0, 1e-9)
+                v = (span.x1 - span.x0) / max(t1 - t0, 1e-9)  # t1 > t0 unless x jumped a span
+            elif self.t > t0:
+                v = (self.x - span.x0) / (self.t - t0)
+            else:  # stopped on the step it entered: nothing measured
+                v = None
             out.append(
                 {
                     "name": span.name,
@@ -97,12 +102,17 @@ def time_limit(cfg: CourseConfig, cmd_vel: float) -> float:
     return 2.0 + 2.0 * finish / max(cmd_vel, 0.1)
 
 
-def course_simulation(robot: Robot, cfg: CourseConfig) -> tuple[Simulation, Course]:
-    """A :class:`Simulation` of ``robot`` on the course ``cfg``."""
+def course_simulation(
+    robot: Robot, cfg: CourseConfig, perturbation=None
+) -> tuple[Simulation, Course]:
+    """A :class:`Simulation` of ``robot`` on the course ``cfg``; ``perturbation`` (a
+    :class:`~hiercontrol.sim.perturb.ModelPerturbation`) changes the compiled model."""
     spec = robot.mj_spec()
     course = build_course(spec, cfg)
     sim = Simulation(robot, spec)
     course.write(sim.model)
+    if perturbation is not None:
+        perturbation.apply(sim)
     return sim, course
 
 
@@ -119,11 +129,14 @@ def run_course(
     rates: Rates | None = None,
     sensors: SensorModel | None = None,
     monitors: Sequence[Monitor] = (),
+    disturbances: Sequence[Disturbance] = (),
+    perturbation=None,
 ) -> CourseRun:
     """Spawn at x = 0 and run until the finish line, a fall or ``duration`` (default:
-    :func:`time_limit`). ``monitors`` run beside the course's own (video, estimator error)."""
+    :func:`time_limit`). ``monitors`` run beside the course's own (video, estimator error);
+    ``disturbances`` (pushes, faults) and ``perturbation`` (model error) act on the robot."""
     cfg = cfg or CourseConfig()
-    sim, course = course_simulation(robot, cfg)
+    sim, course = course_simulation(robot, cfg, perturbation)
     mon = CourseMonitor(course)
     res = run_episode(
         robot,
@@ -138,6 +151,7 @@ def run_course(
         sim=sim,
         sensors=sensors,
         monitors=[mon, *monitors],
+        disturbances=disturbances,
     )
     return CourseRun(res, course, cfg)
 
@@ -152,6 +166,12 @@ def format_table(summary: dict) -> str:
     lines = [f"{r[0]:<{w[0]}}  {r[1]:>{w[1]}}  {r[2]:>{w[2]}}" for r in rows]
     lines.insert(1, "-" * (sum(w) + 4))
     lines.append("-" * (sum(w) + 4))
+    if summary.get("diverged"):
+        lines.append(
+            f"overall: diverged at step {summary['diverged_step']} "
+            f"({summary['diverged_reason']}) after {summary['sim_time']:.3f} s: no velocity"
+        )
+        return "\n".join(lines)
     lines.append(
         f"overall: {summary['mean_forward_velocity']:.2f} m/s over {summary['distance']:.1f} m "
         f"in {summary['sim_time']:.1f} s; fell: {'yes' if summary['fell'] else 'no'}; "

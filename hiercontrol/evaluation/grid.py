@@ -13,6 +13,15 @@ over the uneven ground (over the part covered, when the episode stopped inside i
 that ended on the run-up counts its whole-run velocity).
 Evaluation seeds are ``seed0 + episode`` with ``seed0 = 10_000``, disjoint from the training
 seeds (0 ..).
+
+**Divergence** is an outcome, never a number: an episode whose physics blew up (see
+``Simulation.divergence``) is ``diverged`` with its step and reason, its velocity is null, it
+is a failure (no success) and counts in ``diverged_rate``; the cell's velocity mean and std are
+over the other episodes (null when all diverged). With ``pushes``/``faults`` (see
+:mod:`hiercontrol.sim.faults`) or a model ``perturbation`` (:mod:`hiercontrol.sim.perturb`)
+every episode of the grid gets them; ``up_at_onset_rate`` is the share of (non-diverged)
+episodes still up when the first disturbance starts and ``survival_rate`` the share of those
+still up ``SURVIVAL_WINDOW`` s after the last one started (a push: ended), or that finished.
 """
 
 from __future__ import annotations
@@ -25,8 +34,12 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from hiercontrol.sim.faults import Fault, Push
+from hiercontrol.sim.perturb import ModelPerturbation
+
 RUN_UP = 1.5
 EVAL_SEED0 = 10_000
+SURVIVAL_WINDOW = 1.0  # s after the last disturbance's onset (a push's end)
 
 
 class GridSpec(BaseModel):
@@ -45,6 +58,17 @@ class GridSpec(BaseModel):
     robot: str = "a1"
     kp: float | None = Field(None, gt=0, description="fixed-pd gains (the law's default: 28)")
     kd: float | None = Field(None, ge=0)
+    pushes: tuple[Push, ...] = ()
+    faults: tuple[Fault, ...] = ()
+    perturbation: ModelPerturbation | None = None
+
+    def disturbance_window(self) -> tuple[float, float] | None:
+        """(first onset, the time survival is judged at), or None without disturbances."""
+        if not self.pushes and not self.faults:
+            return None
+        onsets = [p.time for p in self.pushes] + [f.time for f in self.faults]
+        last = [p.time + p.duration for p in self.pushes] + [f.time for f in self.faults]
+        return min(onsets), max(last) + SURVIVAL_WINDOW
 
     @field_validator("velocities")
     @classmethod
@@ -71,9 +95,13 @@ class Episode:
     height: float
     seed: int
     success: bool
-    velocity: float
+    velocity: float | None  # None when diverged
     fell: bool
     sim_time: float
+    finished: bool = False
+    diverged: bool = False
+    diverged_step: int | None = None
+    diverged_reason: str | None = None
 
 
 def uneven_course(height: float, length: float = 10.0, seed: int = EVAL_SEED0):
@@ -111,6 +139,7 @@ def run_one(spec: GridSpec, cmd_vel: float, height: float, episode: int) -> Epis
     """One episode of the grid (same arguments, same result)."""
     from hiercontrol.estimators import GroundTruthEstimator
     from hiercontrol.evaluation.course_run import run_course
+    from hiercontrol.sim.faults import Faults, Pushes
 
     dep = _deployment(spec)
     seed = spec.seed0 + episode
@@ -125,17 +154,24 @@ def run_one(spec: GridSpec, cmd_vel: float, height: float, episode: int) -> Epis
         cfg,
         seed=seed,
         rates=dep.rates,
+        disturbances=[d for d in (Pushes(spec.pushes), Faults(spec.faults)) if d.summary()],
+        perturbation=spec.perturbation,
     )
-    seg = run.result.extra["segments"][0]
+    r = run.result
+    seg = r.extra["segments"][0]
     v = seg["mean_forward_velocity"]
     return Episode(
         cmd_vel=cmd_vel,
         height=height,
         seed=seed,
-        success=bool(seg["passed"]) and not run.result.fell,
-        velocity=float(run.result.mean_forward_velocity if v is None else v),
-        fell=run.result.fell,
-        sim_time=run.result.sim_time,
+        success=bool(seg["passed"]) and not r.fell,
+        velocity=None if r.diverged else float(r.mean_forward_velocity if v is None else v),
+        fell=r.fell,
+        sim_time=r.sim_time,
+        finished=bool(r.extra.get("finished", False)) and not r.fell,
+        diverged=r.diverged,
+        diverged_step=r.diverged_step,
+        diverged_reason=r.diverged_reason,
     )
 
 
@@ -163,22 +199,11 @@ def run_grid(spec: GridSpec, workers: int = 1, progress: bool = False) -> dict:
 
         with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as ex:
             eps = [ep for chunk in ex.map(_run_chunk, [(spec, c) for c in chunks]) for ep in chunk]
-    cells = []
-    for v in spec.velocities:
-        for h in spec.heights:
-            sel = [e for e in eps if e.cmd_vel == v and e.height == h]
-            vel = np.array([e.velocity for e in sel])
-            cells.append(
-                {
-                    "cmd_vel": v,
-                    "height": h,
-                    "success_rate": round(float(np.mean([e.success for e in sel])), 4),
-                    "no_fall_rate": round(float(np.mean([not e.fell for e in sel])), 4),
-                    "mean_velocity": round(float(vel.mean()), 4),
-                    "std_velocity": round(float(vel.std()), 4),
-                    "episodes": len(sel),
-                }
-            )
+    cells = [
+        cell_stats([e for e in eps if e.cmd_vel == v and e.height == h], v, h, spec)
+        for v in spec.velocities
+        for h in spec.heights
+    ]
     eps.sort(key=lambda e: (e.cmd_vel, e.height, e.seed))
     return {
         "policy": spec.policy,
@@ -188,20 +213,48 @@ def run_grid(spec: GridSpec, workers: int = 1, progress: bool = False) -> dict:
     }
 
 
+def cell_stats(sel: list[Episode], v: float, h: float, spec: GridSpec) -> dict:
+    """One cell's rates and velocity statistics (the latter over non-diverged episodes)."""
+    vel = np.array([e.velocity for e in sel if not e.diverged], dtype=float)
+    cell = {
+        "cmd_vel": v,
+        "height": h,
+        "success_rate": round(float(np.mean([e.success for e in sel])), 4),
+        "no_fall_rate": round(float(np.mean([not e.fell for e in sel])), 4),
+        "diverged_rate": round(float(np.mean([e.diverged for e in sel])), 4),
+        "mean_velocity": round(float(vel.mean()), 4) if len(vel) else None,
+        "std_velocity": round(float(vel.std()), 4) if len(vel) else None,
+        "episodes": len(sel),
+    }
+    window = spec.disturbance_window()
+    if window is not None:
+        t_on, t_check = window
+        ok = [e for e in sel if not e.diverged]
+        # up at the onset: not fallen before it (an episode that finished before it counts)
+        up = [e for e in ok if not e.fell or e.sim_time >= t_on]
+        alive = [e for e in up if not e.fell or e.sim_time >= t_check]
+        cell["up_at_onset_rate"] = round(len(up) / len(ok), 4) if ok else None
+        cell["survival_rate"] = round(len(alive) / len(up), 4) if up else None
+    return cell
+
+
 def write_csv(result: dict, path: str) -> str:
     """The cells as CSV (one row per cell)."""
     os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
-    keys = ["cmd_vel", "height", "success_rate", "no_fall_rate", "mean_velocity", "std_velocity",
-            "episodes"]  # fmt: skip
+    keys = ["cmd_vel", "height", "success_rate", "no_fall_rate", "diverged_rate",
+            "mean_velocity", "std_velocity", "episodes"]  # fmt: skip
     with open(path, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=keys)
         w.writeheader()
         for c in result["cells"]:
-            w.writerow({k: c[k] for k in keys})
+            w.writerow({k: c.get(k) for k in keys})
     return path
 
 
 def read_csv(path: str) -> list[dict]:
     """Cells written by :func:`write_csv`."""
     with open(path) as f:
-        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+        return [
+            {k: float(v) if v not in ("", None) else None for k, v in row.items()}
+            for row in csv.DictReader(f)
+        ]

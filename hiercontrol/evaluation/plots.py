@@ -63,8 +63,9 @@ def plot_tracking(grids: Mapping[str, Sequence[dict]], path: str, height: float)
         if not sel:
             continue
         v = np.array([c["cmd_vel"] for c in sel])
-        m = np.array([c["mean_velocity"] for c in sel])
-        s = np.array([c["std_velocity"] for c in sel])
+        # a cell where every episode diverged has no velocity (None): a gap in the line
+        m = np.array([np.nan if c["mean_velocity"] is None else c["mean_velocity"] for c in sel])
+        s = np.array([np.nan if c["std_velocity"] is None else c["std_velocity"] for c in sel])
         ax.plot(v, m, marker="o", label=label)
         ax.fill_between(v, m - s, m + s, alpha=0.2)
         vmax = max(vmax, float(v.max()))

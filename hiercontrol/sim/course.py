@@ -32,6 +32,7 @@ _EPS = 1e-9
 PIT = 0.12  # m, depth of the floating blocks' pit below z = 0
 SLAB = 0.03  # m, thickness of the slippery slab, set into the ground
 VISUAL_STRIDE = 4  # the drawn heightfield keeps every 4th sample (8 cm)
+MAX_HFIELD_SAMPLES = 10_000_000  # the paper's course has 0.27 M (35.5 m x 3 m at 2 cm)
 
 
 class Segment(BaseModel):
@@ -39,7 +40,7 @@ class Segment(BaseModel):
     step, largest random height, seesaw pivot height (top of the level plank); unused for
     flat, slippery and floating blocks."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     kind: SegmentKind
     length: float = Field(gt=0, le=50, description="along x, m")
@@ -103,7 +104,7 @@ class CourseConfig(BaseModel):
     """The segment list (order kept), flat run-up, gaps and finish, width and heightfield grid.
     ``seed`` draws the random heights and nothing else."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     segments: tuple[Segment, ...] = Field(default_factory=default_segments, min_length=1)
     start: float = Field(2.0, ge=0.5, description="flat run-up before the first segment, m")
@@ -111,10 +112,18 @@ class CourseConfig(BaseModel):
     finish: float = Field(2.0, ge=0.5, description="flat ground after the last segment, m")
     width: float = Field(3.0, gt=0.5, le=20, description="course width (y), m")
     resolution: float = Field(0.02, gt=0, le=0.1, description="heightfield grid, m")
-    seed: int = 0
+    seed: int = Field(0, ge=0, description="numpy seed of the random heights")
 
     @model_validator(mode="after")
     def _grid(self) -> CourseConfig:
+        # the heightfield is (width / resolution) x (total_length / resolution) float64s
+        samples = (self.total_length + 1.0) / self.resolution * (self.width / self.resolution)
+        if not samples <= MAX_HFIELD_SAMPLES:
+            raise ValueError(
+                f"the course heightfield would have {samples:.3g} samples (length "
+                f"{self.total_length:g} m x width {self.width:g} m at {self.resolution:g} m), "
+                f"more than {MAX_HFIELD_SAMPLES:.0e}: shorten the course or coarsen resolution"
+            )
         for s in self.segments:
             if s.kind == "uneven" and s.sampling < self.resolution:
                 raise ValueError(f"uneven sampling {s.sampling} < resolution {self.resolution}")

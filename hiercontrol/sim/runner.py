@@ -25,6 +25,21 @@ class SensorModel(Protocol):
     def __call__(self, meas: Measurement) -> Measurement: ...
 
 
+class Disturbance(Protocol):
+    """Acts on the simulated robot (pushes, actuator and sensor faults, see
+    :mod:`hiercontrol.sim.faults`): ``apply`` runs before every physics step and returns the
+    torques actually applied (it may also set ``sim.data.xfrc_applied`` or the model);
+    ``sense`` turns the measurement into what the faulty sensors report."""
+
+    def reset(self, sim: Simulation) -> None: ...
+
+    def apply(self, sim: Simulation, tau: np.ndarray) -> np.ndarray: ...
+
+    def sense(self, sim: Simulation, meas: Measurement) -> Measurement: ...
+
+    def summary(self) -> dict: ...
+
+
 class Monitor(Protocol):
     """Watches a run: ``step`` is called after every physics step and returns True to end the
     run early (e.g. the course's finish line); ``summary`` adds its entries to the result."""
@@ -38,7 +53,13 @@ class Monitor(Protocol):
 
 @dataclass
 class RunResult:
-    """Summary of one run; ``mean_forward_velocity`` is the x displacement over the run time."""
+    """Summary of one run; ``mean_forward_velocity`` is the x displacement over the run time.
+
+    A diverged run (``diverged``: the physics blew up, see ``Simulation.divergence``) is an
+    outcome, not a number: its ``diverged_step`` (physics steps from the start) and
+    ``diverged_reason`` are set, ``fell`` too (it is a termination), and its distance and
+    velocity are NaN here and null in :meth:`summary`.
+    """
 
     mean_forward_velocity: float
     distance: float
@@ -48,6 +69,8 @@ class RunResult:
     wall_time: float
     real_time_factor: float
     diverged: bool = False
+    diverged_step: int | None = None
+    diverged_reason: str | None = None
     #: (time, forward velocity) samples at the policy rate, for plots
     trace: list[tuple[float, float]] = field(default_factory=list, repr=False)
     #: entries added by the monitors
@@ -55,7 +78,10 @@ class RunResult:
 
     def summary(self) -> dict:
         d = {k: v for k, v in self.__dict__.items() if k not in ("trace", "extra")}
-        d = {k: (round(v, 6) if isinstance(v, float) else v) for k, v in d.items()}
+        d = {
+            k: (None if not np.isfinite(v) else round(v, 6)) if isinstance(v, float) else v
+            for k, v in d.items()
+        }
         return {**d, **self.extra}
 
 
@@ -74,6 +100,7 @@ def run_episode(
     sensors: SensorModel | None = None,
     monitors: Sequence[Monitor] = (),
     base_pos: Sequence[float] | None = None,
+    disturbances: Sequence[Disturbance] = (),
 ) -> RunResult:
     """Stand the robot on the reference pose at t=0 and run the controller for ``duration`` s.
 
@@ -81,7 +108,9 @@ def run_episode(
     and seeds ``sensors``, so the same seed gives the same run. The controller sees
     ``sensors(measurement)`` when a sensor model is given. The run stops early when the robot
     falls or a monitor says so. ``base_pos`` (x, y, z) defaults to the origin at the reference
-    torso height.
+    torso height. ``disturbances`` act on the robot (pushes, faults) between the controller
+    and the simulator. Every physics step is checked for divergence before anything reads the
+    state (see :class:`RunResult`).
     """
     if duration <= 0:
         raise ValueError(f"duration must be > 0 s, got {duration}")
@@ -98,6 +127,9 @@ def run_episode(
     if sensors is not None:
         sensors.reset(seed)
         meas = sensors(meas)
+    for dist_ in disturbances:
+        dist_.reset(sim)
+        meas = dist_.sense(sim, meas)
     ctrl = MultiRateController(estimator, reference, law, policy, rates)
     ctrl.reset(meas)
     for mon in monitors:
@@ -106,6 +138,7 @@ def run_episode(
     steps = round(duration * rates.physics_hz)
     x0 = float(sim.data.qpos[0])
     min_h, fell, diverged = float(sim.data.qpos[2]), False, False
+    div_step, div_reason = None, None
     trace: list[tuple[float, float]] = []
     dec = rates.policy_decimation
     wall0 = time.perf_counter()
@@ -113,16 +146,21 @@ def run_episode(
     try:
         for i in range(steps):
             tau = ctrl.step(meas, command)
+            for dist_ in disturbances:
+                tau = dist_.apply(sim, tau)
             sim.step(tau)
             try:  # every step, before anyone reads the state: MuJoCo may have reset it
                 sim.check_diverged()
-            except SimulationDiverged:
+            except SimulationDiverged as e:
                 diverged = fell = True
+                div_step, div_reason = i + 1, e.reason
                 break
             t_last = sim.time
             meas = sim.measure()
             if sensors is not None:
                 meas = sensors(meas)
+            for dist_ in disturbances:
+                meas = dist_.sense(sim, meas)
             done = False
             for mon in monitors:
                 done |= bool(mon.step(sim, ctrl))
@@ -143,7 +181,7 @@ def run_episode(
     t = t_last
     dist = float(sim.data.qpos[0]) - x0 if not diverged else float("nan")
     return RunResult(
-        mean_forward_velocity=dist / t if t > 0 else 0.0,
+        mean_forward_velocity=float("nan") if diverged else (dist / t if t > 0 else 0.0),
         distance=dist,
         fell=fell,
         min_torso_height=min_h,
@@ -151,6 +189,8 @@ def run_episode(
         wall_time=wall,
         real_time_factor=t / wall if wall > 0 else float("inf"),
         diverged=diverged,
+        diverged_step=div_step,
+        diverged_reason=div_reason,
         trace=trace,
-        extra={k: v for mon in monitors for k, v in mon.summary().items()},
+        extra={k: v for obj in (*monitors, *disturbances) for k, v in obj.summary().items()},
     )

@@ -8,9 +8,22 @@ import numpy as np
 from hiercontrol.robots import Robot
 from hiercontrol.types import Measurement
 
+#: Runaway limits, far outside anything a walking A1 does (its motors top out near 21 rad/s;
+#: a base tumbling down a step stays under 10 m/s and 30 rad/s). Training's window runner uses
+#: the same joint-speed limit (``WindowRunner.max_joint_speed``).
+MAX_JOINT_SPEED = 100.0  # rad/s
+MAX_BASE_SPEED = 20.0  # m/s
+MAX_BASE_ANG_SPEED = 100.0  # rad/s
+
 
 class SimulationDiverged(RuntimeError):
-    """MuJoCo produced a non-finite state or raised a warning (instability)."""
+    """MuJoCo produced a non-finite or runaway state, raised an instability warning, or reset
+    the state by itself. ``reason`` says which."""
+
+    def __init__(self, reason: str, time: float = float("nan")):
+        super().__init__(f"simulation diverged at t={time:.3f} s: {reason}")
+        self.reason = reason
+        self.time = time
 
 
 class Simulation:
@@ -26,6 +39,7 @@ class Simulation:
         self.spec = spec if spec is not None else robot.mj_spec()
         self.model = self.spec.compile()
         self.data = mujoco.MjData(self.model)
+        self._steps = 0  # physics steps since the last reset (see divergence())
         m = self.model
 
         def span(name: str, count: int = 1) -> slice:
@@ -68,6 +82,7 @@ class Simulation:
     ) -> Measurement:
         """Place the robot at rest: joints ``q`` (12,) canonical, base at ``base_pos``."""
         mujoco.mj_resetData(self.model, self.data)
+        self._steps = 0  # physics steps since the reset: MuJoCo's own reset shows in the clock
         self.data.qpos[:3] = base_pos
         self.data.qpos[3:7] = (1.0, 0.0, 0.0, 0.0) if base_quat is None else base_quat
         self.data.qpos[self.qpos_adr] = q
@@ -94,20 +109,45 @@ class Simulation:
         self.data.ctrl[:12] = tau.reshape(12)
         mujoco.mj_step2(self.model, self.data)
         mujoco.mj_step1(self.model, self.data)
+        self._steps += 1
+
+    def divergence(self) -> str | None:
+        """Why the state is not physics any more, or None: a non-finite qpos/qvel, a MuJoCo
+        instability warning (bad qpos, qvel or qacc: MuJoCo then resets the state itself), a
+        clock that disagrees with the steps taken (that reset), or a runaway joint speed
+        (> :data:`MAX_JOINT_SPEED`), base speed (> :data:`MAX_BASE_SPEED`) or base angular
+        speed (> :data:`MAX_BASE_ANG_SPEED`). Cheap enough for every physics step."""
+        d, m = self.data, self.model
+        if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
+            return "non-finite state"
+        w = d.warning
+        for kind, name in (
+            (mujoco.mjtWarning.mjWARN_BADQACC, "qacc"),
+            (mujoco.mjtWarning.mjWARN_BADQVEL, "qvel"),
+            (mujoco.mjtWarning.mjWARN_BADQPOS, "qpos"),
+        ):
+            if w[kind].number > 0:
+                return f"MuJoCo warning: bad {name} at dof {w[kind].lastinfo} (state reset)"
+        if abs(d.time - self._steps * m.opt.timestep) > 0.5 * m.opt.timestep:
+            return "MuJoCo reset the state by itself"
+        qd = np.abs(d.qvel[self.qvel_adr])
+        j = int(qd.argmax())
+        if qd[j] > MAX_JOINT_SPEED:
+            return f"runaway joint speed {qd[j]:.3g} rad/s at {self.robot.joint_names[j]}"
+        v = float(np.linalg.norm(d.qvel[:3]))
+        if v > MAX_BASE_SPEED:
+            return f"runaway base speed {v:.3g} m/s"
+        wb = float(np.linalg.norm(d.qvel[3:6]))
+        if wb > MAX_BASE_ANG_SPEED:
+            return f"runaway base angular speed {wb:.3g} rad/s"
+        return None
 
     def check_diverged(self) -> None:
-        """Raise :class:`SimulationDiverged` on a non-finite state or a MuJoCo instability
-        warning (bad qpos, qvel or qacc: MuJoCo then resets the state by itself)."""
-        d = self.data
-        bad = not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all())
-        w = d.warning
-        warned = (
-            w[mujoco.mjtWarning.mjWARN_BADQACC].number
-            + w[mujoco.mjtWarning.mjWARN_BADQVEL].number
-            + w[mujoco.mjtWarning.mjWARN_BADQPOS].number
-        ) > 0
-        if bad or warned:
-            raise SimulationDiverged(f"simulation diverged at t={d.time:.3f} s")
+        """Raise :class:`SimulationDiverged` (with the reason) when :meth:`divergence` finds
+        one."""
+        reason = self.divergence()
+        if reason is not None:
+            raise SimulationDiverged(reason, float(self.data.time))
 
     def fell(self) -> bool:
         """Any robot part other than a foot or calf touches the world."""
