@@ -33,7 +33,8 @@ def test_the_cli_choices_are_the_library_names():
     "argv",
     [["run", "--law", "pd"], ["run", "--estimator", "kalman"], ["run", "--reference", "walk"],
      ["run", "--robot", "spot"], ["run", "--course", "moon"], ["bench", "control", "--law", "x"],
-     ["bench", "control", "--estimator", "x"]],
+     ["bench", "control", "--estimator", "x"], ["eval", "grid", "--law", "pd"],
+     ["eval", "velocity", "--law", "pd"], ["reference", "--robot", "spot"]],
 )  # fmt: skip
 def test_enumerated_flags_reject_unknown_names_in_one_line(argv, capsys):
     assert main(argv) == 2

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from hiercontrol.cli.common import emit
+from hiercontrol.cli.common import LAWS, choice, emit
 
 
 def _floats(text: str) -> tuple[float, ...]:
@@ -17,7 +17,8 @@ def _floats(text: str) -> tuple[float, ...]:
 
 def _common(p, velocities: str, heights: str) -> None:
     p.add_argument("--policy", default="default", help="default | a checkpoint.pt | a .onnx")
-    p.add_argument("--law", default="auto", help="auto: the checkpoint's")
+    p.add_argument("--law", default="auto", type=choice("law", ("auto", *LAWS)),
+                   choices=("auto", *LAWS), help="auto: the checkpoint's")  # fmt: skip
     p.add_argument("--latency-ms", type=float, help="default: the checkpoint's")
     p.add_argument("--kp", type=float, help="fixed-pd stiffness (built-in policies)")
     p.add_argument("--kd", type=float, help="fixed-pd damping (built-in policies)")

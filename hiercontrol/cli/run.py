@@ -65,6 +65,15 @@ def add(sub) -> None:
     p.add_argument("--height", type=float, default=0.06, help="--course uneven: max height, m")
     p.add_argument("--cmd-vel", type=float, help="forward command, m/s (default 2.2; flat: 0)")
     p.add_argument(
+        "--cmd-vy", type=float, default=0.0, help="sideways command, m/s (within reference.vy_max)"
+    )
+    p.add_argument(
+        "--cmd-yaw-rate",
+        type=float,
+        default=0.0,
+        help="yaw-rate command, rad/s (heading integrated)",
+    )
+    p.add_argument(
         "--duration",
         type=float,
         help="simulated seconds (default: the course's time limit; flat: 10)",
@@ -237,7 +246,7 @@ def main(args) -> int:
     robot, law, policy, rates, latency = dep.robot, dep.law, dep.policy, dep.rates, dep.latency_ms
     law_name = dep.law_name
     gains = {k: v for k, v in (("kp", args.kp), ("kd", args.kd)) if v is not None}
-    reference = dep.reference(args.reference, cmd)
+    reference = dep.reference(args.reference, cmd, args.cmd_vy)
     estimator = make_estimator(args.estimator, robot)
     noise = args.sensor_noise or ("default" if args.estimator == "ekf" else "none")
     sensors = None
@@ -292,6 +301,8 @@ def main(args) -> int:
             monitors=monitors,
             disturbances=disturbances,
             perturbation=perturbation,
+            cmd_vy=args.cmd_vy,
+            cmd_yaw_rate=args.cmd_yaw_rate,
         )
         res = run.result
     else:
@@ -314,6 +325,8 @@ def main(args) -> int:
             sensors=sensors,
             monitors=monitors,
             disturbances=disturbances,
+            cmd_vy=args.cmd_vy,
+            cmd_yaw_rate=args.cmd_yaw_rate,
         )
     out = {
         "robot": robot.name,
@@ -326,6 +339,8 @@ def main(args) -> int:
         "estimator": args.estimator,
         "sensor_noise": noise,
         "cmd_vel": cmd,
+        **({"cmd_vy": args.cmd_vy} if args.cmd_vy else {}),
+        **({"cmd_yaw_rate": args.cmd_yaw_rate} if args.cmd_yaw_rate else {}),
         "latency_ms": latency,
         "seed": args.seed,
         **({"perturbation": perturbation.label()} if perturbation is not None else {}),

@@ -6,7 +6,7 @@ import contextlib
 import sys
 from pathlib import Path
 
-from hiercontrol.cli.common import ESTIMATORS, LAWS, choice, emit
+from hiercontrol.cli.common import ESTIMATORS, LAWS, ROBOTS, choice, emit
 
 #: fewest ticks ``bench control`` takes (hiercontrol.bench.bench_control's own check)
 MIN_TICKS = 10000
@@ -14,7 +14,7 @@ MIN_TICKS = 10000
 
 def _add_reference(sub) -> None:
     p = sub.add_parser("reference", help="properties of the trot reference (eq. 1)")
-    p.add_argument("--robot", default="a1")
+    p.add_argument("--robot", default="a1", type=choice("robot", ROBOTS), choices=ROBOTS)
     p.add_argument("--cmd-vel", type=float, default=2.0)
     p.add_argument("--json", action="store_true")
     p.add_argument("--plot", metavar="FILE.png", help="draw the Fig. 2 foot trajectory")

@@ -131,6 +131,8 @@ def run_course(
     monitors: Sequence[Monitor] = (),
     disturbances: Sequence[Disturbance] = (),
     perturbation=None,
+    cmd_vy: float = 0.0,
+    cmd_yaw_rate: float = 0.0,
 ) -> CourseRun:
     """Spawn at x = 0 and run until the finish line, a fall or ``duration`` (default:
     :func:`time_limit`). ``monitors`` run beside the course's own (video, estimator error);
@@ -152,6 +154,8 @@ def run_course(
         sensors=sensors,
         monitors=[mon, *monitors],
         disturbances=disturbances,
+        cmd_vy=cmd_vy,
+        cmd_yaw_rate=cmd_yaw_rate,
     )
     return CourseRun(res, course, cfg)
 

@@ -35,8 +35,8 @@ class Deployment:
     latency_ms: float
     meta: dict
 
-    def reference(self, kind: str, cmd_vel: float) -> ReferenceGenerator:
-        self.reference_config.check_command(cmd_vel)
+    def reference(self, kind: str, cmd_vel: float, cmd_vy: float = 0.0) -> ReferenceGenerator:
+        self.reference_config.check_command(cmd_vel, cmd_vy)
         return make_reference(self.robot, kind, cmd_vel, self.reference_config)
 
 

@@ -53,11 +53,16 @@ class TrotConfig(BaseModel):
         """(T, mu, h_torso_ref): the gait parameters the policy observes (Table 1)."""
         return (self.period, self.stance_ratio, self.h_torso_ref)
 
-    def check_command(self, v: float) -> None:
-        """Raise if a forward command lies outside the table (queries would clip it)."""
+    def check_command(self, v: float, vy: float = 0.0) -> None:
+        """Raise if a command lies outside the table (queries would clip it)."""
         if not self.vx_min <= v <= self.vx_max:
             raise ValueError(
                 f"cmd_vel={v} m/s is outside the reference table [{self.vx_min}, {self.vx_max}]"
+            )
+        if abs(vy) > self.vy_max:
+            raise ValueError(
+                f"cmd_vy={vy} m/s is outside the reference table [-{self.vy_max}, {self.vy_max}]"
+                " (reference.vy_max)"
             )
 
     def vx_grid(self) -> np.ndarray:

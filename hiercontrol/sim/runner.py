@@ -101,8 +101,13 @@ def run_episode(
     monitors: Sequence[Monitor] = (),
     base_pos: Sequence[float] | None = None,
     disturbances: Sequence[Disturbance] = (),
+    cmd_vy: float = 0.0,
+    cmd_yaw_rate: float = 0.0,
 ) -> RunResult:
     """Stand the robot on the reference pose at t=0 and run the controller for ``duration`` s.
+
+    The command is ``cmd_vel`` forward and ``cmd_vy`` sideways (m/s, heading frame) and
+    ``cmd_yaw_rate`` rad/s, whose heading target (``Command.yaw``) is integrated here.
 
     ``seed`` draws the initial joint perturbation (U[-init_joint_noise, init_joint_noise] rad)
     and seeds ``sensors``, so the same seed gives the same run. The controller sees
@@ -119,7 +124,11 @@ def run_episode(
         raise ValueError(f"the simulator steps at 1000 Hz; rates.physics_hz={rates.physics_hz}")
     rng = np.random.default_rng(seed)
     sim = sim or Simulation(robot)
-    command = Command.forward(cmd_vel)
+    command = Command(
+        v_xy=np.array([[cmd_vel, cmd_vy]], dtype=float),
+        yaw_rate=np.array([cmd_yaw_rate], dtype=float),
+        yaw=np.zeros(1),
+    )
     ref0 = reference.query(np.zeros(1), command)
     q0 = ref0.q[0] + rng.uniform(-init_joint_noise, init_joint_noise, 12)
     pos0 = np.array([0.0, 0.0, reference.gait[2]] if base_pos is None else base_pos, float)
@@ -145,6 +154,8 @@ def run_episode(
     t_last = sim.time
     try:
         for i in range(steps):
+            if cmd_yaw_rate:
+                command.yaw[0] = cmd_yaw_rate * i / rates.physics_hz
             tau = ctrl.step(meas, command)
             for dist_ in disturbances:
                 tau = dist_.apply(sim, tau)
