@@ -54,10 +54,11 @@ def checkpoint_meta(path: str | Path) -> dict:
         m = read_metadata(path)
         keys = ("law", "latency_ms", "robot", "reference", "iteration")
         return {k: m[k] for k in keys if k in m} if m.get("producer") == "hiercontrol" else {}
-    import torch
+    from hiercontrol.training.checkpoint import read
 
-    ckpt = torch.load(path, map_location="cpu", weights_only=False)
-    env = (ckpt.get("config") or {}).get("env")
+    ckpt = read(path)
+    config = ckpt.get("config")
+    env = config.get("env") if isinstance(config, dict) else None
     if not env:
         return {}
     return {

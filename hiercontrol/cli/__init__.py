@@ -7,6 +7,7 @@ import argparse
 import pickle
 import sys
 
+import yaml
 from pydantic import ValidationError
 
 from hiercontrol.cli import evaluate, run, tools
@@ -67,13 +68,50 @@ def main(argv: list[str] | None = None) -> int:
 
         print(f"hiercontrol {args.command}: error: {format_validation_error(e)}", file=sys.stderr)
         return 2
-    except (ValueError, FileNotFoundError, IsADirectoryError) as e:
-        msg = f"{e.filename}: {e.strerror}" if isinstance(e, OSError) and e.filename else e
+    except yaml.YAMLError as e:  # a config file that is no YAML: where and why, in one line
+        mark = getattr(e, "problem_mark", None)
+        name = mark.name if mark is not None and not mark.name.startswith("<") else None
+        where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark is not None else ""
+        what = getattr(e, "problem", None) or str(e).splitlines()[0]
+        src = name or _input(args, "config", "course_config") or "config"
+        print(f"hiercontrol {args.command}: error: {src}: not valid YAML: {what}{where}",
+              file=sys.stderr)  # fmt: skip
+        return 2
+    except UnicodeDecodeError as e:
+        src = _input(args, "config", "course_config") or "input"
+        print(f"hiercontrol {args.command}: error: {src}: not a UTF-8 text file ({e.reason} at "
+              f"byte {e.start})", file=sys.stderr)  # fmt: skip
+        return 2
+    except (ValueError, OSError) as e:  # OSError: e.g. a full disk or a read-only run folder
+        msg = e
+        if isinstance(e, OSError):
+            msg = f"{e.filename}: {e.strerror}" if e.filename else (e.strerror or e)
         print(f"hiercontrol {args.command}: error: {msg}", file=sys.stderr)
         return 2
     except (pickle.UnpicklingError, EOFError) as e:  # torch.load of a file that is no checkpoint
-        print(f"hiercontrol {args.command}: error: not a checkpoint file ({e})", file=sys.stderr)
+        src = _input(args, "policy", "checkpoint", "resume")
+        src = f"{src}: " if src else ""
+        print(f"hiercontrol {args.command}: error: {src}not a checkpoint file ({e})",
+              file=sys.stderr)  # fmt: skip
         return 2
+    except RuntimeError as e:
+        if "PytorchStreamReader" not in str(e):  # torch's zip reader: a truncated checkpoint
+            raise
+        src = _input(args, "policy", "checkpoint", "resume")
+        src = f"{src}: " if src else ""
+        reason = str(e).split(". ")[0]
+        print(f"hiercontrol {args.command}: error: {src}not a checkpoint file ({reason})",
+              file=sys.stderr)  # fmt: skip
+        return 2
+
+
+def _input(args, *names: str) -> str | None:
+    """The first of ``args``' file arguments ``names`` that is set (for naming it in errors)."""
+    for n in names:
+        v = getattr(args, n, None)
+        if v and v not in ("default", "nominal", "baseline-gains"):
+            return str(v)
+    return None
 
 
 if __name__ == "__main__":

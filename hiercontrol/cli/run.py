@@ -3,6 +3,7 @@ policy across the paper's course at 2.2 m/s (the main job)."""
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 
@@ -202,10 +203,16 @@ def _with_stuck(out: dict, cmd_vel: float) -> dict:
 
 def _check_args(args) -> None:
     """Bad values and missing files, before anything heavy loads."""
-    if args.duration is not None and args.duration <= 0:
-        raise ValueError(f"--duration must be > 0 s, got {args.duration}")
-    if args.latency_ms is not None and args.latency_ms < 0:
-        raise ValueError(f"--latency-ms must be >= 0, got {args.latency_ms}")
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+        raise ValueError(f"--duration must be a finite number > 0 s, got {args.duration}")
+    if args.latency_ms is not None and not (
+        math.isfinite(args.latency_ms) and args.latency_ms >= 0
+    ):
+        raise ValueError(f"--latency-ms must be a finite number >= 0, got {args.latency_ms}")
+    for flag, v in (("--cmd-vel", args.cmd_vel), ("--cmd-vy", args.cmd_vy),
+                    ("--cmd-yaw-rate", args.cmd_yaw_rate)):  # fmt: skip
+        if v is not None and not math.isfinite(v):
+            raise ValueError(f"{flag} must be a finite number, got {v}")
     check_policy(args.policy)
     if args.course_config and not os.path.isfile(args.course_config):
         raise ValueError(f"--course-config {args.course_config!r}: no such file")

@@ -71,8 +71,10 @@ class MLPPolicy(Policy, torch.nn.Module):
     @classmethod
     def from_checkpoint(cls, path: str | Path, action_dim: int, **kwargs) -> MLPPolicy:
         """Load an rsl-rl ``OnPolicyRunner`` checkpoint (``model_*.pt``)."""
-        ckpt = torch.load(path, map_location="cpu", weights_only=False)
-        if "actor_state_dict" not in ckpt:
+        from hiercontrol.training.checkpoint import read
+
+        ckpt = read(path)  # a truncated or corrupt file is a ValueError naming it
+        if not isinstance(ckpt.get("actor_state_dict"), dict):
             raise ValueError(f"{path}: not an rsl-rl checkpoint (no 'actor_state_dict')")
         policy = cls(action_dim, **kwargs)
         policy.load_actor_state_dict(ckpt["actor_state_dict"])

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 import yaml
 from pydantic import (
@@ -25,7 +25,7 @@ from hiercontrol.training.rewards import RewardConfig
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
 class EnvConfig(_Strict):
@@ -161,7 +161,7 @@ class RunnerConfig(_Strict):
     iterations: int = Field(1000, ge=1)
     num_steps_per_env: int = Field(24, ge=1)
     save_interval: int = Field(50, ge=1, description="iterations between checkpoints")
-    hidden_dims: tuple[int, ...] = (256, 256, 128, 128)
+    hidden_dims: tuple[Annotated[int, Field(ge=1)], ...] = Field((256, 256, 128, 128), min_length=1)
     logger: Literal["tensorboard", "wandb", "neptune"] = "tensorboard"
     torch_threads: int | None = Field(
         None, ge=1, description="threads of the PPO update (default: the cores; 1 on a shared box)"
@@ -174,7 +174,9 @@ class RunnerConfig(_Strict):
 class TrainConfig(_Strict):
     """Everything a training run needs; saved resolved in the run directory."""
 
-    name: str = "a1_vi_lat20"
+    name: str = Field(
+        "a1_vi_lat20", pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$", description="letters, digits, _.-"
+    )
     seed: int = 0
     env: EnvConfig = EnvConfig()
     ppo: PPOConfig = PPOConfig()
