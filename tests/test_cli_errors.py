@@ -69,7 +69,7 @@ def test_bad_arguments_are_one_line_errors_before_anything_heavy_loads(tmp_path)
         (["run", "--policy", "nosuch.pt"], "--policy 'nosuch.pt': no such file"),
         (["run", "--course-config", "nosuch.yaml"], "'nosuch.yaml': no such file"),
         (["run", "--duration", "0"], "--duration must be a finite number > 0"),
-        (["run", "--latency-ms", "-5"], "--latency-ms must be >= 0"),
+        (["run", "--latency-ms", "-5"], "--latency-ms must be a finite number >= 0"),
         (["run", "--viewer"], "--video FILE.mp4"),
         (["run", "--plot", "fig.txt"], "--plot must end in"),
         (["train", "--config", "nosuch.yaml"], "'nosuch.yaml': no such file"),
