@@ -161,3 +161,15 @@ def test_bundle_runs_standalone_and_matches_hiercontrol_run(tmp_path, capsys):
         run = json.loads(capsys.readouterr().out)
         assert summary["distance"] == pytest.approx(run["distance"], abs=0.01)
         assert summary["min_torso_height"] == pytest.approx(run["min_torso_height"], abs=0.01)
+
+    # real time: wall-clock paced, the policy in its own thread; jitter reported
+    argv = [str(bundle / "deploy_mujoco.py"), "--cmd-vel", "0.5", "--duration", "1", "--realtime"]
+    proc = subprocess.run([sys.executable, "-c", BLOCK, *argv], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    rt = json.loads(proc.stdout)
+    assert rt["sim_time"] == pytest.approx(1.0, abs=2e-3) and rt["actions"] == 50
+    assert rt["wall_time"] >= 0.99  # paced by the clock, not as fast as possible
+    assert rt["tick_lateness_median_us"] >= 0 and rt["tick_lateness_p99_us"] >= 0
+    assert rt["min_torso_height"] > 0.15  # it still walks with a thread-delivered policy
+    assert {"overruns", "late_actions", "policy_compute_p99_us"} <= set(rt)

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Run an exported hiercontrol policy on its MuJoCo model with numpy, mujoco and onnxruntime only.
 
-    python deploy_mujoco.py [--cmd-vel 0.5] [--duration 2] [--seed 0] [--out traj.npz]
+    python deploy_mujoco.py [--cmd-vel 0.5] [--duration 2] [--seed 0] [--out traj.npz] [--realtime]
 
 Reads ``deploy.yaml`` (JSON), ``policy.onnx``, ``reference.npz`` and ``robot.mjb`` from the
 folder it lives in (or ``--bundle DIR``). Every control tick (1 kHz): the state from the
@@ -11,12 +11,18 @@ with the (kp, kd, tau_ff, dq) set of the leg's phase (stance / swing). Every pol
 the 67-D observation, the ONNX policy, and the decoded law parameters, which act ``latency_ms``
 later (the very first action acts at once). This mirrors hiercontrol's ``MultiRateController``
 with the ground-truth estimator; on a real robot, replace ``read_state`` and ``apply_torque``.
+``--realtime`` paces the 1 kHz loop by the wall clock and runs the policy in its own thread, as
+on a robot computer, and reports the tick jitter (lateness against each tick's deadline,
+overruns of a whole period) and how late the policy's actions came.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import queue
+import threading
+import time
 from collections import deque
 from pathlib import Path
 
@@ -203,6 +209,84 @@ def run(bundle: Bundle, cmd_vel: float, duration: float, seed: int = 0, referenc
     return {"t": np.array(times), "base": np.array(base), "q": np.array(joints), "x0": x0}
 
 
+def run_realtime(
+    bundle: Bundle, cmd_vel: float, duration: float, seed: int = 0, reference: str = "auto"
+) -> dict:
+    """``run`` paced by the wall clock, the policy in its own thread; returns jitter figures.
+
+    The control loop never waits for the policy: each policy tick hands the observation to the
+    policy thread, whose decoded action is due ``latency_ms`` later (the first one is computed
+    before the clock starts, so it acts at once); an action that is not there when due is
+    counted as late and the law keeps the previous parameters until it arrives.
+    """
+    r = bundle.cfg["rates"]
+    cdec = r["physics_hz"] // r["control_hz"]
+    pdec = r["physics_hz"] // r["policy_hz"]
+    lag, dt = r["latency_steps"], 1.0 / r["physics_hz"]
+    ref_at = bundle.reference(reference, cmd_vel)
+    rng = np.random.default_rng(seed)
+    noise = bundle.cfg["init_joint_noise"]
+    robot = MujocoRobot(bundle)
+    robot.reset(ref_at(0)[0] + rng.uniform(-noise, noise, 12),
+                (0.0, 0.0, bundle.cfg["gait"]["h_torso_ref"]))  # fmt: skip
+    jobs: queue.Queue = queue.Queue()
+    done: deque = deque()  # (due tick, params, compute seconds), appended by the policy thread
+
+    def policy_loop() -> None:
+        while (job := jobs.get()) is not None:
+            due, obs = job
+            t0 = time.perf_counter()
+            params = bundle.decode(bundle.act(obs))
+            done.append((due, params, time.perf_counter() - t0))
+
+    worker = threading.Thread(target=policy_loop, daemon=True)
+    worker.start()
+    state, ref = robot.read_state(), ref_at(0)
+    params = bundle.decode(bundle.act(bundle.observation(state, ref, cmd_vel)))
+    steps = round(duration * r["physics_hz"])
+    late, compute, lateness, overruns, waiting = 0, [], np.zeros(steps), 0, {}
+    tau = np.zeros(12)
+    start = time.perf_counter()
+    for i in range(steps):
+        deadline = start + i * dt
+        while (now := time.perf_counter()) < deadline:
+            if deadline - now > 2e-4:
+                time.sleep(deadline - now - 1.5e-4)
+        lateness[i] = now - deadline
+        overruns += lateness[i] > dt
+        if i % cdec == 0:
+            state = robot.read_state()
+            ref = ref_at(i // cdec)
+            if i % pdec == 0 and i > 0:
+                jobs.put((i + lag, bundle.observation(state, ref, cmd_vel)))
+                waiting[i + lag] = True
+            while done:
+                due, new, secs = done.popleft()
+                waiting.pop(due, None)
+                params = new
+                compute.append(secs)
+                late += due < i  # it came after its tick
+            late += sum(1 for due in waiting if due == i)  # due now, not there yet
+            tau = bundle.torque(state["q"], state["qd"], ref, params)
+        robot.apply_torque(tau)
+    jobs.put(None)
+    worker.join(timeout=1.0)
+    us = 1e6
+    return {
+        "sim_time": float(robot.data.time),
+        "wall_time": time.perf_counter() - start,
+        "distance": float(robot.data.qpos[0]),
+        "min_torso_height": float(robot.data.qpos[2]),
+        "tick_lateness_median_us": float(np.median(lateness) * us),
+        "tick_lateness_p99_us": float(np.percentile(lateness, 99) * us),
+        "overruns": int(overruns),
+        "policy_compute_median_us": float(np.median(compute) * us) if compute else None,
+        "policy_compute_p99_us": float(np.percentile(compute, 99) * us) if compute else None,
+        "late_actions": int(late),
+        "actions": len(compute) + 1,
+    }
+
+
 def main(argv=None) -> int:
     """Command line: run the bundle, print a JSON summary, optionally save the trajectory."""
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -212,7 +296,16 @@ def main(argv=None) -> int:
     p.add_argument("--duration", type=float, default=10.0, help="s")
     p.add_argument("--seed", type=int, default=0, help="initial joint perturbation")
     p.add_argument("--out", help="write the trajectory (.npz)")
+    p.add_argument(
+        "--realtime", action="store_true", help="wall-clock paced, policy in its own thread"
+    )
     args = p.parse_args(argv)
+    if args.realtime:
+        out = run_realtime(
+            Bundle(Path(args.bundle)), args.cmd_vel, args.duration, args.seed, args.reference
+        )
+        print(json.dumps(out))
+        return 0
     res = run(Bundle(Path(args.bundle)), args.cmd_vel, args.duration, args.seed, args.reference)
     if args.out:
         np.savez(args.out, **res)
