@@ -168,3 +168,39 @@ def test_ground_friction_acts_in_contacts(a1):
         mujoco.mj_step(m, d)
     assert d.ncon > 0
     assert np.allclose([d.contact[i].friction[0] for i in range(d.ncon)], 0.3)
+
+
+def test_actuator_randomisation_is_off_by_default_and_writes_the_leg_joints():
+    import numpy as np
+
+    from hiercontrol.training.config import EnvConfig
+    from hiercontrol.training.env import HierEnv
+
+    plain = HierEnv(EnvConfig(num_envs=2, nthread=1), seed=3)
+    m0 = plain.sim.nominal
+    assert "motor_strength" not in plain.dr
+    np.testing.assert_array_equal(plain.sim.models[0].actuator_gear, m0.actuator_gear)
+    cfg = EnvConfig(num_envs=2, nthread=1, randomization={
+        "joint_damping": (1.0, 2.0), "frictionloss": (0.1, 0.2), "armature": (0.02, 0.03),
+        "motor_strength": (0.5, 0.5)})  # fmt: skip
+    env = HierEnv(cfg, seed=3)
+    r, m = env.randomizer, env.sim.models[1]
+    assert ((m.dof_damping[r.dofs] >= 1.0) & (m.dof_damping[r.dofs] <= 2.0)).all()
+    assert ((m.dof_frictionloss[r.dofs] >= 0.1) & (m.dof_frictionloss[r.dofs] <= 0.2)).all()
+    assert ((m.dof_armature[r.dofs] >= 0.02) & (m.dof_armature[r.dofs] <= 0.03)).all()
+    np.testing.assert_allclose(m.actuator_gear[r.acts, 0], 0.5 * m0.actuator_gear[r.acts, 0])
+    np.testing.assert_allclose(m.jnt_actfrcrange[r.jids], 0.5 * m0.jnt_actfrcrange[r.jids])
+    assert m.dof_damping[:6].max() == 0.0  # the free base is left alone
+    env.step(__import__("torch").zeros(2, 72))
+
+
+def test_actuator_ranges_are_validated():
+    import pytest
+    from pydantic import ValidationError
+
+    from hiercontrol.training.randomization import RandomizationConfig
+
+    with pytest.raises(ValidationError, match="motor_strength must be > 0"):
+        RandomizationConfig(motor_strength=(0.0, 1.0))
+    with pytest.raises(ValidationError, match="joint_damping must be >= 0"):
+        RandomizationConfig(joint_damping=(-1.0, 1.0))

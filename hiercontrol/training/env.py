@@ -60,7 +60,9 @@ class HierEnv(VecEnv):
         m = self.sim.nominal
         robot_bodies = [b for b in range(1, m.nbody) if m.body_rootid[b] == m.body("base").id]
         ground = [m.geom("floor").id, m.geom("terrain").id]
-        self.randomizer = Randomizer(m, robot_bodies, ground, cfg.randomization)
+        self.randomizer = Randomizer(
+            m, robot_bodies, ground, cfg.randomization, joints=self.robot.joint_names
+        )
         self.dr = self.randomizer.sample(n, self.rng)
         self.curriculum = Curriculum(n, cfg.curriculum, self.rng)
         self.soft = soft_limits(self.robot.q_lower, self.robot.q_upper, self.robot.qd_limit)

@@ -5,6 +5,10 @@ Ground friction ~ U[0.3, 0.7]; gravity rotated by roll ~ U[-0.1, 0.1] rad about 
 scaled by ~ U[0.6, 1.4]. Choice: one mass scale per robot, applied to every robot body's mass
 *and* inertia (a uniformly denser robot, same centres of mass), so the critic's privileged
 observation holds a single "mass scale".
+
+Beyond the paper (off by default, as the paper has none): the actuator model's joint damping,
+dry friction, armature and motor strength, over the ranges docs/robustness.md justifies for a
+real A1 (`hiercontrol eval ... --perturb` measures what each does to a policy).
 """
 
 from __future__ import annotations
@@ -28,19 +32,33 @@ class RandomizationConfig(BaseModel):
     gravity_roll: Range = (-0.1, 0.1)  # rad about world X
     gravity_pitch: Range = (-0.2, 0.2)  # rad about world Y
     mass_scale: Range = (0.6, 1.4)
+    joint_damping: Range | None = None  # Nms/rad on every leg joint (e.g. (0, 2))
+    frictionloss: Range | None = None  # Nm dry friction per leg joint (e.g. (0, 0.5))
+    armature: Range | None = (
+        None  # kg m^2 reflected rotor inertia (model: 0.01; e.g. (0.005, 0.02))
+    )
+    motor_strength: Range | None = None  # x every joint's torque and limit (e.g. (0.8, 1.2))
     enabled: bool = True
 
-    @field_validator("friction", "gravity_roll", "gravity_pitch", "mass_scale")
+    @field_validator("friction", "gravity_roll", "gravity_pitch", "mass_scale", "joint_damping",
+                     "frictionloss", "armature", "motor_strength")  # fmt: skip
     @classmethod
-    def _range(cls, v: Range, info: ValidationInfo) -> Range:
+    def _range(cls, v: Range | None, info: ValidationInfo) -> Range | None:
+        if v is None:
+            return v
         lo, hi = v
         if not (np.isfinite(lo) and np.isfinite(hi) and lo <= hi):
             raise ValueError(f"{info.field_name} must be finite with lo <= hi, got {v}")
         if info.field_name == "friction" and lo < 0:
             raise ValueError(f"friction must be >= 0, got {v}")
-        if info.field_name == "mass_scale" and lo <= 0:
-            raise ValueError(f"mass_scale must be > 0, got {v}")
+        if info.field_name in ("mass_scale", "motor_strength") and lo <= 0:
+            raise ValueError(f"{info.field_name} must be > 0, got {v}")
+        if info.field_name in ("joint_damping", "frictionloss", "armature") and lo < 0:
+            raise ValueError(f"{info.field_name} must be >= 0, got {v}")
         return v
+
+
+_ACTUATOR_TERMS = ("joint_damping", "frictionloss", "armature", "motor_strength")
 
 
 def rotate_gravity(g0: np.ndarray, roll: np.ndarray, pitch: np.ndarray) -> np.ndarray:
@@ -68,8 +86,23 @@ class Randomizer:
         robot_body_ids: Sequence[int],
         ground_geom_ids: Sequence[int],
         cfg: RandomizationConfig | None = None,
+        joints: Sequence[str] = (),
     ):
         self.cfg = cfg or RandomizationConfig()
+        # the actuator model (optional terms): the leg joints, their dofs and three actuators
+        self.jids = np.array([nominal.joint(j).id for j in joints], dtype=int)
+        self.dofs = np.array([nominal.joint(j).dofadr[0] for j in joints], dtype=int)
+        acts = [f"{k}_{j}" for k in ("motor", "kp", "kd") for j in joints]
+        self.acts = np.array([nominal.actuator(a).id for a in acts], dtype=int)
+        self.actuator0 = {
+            "joint_damping": nominal.dof_damping[self.dofs].copy(),
+            "frictionloss": nominal.dof_frictionloss[self.dofs].copy(),
+            "armature": nominal.dof_armature[self.dofs].copy(),
+            "gear": nominal.actuator_gear[self.acts, 0].copy(),
+            "actfrcrange": nominal.jnt_actfrcrange[self.jids].copy(),
+        }
+        if not joints and any(getattr(self.cfg, k) is not None for k in _ACTUATOR_TERMS):
+            raise ValueError("actuator randomisation needs the robot's joint names")
         self.bodies = np.asarray(robot_body_ids, dtype=int)
         self.geoms = np.asarray(ground_geom_ids, dtype=int)
         if self.bodies.size == 0 or self.geoms.size == 0:
@@ -92,13 +125,18 @@ class Randomizer:
         else:
             friction = np.full(n, self.friction0)
             roll, pitch, mass_scale = np.zeros(n), np.zeros(n), np.ones(n)
-        return {
+        out = {
             "friction": friction,
             "gravity": rotate_gravity(self.gravity0, roll, pitch),
             "mass_scale": mass_scale,
             "roll": roll,
             "pitch": pitch,
         }
+        for k in _ACTUATOR_TERMS:
+            rng_range = getattr(c, k)
+            if c.enabled and rng_range is not None:
+                out[k] = rng.uniform(*rng_range, n)
+        return out
 
     def apply(self, model: mujoco.MjModel, values: dict[str, np.ndarray], i: int) -> None:
         """Write env ``i``'s values into ``model`` (in place; sizes unchanged)."""
@@ -107,6 +145,16 @@ class Randomizer:
         model.opt.gravity[:] = values["gravity"][i]
         model.body_mass[self.bodies] = self.mass0 * s
         model.body_inertia[self.bodies] = self.inertia0 * s
+        a0 = self.actuator0
+        for k in ("joint_damping", "frictionloss", "armature"):
+            field = {"joint_damping": "dof_damping", "frictionloss": "dof_frictionloss",
+                     "armature": "dof_armature"}[k]  # fmt: skip
+            if k in values:
+                getattr(model, field)[self.dofs] = values[k][i]
+        if "motor_strength" in values:  # the law's three actuators and the joint's clamp
+            m_s = float(values["motor_strength"][i])
+            model.actuator_gear[self.acts, 0] = a0["gear"] * m_s
+            model.jnt_actfrcrange[self.jids] = a0["actfrcrange"] * m_s
         # derived constants (subtree masses, invweight0 used by the contact regularizer)
         mujoco.mj_setConst(model, self._data)
 
