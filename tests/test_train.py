@@ -129,11 +129,15 @@ def test_mean_episode_return_rises(tmp_path):
     cfg = tiny(env={"num_envs": 64}, runner={"iterations": 60, "num_steps_per_env": 24,
                                              "save_interval": 60})  # fmt: skip
     train(cfg, tmp_path, progress=False)
+    import numpy as np
+
     rows = read_rows(tmp_path)
-    ret = [float(r["episode_return"]) for r in rows]
-    length = [float(r["episode_length_s"]) for r in rows]
-    assert sum(ret[-5:]) / 5 > 1.3 * sum(ret[:5]) / 5
-    assert sum(length[-5:]) / 5 > 1.3 * sum(length[:5]) / 5
+    # an iteration in which no episode ended has no episode figures (NaN): skip those
+    ret = np.array([float(r["episode_return"]) for r in rows])
+    length = np.array([float(r["episode_length_s"]) for r in rows])
+    assert np.isfinite(ret[:5]).all() and np.isfinite(ret[-10:]).sum() >= 3
+    assert np.nanmean(ret[-10:]) > 1.3 * np.mean(ret[:5])
+    assert np.nanmean(length[-10:]) > 1.3 * np.mean(length[:5])
 
 
 def test_curriculum_command_plots_fig5(tmp_path, capsys):
