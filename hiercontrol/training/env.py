@@ -20,7 +20,7 @@ from hiercontrol.policies.observation import build_observation
 from hiercontrol.references import TrotReference
 from hiercontrol.robots import load_robot
 from hiercontrol.robots.conventions import quat_to_matrix, quat_to_rpy
-from hiercontrol.robots.model import prune_for_training
+from hiercontrol.robots.mjspec import prune_for_training
 from hiercontrol.sim.batched import BatchedSim
 from hiercontrol.sim.terrain import add_terrain
 from hiercontrol.training.config import EnvConfig
