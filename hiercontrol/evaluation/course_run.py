@@ -11,7 +11,7 @@ from hiercontrol.controller import MultiRateController, Rates
 from hiercontrol.interfaces import JointLaw, Policy, ReferenceGenerator, StateEstimator
 from hiercontrol.robots import Robot
 from hiercontrol.sim.course import Course, CourseConfig, build_course
-from hiercontrol.sim.runner import Disturbance, Monitor, RunResult, SensorModel, run_episode
+from hiercontrol.sim.runner import Disturbance, Monitor, RunResult, SensorHook, run_episode
 from hiercontrol.sim.single import Simulation
 
 
@@ -127,7 +127,7 @@ def run_course(
     duration: float | None = None,
     seed: int = 0,
     rates: Rates | None = None,
-    sensors: SensorModel | None = None,
+    sensors: SensorHook | None = None,
     monitors: Sequence[Monitor] = (),
     disturbances: Sequence[Disturbance] = (),
     perturbation=None,

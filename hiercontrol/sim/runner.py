@@ -16,7 +16,7 @@ from hiercontrol.sim.single import Simulation, SimulationDiverged
 from hiercontrol.types import Command, Measurement
 
 
-class SensorModel(Protocol):
+class SensorHook(Protocol):
     """Turns the simulator's measurement into what the robot's sensors report (noise, bias,
     delay). The privileged truth fields pass through unchanged, for ground truth and metrics."""
 
@@ -97,7 +97,7 @@ def run_episode(
     rates: Rates | None = None,
     sim: Simulation | None = None,
     init_joint_noise: float = 0.02,
-    sensors: SensorModel | None = None,
+    sensors: SensorHook | None = None,
     monitors: Sequence[Monitor] = (),
     base_pos: Sequence[float] | None = None,
     disturbances: Sequence[Disturbance] = (),
