@@ -3,8 +3,10 @@ perturbation of the start pose causes on the unpruned model (the throughput issu
 
     .venv/bin/python examples/prune_replay.py
 
-A fixed closed-loop policy (the recipe's initial gains plus a small random linear feedback on the
-observation), 4 envs, randomisation off, terrain height 5 cm; distance is wrap-aware.
+The last rows compare ``terrain.collision="boxes"`` with the heightfield for the piecewise-flat
+kinds. A fixed closed-loop policy (the recipe's initial gains plus a small random linear
+feedback on the observation), 4 envs, randomisation off, terrain height 5 cm; distance is
+wrap-aware.
 """
 
 from __future__ import annotations
@@ -20,10 +22,16 @@ from hiercontrol.training.env import HierEnv
 GAINS = {"stance_kp": 40.0, "stance_kd": 2.2, "swing_kp": 28.0, "swing_kd": 0.7}
 
 
-def replay(prune: bool, kinds: list[str], perturb: float = 0.0, steps: int = 100) -> np.ndarray:
+def replay(
+    prune: bool,
+    kinds: list[str],
+    perturb: float = 0.0,
+    steps: int = 100,
+    collision: str = "heightfield",
+) -> np.ndarray:
     """(steps, envs, 2): forward distance and base height after each policy step."""
     cfg = EnvConfig(num_envs=4, nthread=2, prune_model=prune, randomization={"enabled": False},
-                    terrain={"kinds": kinds})  # fmt: skip
+                    terrain={"kinds": kinds, "collision": collision})  # fmt: skip
     env = HierEnv(cfg, seed=5)
     env.curriculum.h[:] = 0.05
     env.reset_all()
@@ -45,6 +53,14 @@ def main() -> None:
         moved = np.abs(replay(True, kinds) - ref).max()
         rows.append({"terrain": "+".join(kinds), "perturbation_1e-6_spread_m": float(spread),
                      "pruned_vs_unpruned_m": float(moved)})  # fmt: skip
+    # stairs, lateral stairs and bars as boxes (terrain.collision): not the same surface (a box
+    # has a vertical face where the heightfield ramps over one 2 cm cell)
+    for kinds in (["stairs"], ["lateral_stairs"], ["obstacles"]):
+        ref = replay(True, kinds)
+        spread = np.abs(replay(True, kinds, perturb=1e-6) - ref).max()
+        moved = np.abs(replay(True, kinds, collision="boxes") - ref).max()
+        rows.append({"terrain": "+".join(kinds), "perturbation_1e-6_spread_m": float(spread),
+                     "boxes_vs_heightfield_m": float(moved)})  # fmt: skip
     print(json.dumps(rows, indent=1))
 
 

@@ -51,6 +51,12 @@ def _add_bench(sub) -> None:
     e.add_argument("--windows", type=int, default=10)
     e.add_argument("--terrain", choices=("flat", "mixed"), default="flat")
     e.add_argument("--height", type=float, default=0.05, help="m, for --terrain mixed")
+    e.add_argument(
+        "--collision",
+        choices=("heightfield", "boxes"),
+        default=None,
+        help="how piecewise-flat maps collide (default: the training config's terrain.collision)",
+    )
     e.add_argument("--json", action="store_true")
 
 
@@ -58,7 +64,13 @@ def _bench(args) -> int:
     if args.bench == "env":
         from hiercontrol.training.bench_env import bench_env
 
-        res = bench_env(args.num_envs, args.windows, terrain=args.terrain, height=args.height)
+        res = bench_env(
+            args.num_envs,
+            args.windows,
+            terrain=args.terrain,
+            height=args.height,
+            collision=args.collision,
+        )
         return emit(res, args.json)
     if args.ticks < MIN_TICKS:  # before the 3 s of imports
         raise ValueError(f"--ticks must be >= {MIN_TICKS} for a stable p99, got {args.ticks}")

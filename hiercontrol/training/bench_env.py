@@ -5,7 +5,8 @@ start states and control rows the env produced (so ``ratio`` is the share of tim
 in MuJoCo); ``unpruned`` replays the same rows on the full robot model (every sensor, islands
 on; ``speedup_vs_unpruned``); ``naive`` computes the law in numpy every 1 ms and calls
 ``mj_step`` env by env. ``terrain`` "flat" is the curriculum's start; "mixed" gives every env
-its terrain kind (stairs, lateral stairs, uneven, obstacles) at ``height``.
+its terrain kind (stairs, lateral stairs, uneven, obstacles) at ``height``; ``collision``
+overrides ``terrain.collision`` (heightfield or boxes for the piecewise-flat kinds).
 """
 
 from __future__ import annotations
@@ -21,9 +22,15 @@ from hiercontrol.training.config import EnvConfig
 from hiercontrol.training.env import HierEnv
 
 
-def _env(num_envs: int, terrain: str, height: float, seed: int, prune: bool) -> HierEnv:
-    kinds = {"terrain": {"kinds": ["flat"]}} if terrain == "flat" else {}
-    env = HierEnv(EnvConfig(num_envs=num_envs, prune_model=prune, **kinds), seed=seed)
+def _env(
+    num_envs: int, terrain: str, height: float, seed: int, prune: bool, collision: str | None
+) -> HierEnv:
+    tcfg = EnvConfig().terrain.model_dump()
+    if terrain == "flat":
+        tcfg["kinds"] = ["flat"]
+    if collision is not None:
+        tcfg["collision"] = collision
+    env = HierEnv(EnvConfig(num_envs=num_envs, prune_model=prune, terrain=tcfg), seed=seed)
     if terrain == "mixed":
         env.curriculum.h[:] = height
         env.reset_all()
@@ -36,6 +43,7 @@ def bench_env(
     seed: int = 0,
     terrain: str = "flat",
     height: float = 0.05,
+    collision: str | None = None,
 ) -> dict:
     """Env steps/s, physics steps/s, the raw, unpruned and naive baselines, ratios, peak RSS."""
     if windows < 2:
@@ -44,7 +52,7 @@ def bench_env(
         raise ValueError(f"terrain must be 'flat' or 'mixed', got {terrain!r}")
     if not 0.0 <= height <= 0.2:
         raise ValueError(f"height must be in [0, 0.2] m, got {height}")
-    env = _env(num_envs, terrain, height, seed, prune=True)
+    env = _env(num_envs, terrain, height, seed, prune=True, collision=collision)
     gen = torch.Generator().manual_seed(seed)
 
     def actions() -> torch.Tensor:
@@ -62,7 +70,7 @@ def bench_env(
 
     sim = env.sim
     t_raw = _replay(sim, recorded)
-    full = _env(num_envs, terrain, height, seed, prune=False).sim  # same seed: same maps
+    full = _env(num_envs, terrain, height, seed, False, collision).sim  # same seed: same maps
     t_full = _replay(full, recorded)
 
     t_naive, naive_steps = _naive(env, recorded[:2])
@@ -72,6 +80,7 @@ def bench_env(
         "windows": windows,
         "terrain": terrain,
         "height": height if terrain == "mixed" else 0.0,
+        "collision": env.cfg.terrain.collision,
         "nthread": sim.nthread,
         "env_steps_per_s": round(num_envs * windows / t_env, 1),
         "physics_steps_per_s": round(physics / t_env, 1),

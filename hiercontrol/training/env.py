@@ -22,7 +22,7 @@ from hiercontrol.robots import load_robot
 from hiercontrol.robots.conventions import quat_to_matrix, quat_to_rpy
 from hiercontrol.robots.mjspec import prune_for_training
 from hiercontrol.sim.batched import BatchedSim
-from hiercontrol.sim.terrain import add_terrain
+from hiercontrol.terrains.periodic import add_terrain
 from hiercontrol.training.config import EnvConfig
 from hiercontrol.training.curriculum import Curriculum
 from hiercontrol.training.randomization import Randomizer
@@ -59,9 +59,12 @@ class HierEnv(VecEnv):
         self.terrain = TerrainBank(self.sim, cfg.terrain, n, fit=cfg.prune_model)
         m = self.sim.nominal
         robot_bodies = [b for b in range(1, m.nbody) if m.body_rootid[b] == m.body("base").id]
-        ground = [m.geom("floor").id, m.geom("terrain").id]
         self.randomizer = Randomizer(
-            m, robot_bodies, ground, cfg.randomization, joints=self.robot.joint_names
+            m,
+            robot_bodies,
+            self.terrain.ground_geoms,
+            cfg.randomization,
+            joints=self.robot.joint_names,
         )
         self.dr = self.randomizer.sample(n, self.rng)
         self.curriculum = Curriculum(n, cfg.curriculum, self.rng)
@@ -130,6 +133,7 @@ class HierEnv(VecEnv):
         self.diverged_total += int(diverged.sum())
         log["Env/reward"] = float(rew.mean())
         log["Env/diverged_total"] = float(self.diverged_total)
+        log["Env/box_fallbacks"] = float(self.terrain.box_fallbacks)
         log["Env/forward_velocity"] = float(inputs.v_xy[ok, 0].mean()) if ok.any() else 0.0
         for k, v in self.curriculum.stats().items():
             log[f"Curriculum/{k}"] = float(v)

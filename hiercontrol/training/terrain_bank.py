@@ -5,7 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from hiercontrol.sim.batched import BatchedSim
-from hiercontrol.sim.terrain import (
+from hiercontrol.terrains.boxes import BoxPool, boxes_from_map
+from hiercontrol.terrains.periodic import (
+    BOX_KINDS,
     TerrainConfig,
     height_map,
     terrain_height,
@@ -19,6 +21,9 @@ class TerrainBank:
 
     The maps are periodic in x (``cfg.length``) and y (``cfg.width``), so a robot leaving the
     period is moved back by one period (:meth:`wrap`) without changing what it stands on.
+    Each map collides as one of three things: the floor plane raised to 0 (a flat map), the
+    model's box pool (a piecewise-flat map with ``cfg.collision == "boxes"``) or the heightfield.
+    ``box_fallbacks`` counts box maps that needed more boxes than the pool holds.
     """
 
     def __init__(self, sim: BatchedSim, cfg: TerrainConfig, num_envs: int, fit: bool = True):
@@ -28,19 +33,32 @@ class TerrainBank:
         m = sim.nominal
         self._terrain, self._floor = m.geom("terrain").id, m.geom("floor").id
         self.floor_z = float(m.geom_pos[self._floor, 2])
+        self.pool = BoxPool(m)
+        self.box_ids = self.pool.ids
+        self.ground_geoms = [self._floor, self._terrain, *self.box_ids.tolist()]
+        self.box_fallbacks = 0
 
     def regenerate(self, ids: np.ndarray, heights: np.ndarray, rng: np.random.Generator) -> None:
         """New maps for envs ``ids`` at difficulties ``heights`` (m), written into their models."""
+        cfg = self.cfg
         for i, h in zip(ids, heights, strict=True):
-            hm = height_map(self.kind[i], float(h), self.cfg, rng)
+            hm = height_map(self.kind[i], float(h), cfg, rng)
             model = self.sim.models[i]
-            write_terrain(model, hm, fit=self.fit)  # fit: robot geoms above it skip it
             self.maps[i] = hm
-            # A flat map is the floor plane raised to 0: one contact per foot instead of the
-            # heightfield's 2-4, about half the cost of a physics step.
-            rough = int(hm.any())
-            model.geom_contype[self._terrain] = model.geom_conaffinity[self._terrain] = rough
-            model.geom_pos[self._floor, 2] = self.floor_z if rough else 0.0
+            rough = bool(hm.any())
+            boxes = None
+            if rough and len(self.box_ids) and self.kind[i] in BOX_KINDS:
+                boxes = boxes_from_map(hm, cfg.x0, cfg.y0, cfg.resolution, len(self.box_ids))
+                self.box_fallbacks += boxes is None
+            if len(self.pool):
+                self.pool.write(model, boxes if boxes is not None else np.zeros((0, 6)))
+            on_hfield = rough and boxes is None
+            if on_hfield:
+                write_terrain(model, hm, fit=self.fit)  # fit: robot geoms above it skip it
+            # A flat map (or boxes) stands on the floor plane raised to 0: one contact per foot
+            # instead of the heightfield's 2-4, about half the cost of a physics step.
+            model.geom_contype[self._terrain] = model.geom_conaffinity[self._terrain] = on_hfield
+            model.geom_pos[self._floor, 2] = self.floor_z if on_hfield else 0.0
 
     def height(self, ids: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Terrain height (n,) under world points (x, y) of envs ``ids`` (MuJoCo's surface)."""
