@@ -1,5 +1,5 @@
 # hiercontrol: 0.1.0
-# commit: 3774a7edcc4d6281153cb7ea4b54d181d98ebbc6+dirty
+# commit: 7fd3ee88625e69b4218329b1c9b16a830be6a5b8
 # mujoco: 4.0.1
 # pin: 4.1.0
 # example-robot-data: 6.0.0
@@ -12,6 +12,8 @@ seed: 0
 env:
   robot: a1
   law: variable-impedance
+  physics_hz: 1000
+  policy_hz: 50
   latency_ms: 20
   num_envs: 512
   nthread: null
@@ -79,6 +81,10 @@ env:
     mass_scale:
     - 0.6
     - 1.4
+    joint_damping: null
+    frictionloss: null
+    armature: null
+    motor_strength: null
     enabled: true
   reward:
     lin:
