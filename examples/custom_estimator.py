@@ -19,8 +19,8 @@ import json
 import numpy as np
 
 from hiercontrol.controller import MultiRateController
+from hiercontrol.deploy import load_deployment
 from hiercontrol.estimators import GroundTruthEstimator
-from hiercontrol.evaluation.deploy import load_deployment
 from hiercontrol.interfaces import StateEstimator
 from hiercontrol.sim import Simulation
 from hiercontrol.types import Command, Measurement, Reference, RobotState

@@ -21,10 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
+from hiercontrol.deploy import load_mlp_policy
 from hiercontrol.estimators import GroundTruthEstimator
 from hiercontrol.evaluation.course_run import run_course
 from hiercontrol.joint_laws import LAWS, VariableImpedance, select
-from hiercontrol.policies import MLPPolicy
 from hiercontrol.references import TrotReference
 from hiercontrol.robots import load_robot
 from hiercontrol.sim.course import CourseConfig, Segment
@@ -69,7 +69,7 @@ def main(run_dir: Path) -> dict:
     # 2. deploy the checkpoint: the same law, reference config and Rates as in training
     robot = load_robot(cfg.env.robot)
     law = LAWS[cfg.env.law](robot.torque_limits)
-    policy = MLPPolicy.from_checkpoint(ckpt, law.action_dim, hidden_dims=cfg.runner.hidden_dims)
+    policy = load_mlp_policy(ckpt, law.action_dim, hidden_dims=cfg.runner.hidden_dims)
     reference = TrotReference(robot, cfg.env.reference)
     rates = cfg.env.rates  # physics 1000 Hz, law 1000 Hz, policy 50 Hz, 20 ms latency
     course = CourseConfig(segments=(Segment(kind="flat", length=2.0),), start=0.5, finish=0.5)

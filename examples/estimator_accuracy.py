@@ -15,11 +15,11 @@ import numpy as np
 
 from hiercontrol.estimators import EKFConfig, EKFEstimator
 from hiercontrol.estimators.metrics import EstimatorErrorMonitor
+from hiercontrol.evaluation.episode import run_episode
 from hiercontrol.joint_laws import make_law
 from hiercontrol.policies import NominalPolicy
 from hiercontrol.references import TrotReference
 from hiercontrol.robots import load_robot
-from hiercontrol.sim.runner import run_episode
 from hiercontrol.sim.sensors import SensorModel, SensorNoiseConfig
 
 #: name -> EKFEstimator keyword arguments

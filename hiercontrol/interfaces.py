@@ -54,6 +54,9 @@ class JointLaw(ABC):
 
     #: size of the policy action this law decodes
     action_dim: int
+    #: constructor gains a deployment may set (``hiercontrol run --kp/--kd``); empty when the
+    #: policy sets the gains
+    gain_options: tuple[str, ...] = ()
 
     def __init__(self, torque_limits: np.ndarray):
         torque_limits = np.asarray(torque_limits, dtype=float)
@@ -75,6 +78,11 @@ class JointLaw(ABC):
     def action_groups(self) -> dict[str, np.ndarray]:
         """Named index sets of the action (training gives each group its own initial std)."""
         return {"action": np.arange(self.action_dim)}
+
+    def metadata(self) -> dict:
+        """What a deployer needs to run this law without hiercontrol (JSON values): its action
+        layout and constants. Exports write it as ``law_params`` (ONNX metadata, bundle)."""
+        return {}
 
     def encode_gains(self, gains: dict[str, float]) -> np.ndarray:
         """The action (action_dim,) whose decoded law has these gains (keys ``stance_kp``,

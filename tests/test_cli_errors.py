@@ -10,14 +10,14 @@ from pathlib import Path
 import pytest
 
 from hiercontrol.cli import common, main
-from hiercontrol.cli.run import STUCK_DISTANCE_SHARE, StuckMonitor, stuck
+from hiercontrol.evaluation.run_setup import STUCK_DISTANCE_SHARE, StuckMonitor, stuck
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "GIT_PYTHON_REFRESH": "quiet", "MPLBACKEND": "Agg"}
 
 
 def test_the_cli_choices_are_the_library_names():
-    from hiercontrol import factory
+    from hiercontrol import deploy
     from hiercontrol.estimators import ESTIMATORS
     from hiercontrol.joint_laws import LAWS
     from hiercontrol.robots import available_robots
@@ -25,8 +25,8 @@ def test_the_cli_choices_are_the_library_names():
     assert set(common.LAWS) == set(LAWS)
     assert set(common.ESTIMATORS) == set(ESTIMATORS)
     assert set(common.ROBOTS) == set(available_robots())
-    assert set(common.REFERENCES) == set(factory.REFERENCES)
-    assert set(common.POLICIES) == set(factory.POLICIES)
+    assert set(common.REFERENCES) == set(deploy.REFERENCES)
+    assert set(common.POLICIES) == set(deploy.POLICIES)
 
 
 @pytest.mark.parametrize(
@@ -155,8 +155,28 @@ def test_run_reports_stuck_beside_fell(capsys):
     assert out["fell"] is False and out["stuck"] is True and "low_torso_share" in out
 
 
+def test_run_is_a_library_call_the_cli_only_parses(capsys):
+    """``hiercontrol run`` is ``run_setup.run(RunSetup(...))``: the same summary."""
+    from hiercontrol.evaluation.run_setup import RunSetup, run
+
+    setup = RunSetup(policy="baseline-gains", course="flat", cmd_vel=0.5, duration=0.3)
+    outcome = run(setup)
+    assert not outcome.on_course and outcome.course_run is None
+    argv = ["run", "--policy", "baseline-gains", "--course", "flat", "--cmd-vel", "0.5",
+            "--duration", "0.3", "--json"]  # fmt: skip
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    timing = ("versions", "wall_time", "real_time_factor")
+    assert {k: v for k, v in out.items() if k not in timing} == {
+        k: v for k, v in outcome.summary.items() if k not in timing
+    }
+    with pytest.raises(ValueError, match="need a course"):
+        run(RunSetup(course="flat", course_overrides=("course.seed=3",)))
+
+
 def test_export_is_quiet_and_its_metadata_has_no_absolute_paths(tmp_path):
-    from hiercontrol.policies.export import portable_path, read_metadata
+    from hiercontrol.deploy.export import portable_path
+    from hiercontrol.policies.onnx import read_metadata
 
     proc = subprocess.run(
         [sys.executable, "-m", "hiercontrol.cli", "export", "--out", "p.onnx", "--json"],

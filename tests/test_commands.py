@@ -5,12 +5,12 @@ import pytest
 
 from hiercontrol.cli import main
 from hiercontrol.estimators import GroundTruthEstimator
+from hiercontrol.evaluation.episode import run_episode
 from hiercontrol.joint_laws import FixedPD
 from hiercontrol.policies import NominalPolicy
 from hiercontrol.policies.observation import obs_slices
 from hiercontrol.references import TrotConfig, TrotReference
 from hiercontrol.robots import load_robot
-from hiercontrol.sim.runner import run_episode
 
 SL = obs_slices()
 

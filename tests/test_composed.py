@@ -6,12 +6,12 @@ import pytest
 
 from hiercontrol.cli import main
 from hiercontrol.controller import Rates
+from hiercontrol.deploy import make_policy, make_reference
 from hiercontrol.estimators import GroundTruthEstimator
-from hiercontrol.factory import make_policy, make_reference
+from hiercontrol.evaluation.episode import run_episode
 from hiercontrol.joint_laws import FixedPD, make_law
 from hiercontrol.policies import NominalPolicy
 from hiercontrol.references import TrotConfig, TrotReference
-from hiercontrol.sim.runner import run_episode
 
 CFG = TrotConfig()
 

@@ -252,9 +252,9 @@ class Kick:
 
 
 def test_a_blow_up_is_caught_before_the_monitors_see_a_reset_state(a1):
+    from hiercontrol.deploy import make_law, make_policy, make_reference
     from hiercontrol.estimators import GroundTruthEstimator
     from hiercontrol.evaluation.course_run import run_course
-    from hiercontrol.factory import make_law, make_policy, make_reference
 
     law = make_law("fixed-pd", a1.torque_limits)
     run = run_course(a1, GroundTruthEstimator(), make_reference(a1, "stand", 0.0), law,

@@ -44,7 +44,7 @@ class Poke:
 
 @pytest.fixture(scope="module")
 def stand(a1):
-    from hiercontrol.factory import make_law, make_policy, make_reference
+    from hiercontrol.deploy import make_law, make_policy, make_reference
 
     law = make_law("fixed-pd", a1.torque_limits)
     return make_reference(a1, "stand", 0.0), law, make_policy("nominal", law)
@@ -116,7 +116,7 @@ def test_cells_leave_diverged_episodes_out_of_the_velocity():
 
 @pytest.fixture(scope="module")
 def pinned():
-    from hiercontrol.evaluation.deploy import load_deployment
+    from hiercontrol.deploy import load_deployment
 
     assert PINNED.is_file() and PINNED.stat().st_size < 4 * 2**20
     return load_deployment(str(PINNED))

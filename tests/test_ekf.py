@@ -14,11 +14,11 @@ from hiercontrol.estimators import (
 )
 from hiercontrol.estimators.ekf import FAULTS
 from hiercontrol.estimators.metrics import EstimatorErrorMonitor
+from hiercontrol.evaluation.episode import run_episode
 from hiercontrol.joint_laws import make_law
 from hiercontrol.policies import NominalPolicy
 from hiercontrol.references import StandReference, TrotReference
 from hiercontrol.sim import Simulation
-from hiercontrol.sim.runner import run_episode
 from hiercontrol.sim.sensors import SensorModel, SensorNoiseConfig
 from hiercontrol.types import Command, Measurement, RobotState
 

@@ -7,10 +7,9 @@ import pytest
 from pydantic import ValidationError
 
 from hiercontrol.cli import main
-from hiercontrol.evaluation.deploy import load_deployment
+from hiercontrol.deploy import DEFAULT_POLICY, load_deployment
 from hiercontrol.evaluation.grid import GridSpec, read_csv, run_grid, write_csv
 from hiercontrol.evaluation.plots import plot_success, plot_tracking
-from hiercontrol.factory import DEFAULT_POLICY
 
 # the nominal fixed-PD policy at kp 100 / kd 3 walks forwards (~0.4 m/s for 0.5 m/s) on flat
 WALKER = dict(policy="nominal", law="fixed-pd", kp=100.0, kd=3.0, length=1.0)
@@ -87,7 +86,7 @@ def test_deployment_takes_the_checkpoints_law_and_latency():
 
 
 def test_onnx_export_matches_torch_and_carries_metadata(tmp_path, capsys):
-    from hiercontrol.policies.export import OnnxPolicy, read_metadata
+    from hiercontrol.policies.onnx import OnnxPolicy, read_metadata
 
     out = tmp_path / "p.onnx"
     assert main(["export", str(DEFAULT_POLICY), "--out", str(out), "--json"]) == 0

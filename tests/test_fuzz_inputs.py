@@ -401,7 +401,7 @@ def bad_checkpoints(tmp_path_factory) -> dict[str, Path]:
     return out
 
 
-#: non-dict pickles and torch's legacy (tar) reader reach factory.checkpoint_meta's bare
+#: non-dict pickles and torch's legacy (tar) reader reach deploy.checkpoint_meta's bare
 #: torch.load / ``ckpt.get`` before any check (run, export)
 _CKPT_CASES = [
     (cmd, name)

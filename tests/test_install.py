@@ -10,13 +10,13 @@ from pathlib import Path
 
 import pytest
 
-from hiercontrol import assets, factory
+from hiercontrol import assets, deploy
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_assets_resolve_through_importlib_resources():
-    assert factory.DEFAULT_POLICY == assets.default_policy() and factory.DEFAULT_POLICY.is_file()
+    assert deploy.DEFAULT_POLICY == assets.default_policy() and deploy.DEFAULT_POLICY.is_file()
     assert assets.default_policy("policy.onnx").is_file()
     assert set(assets.presets()) >= {"a1_vi_lat20", "a1_vi_lat0", "a1_pd_lat20", "a1_pd_lat0"}
     assert assets.resolve_config(None) == assets.preset("a1_vi_lat20")
@@ -64,7 +64,7 @@ def test_pip_install_runs_the_default_policy_outside_the_checkout(tmp_path):
     away.mkdir()
     env = {**os.environ, "PYTHONPATH": str(site), "GIT_PYTHON_REFRESH": "quiet",
            "MPLBACKEND": "Agg"}  # fmt: skip
-    probe = "import hiercontrol.factory as f; print(f.__file__); print(f.DEFAULT_POLICY)"
+    probe = "import hiercontrol.deploy as f; print(f.__file__); print(f.DEFAULT_POLICY)"
     where = subprocess.run([sys.executable, "-c", probe], cwd=away, env=env, check=True,
                            capture_output=True, text=True).stdout.split()  # fmt: skip
     assert all(Path(p).is_relative_to(site) for p in where), where
@@ -116,8 +116,8 @@ def test_bundle_runs_standalone_and_matches_hiercontrol_run(tmp_path, capsys):
     import numpy as np
 
     from hiercontrol.cli import main
-    from hiercontrol.evaluation.deploy import load_deployment
-    from hiercontrol.sim.runner import run_episode
+    from hiercontrol.deploy import load_deployment
+    from hiercontrol.evaluation.episode import run_episode
 
     bundle = tmp_path / "bundle"
     assert main(["export", "--bundle", str(bundle), "--json"]) == 0

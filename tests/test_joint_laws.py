@@ -135,3 +135,32 @@ def test_bad_inputs_name_the_field():
         ImpedanceScaling(alpha_p=-1)
     with pytest.raises(ValueError, match="available"):
         make_law("bang-bang", LIMITS)
+
+
+def test_each_law_describes_itself():
+    """metadata() (the exports' law_params), gain_options (--kp/--kd) and encode_gains
+    (baseline-gains) come from the law: deployment knows no law by name or type."""
+    import json
+
+    from hiercontrol.deploy import BASELINE_GAINS, load_deployment, make_policy
+    from hiercontrol.joint_laws import LAWS
+
+    for name, cls in LAWS.items():
+        law = make_law(name, LIMITS)
+        meta = law.metadata()
+        assert json.loads(json.dumps(meta)) == meta and "action_layout" in meta, name
+        assert set(cls.gain_options) <= {"kp", "kd"}
+    assert FixedPD(LIMITS).metadata() == {"action_layout": "q_offset x12", "kp": 28.0,
+                                          "kd": 0.7, "offset_scale": 0.25}  # fmt: skip
+    assert VariableImpedance(LIMITS).metadata()["kp0"] == 12.0
+    assert CubicSpring(LIMITS, e0=0.2).metadata()["e0"] == 0.2
+    # baseline-gains: the law's own encoding of kp 28, kd 0.7 (zeros for fixed PD)
+    vi = VariableImpedance(LIMITS)
+    params = vi.decode(make_policy("baseline-gains", vi).act(np.zeros((1, 67))))
+    np.testing.assert_allclose(params.kp, 28.0)
+    np.testing.assert_allclose(params.kd, 0.7)
+    assert BASELINE_GAINS["swing_kp"] == 28.0
+    pd = FixedPD(LIMITS, kp=30.0)
+    assert not make_policy("baseline-gains", pd).act(np.zeros((1, 67))).any()
+    with pytest.raises(ValueError, match="kp/kd set the fixed-pd law's gains"):
+        load_deployment("nominal", law="cubic-spring", kd=1.0)

@@ -6,7 +6,7 @@ Training steps the joint law one 20 ms policy window at a time (``WindowRunner.r
 sequence (a replay policy); the controller sees, through the ground-truth estimator, the very
 states the training window produced, and must return the same torque at every substep.
 
-The deployment side is built the way deployment builds it (``hiercontrol.factory``): its own
+The deployment side is built the way deployment builds it (``hiercontrol.deploy``): its own
 robot, law and reference from the training config's names and ``TrotConfig``, so a config that
 training and deployment read differently (gravity feed-forward, gait) shows up here too. Both
 sides take their timing from the one ``Rates`` object ``EnvConfig.rates`` builds.
@@ -19,8 +19,8 @@ import pytest
 import torch
 
 from hiercontrol.controller import MultiRateController
+from hiercontrol.deploy import make_law, make_reference
 from hiercontrol.estimators import GroundTruthEstimator
-from hiercontrol.factory import make_law, make_reference
 from hiercontrol.interfaces import Policy
 from hiercontrol.policies import OBS_DIM
 from hiercontrol.rates import Rates
@@ -120,7 +120,7 @@ def training_side(law: str, latency_ms: int, actions: np.ndarray):
 
 
 def deployment_torques(env: HierEnv, rates: Rates, actions: np.ndarray, rec: Recorder):
-    """The 1 kHz controller, built from the training config's names as ``hiercontrol.factory``
+    """The 1 kHz controller, built from the training config's names as ``hiercontrol.deploy``
     builds it and run under ``rates``, fed the recorded states tick by tick; its torques (S, 12)
     and the policy."""
     robot = load_robot(env.cfg.robot)

@@ -3,6 +3,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 
+from hiercontrol.deploy import load_mlp_policy
 from hiercontrol.policies import (
     OBS_DIM,
     OBS_LAYOUT,
@@ -97,10 +98,10 @@ def test_loads_an_rsl_rl_actor(tmp_path):
     actor.update_normalization(TensorDict({"policy": x}, batch_size=[64]))
     path = tmp_path / "model_0.pt"
     torch.save({"actor_state_dict": actor.state_dict(), "iter": 0}, path)
-    p = MLPPolicy.from_checkpoint(path, 72)
+    p = load_mlp_policy(path, 72)
     test = torch.randn(5, 67)
     with torch.no_grad():
         expect = actor(TensorDict({"policy": test}, batch_size=[5])).clamp(-1, 1).numpy()
     assert np.allclose(p.act(test.numpy().astype(np.float64)), expect, atol=1e-6)
     with pytest.raises(ValueError, match="does not fit"):
-        MLPPolicy.from_checkpoint(path, 12)
+        load_mlp_policy(path, 12)

@@ -9,17 +9,17 @@ from pydantic import ValidationError
 
 from hiercontrol.cli import main
 from hiercontrol.estimators import GroundTruthEstimator
+from hiercontrol.evaluation.episode import run_episode
 from hiercontrol.evaluation.grid import Episode, GridSpec, cell_stats
 from hiercontrol.robots import load_robot
 from hiercontrol.sim.faults import Fault, Faults, Push, Pushes, parse_fault, parse_push
 from hiercontrol.sim.perturb import ModelPerturbation, parse_perturbation
-from hiercontrol.sim.runner import run_episode
 from hiercontrol.sim.single import Simulation
 
 
 @pytest.fixture(scope="module")
 def parts(a1):
-    from hiercontrol.factory import make_law, make_policy
+    from hiercontrol.deploy import make_law, make_policy
 
     law = make_law("fixed-pd", a1.torque_limits)
     return law, make_policy("nominal", law)
@@ -46,7 +46,7 @@ class Record:
 
 
 def run(a1, parts, disturbances=(), duration=0.5, kind="stand", cmd=0.0, sim=None):
-    from hiercontrol.factory import make_reference
+    from hiercontrol.deploy import make_reference
 
     law, pol = parts
     rec = Record()

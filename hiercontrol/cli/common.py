@@ -8,6 +8,7 @@ import sys
 import time
 from pathlib import Path
 
+from hiercontrol.joint_laws import LAWS as _LAWS
 from hiercontrol.versions import versions
 
 
@@ -22,10 +23,12 @@ def emit(out: dict, as_json: bool) -> int:
     return 0
 
 
-# Names the flags accept (argparse ``choices``), kept here so parsing imports nothing heavy;
-# tests/test_cli_errors.py checks them against the library's registries.
+# Names the flags accept (argparse ``choices``), kept here so parsing imports nothing heavy
+# (no torch, no pinocchio); tests/test_cli_errors.py checks them against the library's
+# registries. The laws are the registry itself (numpy and pydantic only): a new law is one
+# line in joint_laws.LAWS.
 ROBOTS = ("a1", "go1")
-LAWS = ("fixed-pd", "variable-impedance", "cubic-spring")
+LAWS = tuple(_LAWS)
 ESTIMATORS = ("ground-truth", "ekf")
 REFERENCES = ("auto", "trot", "stand")
 POLICIES = ("default", "nominal", "baseline-gains")

@@ -170,12 +170,12 @@ def export(args) -> int:
     if args.checkpoint != "default" and not Path(args.checkpoint).is_file():
         raise ValueError(f"checkpoint {args.checkpoint!r}: no such file")
     from hiercontrol.cli.common import note_overwrite
-    from hiercontrol.factory import resolve_policy
-    from hiercontrol.policies.export import export_onnx
+    from hiercontrol.deploy import resolve_policy
+    from hiercontrol.deploy.export import export_onnx
 
     ckpt = resolve_policy(args.checkpoint)
     if args.bundle:
-        from hiercontrol.deploy_bundle import write_bundle
+        from hiercontrol.deploy.bundle import write_bundle
 
         if (Path(args.bundle) / "deploy.yaml").exists() and not args.force:
             raise ValueError(f"{args.bundle!r} already holds a bundle; pass --force to replace it")

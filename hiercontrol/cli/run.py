@@ -1,5 +1,6 @@
 """``hiercontrol run``: the composed controller on one simulated robot, by default the shipped
-policy across the paper's course at 2.2 m/s (the main job)."""
+policy across the paper's course at 2.2 m/s (the main job). This file parses the flags; the
+run itself is :func:`hiercontrol.evaluation.run_setup.run`."""
 
 from __future__ import annotations
 
@@ -17,8 +18,7 @@ from hiercontrol.cli.common import (
     emit,
     output_file,
 )
-
-COURSES = ("paper", "flat", "uneven")
+from hiercontrol.evaluation.run_setup import COURSES, RunSetup
 
 
 def add(sub) -> None:
@@ -127,80 +127,6 @@ def add(sub) -> None:
     )
 
 
-def _course_config(args):
-    cfg = _base_course_config(args)
-    overrides = getattr(args, "overrides", None) or []
-    if overrides and cfg is None:
-        raise ValueError("course.KEY=VALUE overrides need a course (not --course flat)")
-    if overrides:
-        from hiercontrol.overrides import override_model
-
-        cfg = override_model(cfg, overrides, prefix="course.")
-    return cfg
-
-
-def _base_course_config(args):
-    from hiercontrol.sim.course import CourseConfig, Segment
-
-    if args.course_config:
-        import yaml
-
-        with open(args.course_config) as f:
-            return CourseConfig.model_validate(yaml.safe_load(f) or {})
-    if args.course == "paper":
-        return CourseConfig()
-    if args.course == "uneven":
-        return CourseConfig(
-            segments=(Segment(kind="uneven", length=10.0, height=args.height),), seed=args.seed
-        )
-    return None
-
-
-#: ``stuck``: a run that did not fall but moved less than this share of the commanded distance
-STUCK_DISTANCE_SHARE = 0.2
-#: ... or whose torso was below this share of the reference torso height ...
-STUCK_HEIGHT_SHARE = 0.6
-#: ... for more than this share of the run
-STUCK_TIME_SHARE = 0.5
-
-
-class StuckMonitor:
-    """Watches the torso height for the ``stuck`` flag (see :func:`stuck`)."""
-
-    def __init__(self, torso_ref: float):
-        self.low_h, self.low, self.n = STUCK_HEIGHT_SHARE * torso_ref, 0, 0
-
-    def reset(self, sim, ctrl) -> None:
-        self.low = self.n = 0
-
-    def step(self, sim, ctrl) -> bool:
-        self.n += 1
-        self.low += bool(sim.data.qpos[2] < self.low_h)
-        return False
-
-    def summary(self) -> dict:
-        return {"low_torso_share": round(self.low / max(self.n, 1), 4)}
-
-
-def stuck(summary: dict, cmd_vel: float) -> bool:
-    """Did not fall, yet made no progress: moved less than 20 % of the commanded distance
-    (``cmd_vel`` x time, when the command is > 0), or spent more than half the run with the
-    torso below 60 % of the reference torso height (sitting or lying)."""
-    if summary.get("fell") or summary.get("diverged"):
-        return False
-    dist, t = summary.get("distance"), summary.get("sim_time") or 0.0
-    slow = cmd_vel > 0 and dist is not None and dist < STUCK_DISTANCE_SHARE * cmd_vel * t
-    return bool(slow or summary.get("low_torso_share", 0.0) > STUCK_TIME_SHARE)
-
-
-def _with_stuck(out: dict, cmd_vel: float) -> dict:
-    """``out`` with ``stuck`` placed right after ``fell``."""
-    flag = stuck(out, cmd_vel)
-    items = [(k, v) for k, v in out.items() if k != "stuck"]
-    at = next((i + 1 for i, (k, _) in enumerate(items) if k == "fell"), len(items))
-    return dict([*items[:at], ("stuck", flag), *items[at:]])
-
-
 def _check_args(args) -> None:
     """Bad values and missing files, before anything heavy loads."""
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
@@ -228,138 +154,53 @@ def _check_args(args) -> None:
         )
 
 
+def setup_from_args(args) -> RunSetup:
+    """The :class:`RunSetup` the parsed flags describe."""
+    return RunSetup(
+        policy=args.policy,
+        robot=args.robot,
+        law=args.law,
+        kp=args.kp,
+        kd=args.kd,
+        reference=args.reference,
+        course=args.course,
+        course_config=args.course_config,
+        course_overrides=tuple(getattr(args, "overrides", None) or ()),
+        height=args.height,
+        cmd_vel=args.cmd_vel,
+        cmd_vy=args.cmd_vy,
+        cmd_yaw_rate=args.cmd_yaw_rate,
+        duration=args.duration,
+        seed=args.seed,
+        latency_ms=args.latency_ms,
+        torque_limits=args.torque_limits,
+        gravity_feedforward=False if args.no_gravity_ff else None,
+        estimator=args.estimator,
+        sensor_noise=args.sensor_noise,
+        pushes=tuple(args.push),
+        faults=tuple(args.fault),
+        perturb=args.perturb,
+        video=str(output_file(args.video, "run", "run.mp4")) if args.video else None,
+        video_progress=sys.stderr.isatty(),
+        viewer=args.viewer,
+    )
+
+
 def main(args) -> int:
     """Run ``hiercontrol run``: build the controller, run it, print or plot the result."""
     _check_args(args)
     if args.video:
         os.environ.setdefault("MUJOCO_GL", "egl")  # before MuJoCo's renderer is imported
-    from hiercontrol.estimators import make_estimator
-    from hiercontrol.evaluation.deploy import load_deployment
-    from hiercontrol.sim.runner import run_episode
+    from hiercontrol.evaluation.run_setup import run
 
-    course_cfg = _course_config(args)
-    on_course = course_cfg is not None
-    cmd = args.cmd_vel if args.cmd_vel is not None else (2.2 if on_course else 0.0)
-    dep = load_deployment(
-        args.policy,
-        robot=args.robot,
-        law=args.law,
-        latency_ms=args.latency_ms,
-        gravity_feedforward=False if args.no_gravity_ff else None,
-        torque_limits=args.torque_limits,
-        kp=args.kp,
-        kd=args.kd,
-    )
-    robot, law, policy, rates, latency = dep.robot, dep.law, dep.policy, dep.rates, dep.latency_ms
-    law_name = dep.law_name
-    gains = {k: v for k, v in (("kp", args.kp), ("kd", args.kd)) if v is not None}
-    reference = dep.reference(args.reference, cmd, args.cmd_vy)
-    estimator = make_estimator(args.estimator, robot)
-    noise = args.sensor_noise or ("default" if args.estimator == "ekf" else "none")
-    sensors = None
-    if noise != "none":
-        from hiercontrol.sim.sensors import SensorModel, SensorNoiseConfig
-
-        sensors = SensorModel(SensorNoiseConfig.default())
-    monitors = [StuckMonitor(float(reference.gait[2]))]
-    if args.estimator != "ground-truth" or sensors is not None:
-        from hiercontrol.estimators.metrics import EstimatorErrorMonitor
-
-        monitors.append(EstimatorErrorMonitor())
-    if on_course:
-        from hiercontrol.evaluation.course_run import time_limit
-
-        duration = args.duration or time_limit(course_cfg, cmd)
-    else:
-        duration = args.duration or 10.0
-    if args.video:
-        from hiercontrol.evaluation.video import VideoRecorder
-
-        video = str(output_file(args.video, "run", "run.mp4"))
-        monitors.append(VideoRecorder(video, duration, progress=sys.stderr.isatty()))
-    if args.viewer:
-        from hiercontrol.evaluation.video import LiveViewer
-
-        monitors.append(LiveViewer())
-
-    from hiercontrol.sim.faults import Faults, Pushes, parse_fault, parse_push
-    from hiercontrol.sim.perturb import parse_perturbation
-
-    pushes = [parse_push(t) for t in args.push]
-    faults = [parse_fault(t) for t in args.fault]
-    disturbances = [d for d in (Pushes(pushes), Faults(faults)) if d.summary()]
-    perturbation = parse_perturbation(args.perturb) if args.perturb else None
-    run = None
-    if on_course:
-        from hiercontrol.evaluation.course_run import run_course
-
-        run = run_course(
-            robot,
-            estimator,
-            reference,
-            law,
-            policy,
-            cmd,
-            course_cfg,
-            duration,
-            seed=args.seed,
-            rates=rates,
-            sensors=sensors,
-            monitors=monitors,
-            disturbances=disturbances,
-            perturbation=perturbation,
-            cmd_vy=args.cmd_vy,
-            cmd_yaw_rate=args.cmd_yaw_rate,
-        )
-        res = run.result
-    else:
-        from hiercontrol.sim.single import Simulation
-
-        sim = Simulation(robot)
-        if perturbation is not None:
-            perturbation.apply(sim)
-        res = run_episode(
-            robot,
-            estimator,
-            reference,
-            law,
-            policy,
-            cmd,
-            duration,
-            seed=args.seed,
-            rates=rates,
-            sim=sim,
-            sensors=sensors,
-            monitors=monitors,
-            disturbances=disturbances,
-            cmd_vy=args.cmd_vy,
-            cmd_yaw_rate=args.cmd_yaw_rate,
-        )
-    out = {
-        "robot": robot.name,
-        "law": law_name,
-        "policy": args.policy,
-        **gains,
-        "course": "custom" if args.course_config else args.course,
-        **({"course_overrides": list(args.overrides)} if getattr(args, "overrides", None) else {}),
-        "reference": type(reference).__name__,
-        "estimator": args.estimator,
-        "sensor_noise": noise,
-        "cmd_vel": cmd,
-        **({"cmd_vy": args.cmd_vy} if args.cmd_vy else {}),
-        **({"cmd_yaw_rate": args.cmd_yaw_rate} if args.cmd_yaw_rate else {}),
-        "latency_ms": latency,
-        "seed": args.seed,
-        **({"perturbation": perturbation.label()} if perturbation is not None else {}),
-        **res.summary(),
-    }
-    out = _with_stuck(out, cmd)
-    if on_course and not args.no_plot:
+    outcome = run(setup_from_args(args))
+    out = outcome.summary
+    if outcome.on_course and not args.no_plot:
         from hiercontrol.evaluation.course_run import plot_velocity
 
         path = output_file(args.plot, "run", "course_velocity.png")
-        out["plot"] = plot_velocity(run, str(path), cmd)
-    if args.json or not on_course:
+        out["plot"] = plot_velocity(outcome.course_run, str(path), out["cmd_vel"])
+    if args.json or not outcome.on_course:
         return emit(out, args.json)
     from hiercontrol.evaluation.course_run import format_table
 

@@ -52,6 +52,13 @@ def _add_bench(sub) -> None:
     e.add_argument("--terrain", choices=("flat", "mixed"), default="flat")
     e.add_argument("--height", type=float, default=0.05, help="m, for --terrain mixed")
     e.add_argument(
+        "--backend",
+        choices=("mujoco", "warp"),
+        default="mujoco",
+        help="warp: MuJoCo Warp against the C backend on this machine (physics and env steps/s)",
+    )
+    e.add_argument("--device", default="cpu", help="Warp device for --backend warp: cpu, cuda[:k]")
+    e.add_argument(
         "--collision",
         choices=("heightfield", "boxes"),
         default=None,
@@ -61,7 +68,21 @@ def _add_bench(sub) -> None:
 
 
 def _bench(args) -> int:
+    if args.bench == "env" and args.backend == "warp":
+        from hiercontrol.training.bench_warp import bench_warp
+
+        res = bench_warp(
+            args.num_envs,
+            args.windows,
+            args.device,
+            terrain=args.terrain,
+            height=args.height,
+            collision=args.collision,
+        )
+        return emit(res, args.json)
     if args.bench == "env":
+        if args.device != "cpu":
+            raise ValueError("--device needs --backend warp (the C backend runs on CPU)")
         from hiercontrol.training.bench_env import bench_env
 
         res = bench_env(

@@ -10,7 +10,7 @@ from hiercontrol.robots.conventions import quat_to_matrix
 class EstimatorErrorMonitor:
     """Compares the controller's state estimate with the simulator's truth at every step.
 
-    Implements the ``Monitor`` protocol of :mod:`hiercontrol.sim.runner`. The estimate the
+    Implements the ``Monitor`` protocol of :mod:`hiercontrol.evaluation.episode`. The estimate the
     controller holds after a physics step was computed from the measurement taken *before* that
     step, so it is compared with the truth of that instant (kept from the previous call): the
     error then is the estimator's alone, sensor latency included. Every step counts, the first

@@ -120,7 +120,7 @@ def _deployment(spec: GridSpec):
     if key not in _CACHE:
         import torch
 
-        from hiercontrol.evaluation.deploy import load_deployment
+        from hiercontrol.deploy import load_deployment
 
         torch.set_num_threads(1)
         _CACHE.clear()

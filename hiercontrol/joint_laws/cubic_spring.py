@@ -26,6 +26,9 @@ class CubicSpring(VariableImpedance):
             raise ValueError(f"CubicSpring.e0 must be > 0, got {e0}")
         self.e0 = float(e0)
 
+    def metadata(self) -> dict:
+        return {**super().metadata(), "e0": self.e0}
+
     def torque(
         self, q: np.ndarray, qd: np.ndarray, ref: Reference, params: LawParams
     ) -> np.ndarray:

@@ -7,6 +7,9 @@ import numpy as np
 from hiercontrol.joint_laws.pd_family import PDFamilyLaw, both_phases
 from hiercontrol.types import LawParams, check_shape
 
+#: the paper's baseline gains (Nm/rad, Nms/rad), the defaults of :class:`FixedPD`
+BASELINE_KP, BASELINE_KD = 28.0, 0.7
+
 
 class FixedPD(PDFamilyLaw):
     """tau = kp (q_ref + s·a - q) + kd (qd_ref - qd), a in [-1, 1]^12 (SPEC: kp 28, kd 0.7).
@@ -15,12 +18,13 @@ class FixedPD(PDFamilyLaw):
     """
 
     action_dim = 12
+    gain_options = ("kp", "kd")
 
     def __init__(
         self,
         torque_limits: np.ndarray,
-        kp: float = 28.0,
-        kd: float = 0.7,
+        kp: float = BASELINE_KP,
+        kd: float = BASELINE_KD,
         offset_scale: float = 0.25,
     ):
         super().__init__(torque_limits)
@@ -28,6 +32,10 @@ class FixedPD(PDFamilyLaw):
             if not np.isfinite(value) or value < 0:
                 raise ValueError(f"FixedPD.{name} must be finite and >= 0, got {value}")
         self.kp, self.kd, self.offset_scale = float(kp), float(kd), float(offset_scale)
+
+    def metadata(self) -> dict:
+        return {"action_layout": "q_offset x12", "kp": self.kp, "kd": self.kd,
+                "offset_scale": self.offset_scale}  # fmt: skip
 
     def action_groups(self) -> dict[str, np.ndarray]:
         return {"offsets": np.arange(12)}

@@ -48,6 +48,10 @@ class VariableImpedance(PDFamilyLaw):
         kp, kd, tau = scale_action(action, self.scaling)
         return LawParams(kp=kp, kd=kd, tau_ff=tau, q_offset=np.zeros_like(kp))
 
+    def metadata(self) -> dict:
+        return {"action_layout": "stance(kp^,kd^,tau^ x12), swing(same)",
+                **self.scaling.model_dump()}  # fmt: skip
+
     def action_groups(self) -> dict[str, np.ndarray]:
         field = np.arange(72).reshape(2, 3, 12)  # (phase, field, joint), as in eq. 3
         return {"gains": field[:, :2].ravel(), "feedforward": field[:, 2].ravel()}

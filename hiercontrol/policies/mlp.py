@@ -7,7 +7,6 @@ rsl-rl checkpoint's ``actor_state_dict`` loads as it is.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from pathlib import Path
 
 import numpy as np
 import torch
@@ -69,13 +68,14 @@ class MLPPolicy(Policy, torch.nn.Module):
             raise ValueError(f"checkpoint does not fit this MLPPolicy: {e}") from e
 
     @classmethod
-    def from_checkpoint(cls, path: str | Path, action_dim: int, **kwargs) -> MLPPolicy:
-        """Load an rsl-rl ``OnPolicyRunner`` checkpoint (``model_*.pt``)."""
-        from hiercontrol.training.checkpoint import read
-
-        ckpt = read(path)  # a truncated or corrupt file is a ValueError naming it
+    def from_checkpoint_dict(
+        cls, ckpt: dict, action_dim: int, source: str = "checkpoint", **kwargs
+    ) -> MLPPolicy:
+        """The actor of a loaded rsl-rl ``OnPolicyRunner`` checkpoint (the dict ``torch.load``
+        gives; :func:`hiercontrol.deploy.load_mlp_policy` reads the file). ``source`` names it
+        in errors."""
         if not isinstance(ckpt.get("actor_state_dict"), dict):
-            raise ValueError(f"{path}: not an rsl-rl checkpoint (no 'actor_state_dict')")
+            raise ValueError(f"{source}: not an rsl-rl checkpoint (no 'actor_state_dict')")
         policy = cls(action_dim, **kwargs)
         policy.load_actor_state_dict(ckpt["actor_state_dict"])
         return policy

@@ -11,7 +11,7 @@ from hiercontrol.policies.observation import OBS_DIM
 class NominalPolicy(Policy):
     """The same action for every env and step: 0 by default (open loop around the reference).
 
-    ``action`` (action_dim,) sets another constant, e.g. :func:`gains_action`.
+    ``action`` (action_dim,) sets another constant, e.g. ``law.encode_gains(gains)``.
     """
 
     def __init__(self, action_dim: int, obs_dim: int = OBS_DIM, action: np.ndarray | None = None):
@@ -27,17 +27,3 @@ class NominalPolicy(Policy):
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         return np.repeat(self.action[None], obs.shape[0], axis=0)
-
-
-def gains_action(scaling, kp: float, kd: float) -> np.ndarray:
-    """The eq. 3 action (72,) whose stance and swing gains are ``kp``, ``kd`` and tau_ff 0.
-
-    ``gains_action(ImpedanceScaling(), 28, 0.7)`` runs the variable-impedance law at the fixed-PD
-    baseline's gains.
-    """
-    kp_hat = np.log(kp / scaling.kp0) / scaling.alpha_p
-    kd_hat = np.log(kd / scaling.kd0) / scaling.alpha_d
-    if abs(kp_hat) > 1 or abs(kd_hat) > 1:
-        raise ValueError(f"kp={kp}, kd={kd} lie outside the eq. 3 range of these constants")
-    one_phase = np.concatenate([np.full(12, kp_hat), np.full(12, kd_hat), np.zeros(12)])
-    return np.concatenate([one_phase, one_phase])

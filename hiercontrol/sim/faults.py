@@ -1,8 +1,8 @@
 """Disturbances of the simulated robot: pushes on the base, actuator and sensor faults.
 
-Each is a :class:`~hiercontrol.sim.runner.Disturbance`: ``apply`` runs before every physics
-step (it sets the base's external force or changes the torques and the model), ``sense`` turns
-the measurement into what faulty sensors report. Text forms (the CLI's):
+Each is a :class:`~hiercontrol.evaluation.episode.Disturbance`: ``apply`` runs before every
+physics step (it sets the base's external force or changes the torques and the model),
+``sense`` turns the measurement into what faulty sensors report. Text forms (the CLI's):
 
 * push ``N@T[:DEG[:DUR]]``: ``N`` newtons on the base for ``DUR`` s (default 0.1) from ``T`` s,
   horizontal, ``DEG`` degrees from +x towards +y (0 forward, 90 left, 180 backward);

@@ -1,7 +1,8 @@
 """Sensor noise, bias and latency between the simulator and the controller.
 
-:class:`SensorModel` implements the ``SensorModel`` protocol of :mod:`hiercontrol.sim.runner`:
-the sensor fields of a :class:`~hiercontrol.types.Measurement` become noisy, biased and delayed;
+:class:`SensorModel` implements the ``SensorHook`` protocol of the episode loop
+(:mod:`hiercontrol.evaluation.episode`): the sensor fields of a
+:class:`~hiercontrol.types.Measurement` become noisy, biased and delayed;
 the privileged truth fields (``qpos``, ``qvel``, ``true_lin_vel``, ``true_gravity``) pass through
 unchanged and undelayed, for the ground-truth estimator and the metrics. Training never uses it.
 """

@@ -58,6 +58,20 @@ class EnvConfig(_Strict):
     critic_pending_action: bool = Field(
         True, description="the critic sees the action still pending in the delay line (paper: no)"
     )
+    backend: Literal["mujoco", "warp"] = Field(
+        "mujoco",
+        description="physics: C MuJoCo through mujoco.rollout, or MuJoCo Warp (pip install "
+        "mujoco-warp; hiercontrol/sim/warp_backend.py)",
+    )
+    device: str = Field(
+        "cpu", pattern=r"^(cpu|cuda(:[0-9]+)?)$", description="Warp device of backend warp"
+    )
+
+    @model_validator(mode="after")
+    def _device_needs_warp(self) -> EnvConfig:
+        if self.backend == "mujoco" and self.device != "cpu":
+            raise ValueError(f"device={self.device!r} needs backend='warp' (C MuJoCo runs on CPU)")
+        return self
 
     @field_validator("law")
     @classmethod

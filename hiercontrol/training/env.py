@@ -48,7 +48,12 @@ class HierEnv(VecEnv):
             prune_for_training(spec)
         add_terrain(spec, cfg.terrain)
         self.num_envs = n = cfg.num_envs
-        self.sim = BatchedSim(self.robot, n, spec, cfg.nthread)
+        if cfg.backend == "warp":
+            from hiercontrol.sim.warp_backend import WarpSim
+
+            self.sim = WarpSim(self.robot, n, spec, cfg.nthread, device=cfg.device)
+        else:
+            self.sim = BatchedSim(self.robot, n, spec, cfg.nthread)
         self.law = make_law(cfg.law, self.robot.torque_limits)
         self.num_actions = self.law.action_dim
         self.reference = TrotReference(self.robot, cfg.reference)

@@ -2,7 +2,7 @@
 
 ``hiercontrol export [CKPT] --bundle DIR`` writes
 
-* ``policy.onnx`` — the actor (:func:`hiercontrol.policies.export.export_onnx`, with metadata);
+* ``policy.onnx`` — the actor (:func:`hiercontrol.deploy.export.export_onnx`, with metadata);
 * ``deploy.yaml`` — joint order, the law and its constants, rates, latency, torque limits, the
   stand pose, gait constants, the observation layout and the MuJoCo names the script reads
   (written as JSON, which is YAML too, so the script parses it with the standard library);
@@ -11,7 +11,8 @@
 * ``robot.mjb`` — the compiled MuJoCo model the evaluation runs (free base, floor, sensors,
   motors; MuJoCo's binary format, for the MuJoCo version in ``deploy.yaml``);
 * ``deploy_mujoco.py`` — a standalone loop (numpy, mujoco, onnxruntime only): the 1 kHz law
-  and the 50 Hz policy with the latency, on ``robot.mjb``.
+  and the 50 Hz policy with the latency, on ``robot.mjb`` (``hiercontrol/deploy/deploy_mujoco.py``,
+  copied as it is).
 """
 
 from __future__ import annotations
@@ -64,18 +65,17 @@ def write_bundle(checkpoint: str | Path, out_dir: str | Path, check: bool = True
     ``out_dir``; returns a report with the files written."""
     import mujoco
 
-    from hiercontrol.controller import Rates
-    from hiercontrol.evaluation.deploy import load_deployment
-    from hiercontrol.policies.export import _law_meta, export_onnx, portable_path
+    from hiercontrol.deploy.compose import load_deployment
+    from hiercontrol.deploy.export import export_onnx, portable_path
     from hiercontrol.policies.observation import OBS_LAYOUT
     from hiercontrol.sim import Simulation
     from hiercontrol.versions import versions
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    report = export_onnx(checkpoint, out / "policy.onnx", check=check)
     dep = load_deployment(str(checkpoint))
-    rates = Rates(latency_s=dep.latency_ms / 1000.0)
+    report = export_onnx(checkpoint, out / "policy.onnx", check=check, dep=dep)
+    rates = dep.rates
     sim = Simulation(dep.robot)
     mujoco.mj_saveModel(sim.model, str(out / "robot.mjb"), None)
     tables = _tables(dep, rates.control_hz)
@@ -89,7 +89,7 @@ def write_bundle(checkpoint: str | Path, out_dir: str | Path, check: bool = True
         "robot": dep.meta.get("robot", dep.robot.name),
         "joint_names": names,
         "law": dep.law_name,
-        "law_params": _law_meta(dep.law),
+        "law_params": dep.law.metadata(),
         "torque_limits": [float(x) for x in dep.robot.torque_limits],
         "rates": {
             "physics_hz": rates.physics_hz,
@@ -118,7 +118,7 @@ def write_bundle(checkpoint: str | Path, out_dir: str | Path, check: bool = True
         },
     }
     (out / "deploy.yaml").write_text(json.dumps(deploy, indent=2) + "\n")
-    src = resources.files(__name__).joinpath(SCRIPT)
+    src = resources.files("hiercontrol.deploy").joinpath(SCRIPT)
     with resources.as_file(src) as path:
         shutil.copyfile(path, out / SCRIPT)
     files = sorted(p.name for p in out.iterdir())

@@ -1,4 +1,10 @@
-"""Run the composed controller on one simulated robot and summarise the run."""
+"""The closed episode loop: the composed controller on one simulated robot, summarised.
+
+Its hooks keep the loop small: a :class:`SensorHook` (noise, bias, delay between the simulator
+and the controller, e.g. :class:`hiercontrol.sim.sensors.SensorModel`), :class:`Disturbance` objects
+(pushes, faults: :mod:`hiercontrol.sim.faults`) and :class:`Monitor` objects (the course's finish
+line, the video recorder, the estimator-error tracker).
+"""
 
 from __future__ import annotations
 
