@@ -27,7 +27,7 @@ from hiercontrol.evaluation.course_run import run_course
 from hiercontrol.joint_laws import LAWS, VariableImpedance, select
 from hiercontrol.references import TrotReference
 from hiercontrol.robots import load_robot
-from hiercontrol.sim.course import CourseConfig, Segment
+from hiercontrol.terrains.course import CourseConfig, Segment
 from hiercontrol.training.config import TrainConfig
 from hiercontrol.training.train import train
 

@@ -24,7 +24,7 @@ os.environ.setdefault("GIT_PYTHON_REFRESH", "quiet")
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-from hiercontrol.sim.terrain import KINDS  # noqa: E402
+from hiercontrol.terrains.periodic import KINDS  # noqa: E402
 from hiercontrol.training.config import TrainConfig  # noqa: E402
 from hiercontrol.training.env import HierEnv  # noqa: E402
 

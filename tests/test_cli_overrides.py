@@ -12,7 +12,7 @@ from hiercontrol.overrides import (
     parse_value,
     valid_keys,
 )
-from hiercontrol.sim.course import CourseConfig
+from hiercontrol.terrains.course import CourseConfig
 from hiercontrol.training.config import TrainConfig
 
 

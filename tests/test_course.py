@@ -9,7 +9,7 @@ from pydantic import ValidationError
 
 from hiercontrol.cli import main
 from hiercontrol.evaluation.course_run import CourseMonitor, course_simulation, time_limit
-from hiercontrol.sim.course import CourseConfig, Segment, build_course, course_heights, layout
+from hiercontrol.terrains.course import CourseConfig, Segment, build_course, course_heights, layout
 
 
 def one(kind, **kw):
@@ -165,7 +165,7 @@ def test_monitor_scores_segments():
         segments=(Segment(kind="flat", length=1.0, name="a"), Segment(kind="flat", length=2.0)),
         start=1.0, gap=0.0, finish=1.0,
     )  # fmt: skip
-    from hiercontrol.sim.course import Course
+    from hiercontrol.terrains.course import Course
 
     course = Course(layout(cfg), 4.5, np.zeros((2, 2)), 0.0, 0.0, 0.02)
     mon, sim = CourseMonitor(course), FakeSim()

@@ -12,7 +12,7 @@ import pytest
 from hiercontrol.estimators import GroundTruthEstimator
 from hiercontrol.evaluation.course_run import run_course
 from hiercontrol.evaluation.grid import RUN_UP, Episode, GridSpec, cell_stats
-from hiercontrol.sim.course import CourseConfig, Segment
+from hiercontrol.terrains.course import CourseConfig, Segment
 
 # a copy of trained/a1_vi_lat20/checkpoint.pt at iteration 246 (sha256 d45ce025...), pinned so
 # the replay does not change when the shipped default policy is retrained

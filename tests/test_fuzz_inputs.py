@@ -340,7 +340,7 @@ def test_fuzz_course_override(key, value):
     from pydantic import ValidationError
 
     from hiercontrol.overrides import format_validation_error, override_model
-    from hiercontrol.sim.course import MAX_HFIELD_SAMPLES, CourseConfig, course_heights
+    from hiercontrol.terrains.course import MAX_HFIELD_SAMPLES, CourseConfig, course_heights
 
     COUNT["course override (hypothesis)"] += 1
     try:

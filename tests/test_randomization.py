@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from hiercontrol.sim.terrain import TerrainConfig, add_terrain
+from hiercontrol.terrains.periodic import TerrainConfig, add_terrain
 from hiercontrol.training.randomization import PRIVILEGED_NAMES, RandomizationConfig, Randomizer
 
 
@@ -154,7 +154,7 @@ def test_ground_friction_acts_in_contacts(a1):
     """The ground's (randomised) friction must be the contact's, not the robot geoms' 1.0."""
     import mujoco
 
-    from hiercontrol.sim.terrain import TerrainConfig, add_terrain
+    from hiercontrol.terrains.periodic import TerrainConfig, add_terrain
 
     spec = a1.mj_spec()
     add_terrain(spec, TerrainConfig())

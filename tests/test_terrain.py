@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from hiercontrol.sim.terrain import (
+from hiercontrol.terrains.periodic import (
     KINDS,
     TerrainConfig,
     add_terrain,

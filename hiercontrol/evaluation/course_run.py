@@ -11,8 +11,8 @@ from hiercontrol.controller import MultiRateController, Rates
 from hiercontrol.evaluation.episode import Disturbance, Monitor, RunResult, SensorHook, run_episode
 from hiercontrol.interfaces import JointLaw, Policy, ReferenceGenerator, StateEstimator
 from hiercontrol.robots import Robot
-from hiercontrol.sim.course import Course, CourseConfig, build_course
 from hiercontrol.sim.single import Simulation
+from hiercontrol.terrains.course import Course, CourseConfig, build_course
 
 
 class CourseMonitor:

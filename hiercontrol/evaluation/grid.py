@@ -106,7 +106,7 @@ class Episode:
 
 def uneven_course(height: float, length: float = 10.0, seed: int = EVAL_SEED0):
     """The course of one grid episode: the run-up, ``length`` m of uneven ground, the finish."""
-    from hiercontrol.sim.course import CourseConfig, Segment
+    from hiercontrol.terrains.course import CourseConfig, Segment
 
     seg = Segment(kind="uneven", length=length, height=height)
     return CourseConfig(segments=(seg,), start=RUN_UP, finish=1.0, seed=seed)

@@ -80,7 +80,7 @@ class RunOutcome:
 
 
 def course_config(setup: RunSetup):
-    """The setup's :class:`~hiercontrol.sim.course.CourseConfig`, None on flat ground."""
+    """The setup's :class:`~hiercontrol.terrains.course.CourseConfig`, None on flat ground."""
     cfg = _base_course_config(setup)
     if setup.course_overrides and cfg is None:
         raise ValueError("course.KEY=VALUE overrides need a course (not --course flat)")
@@ -92,7 +92,7 @@ def course_config(setup: RunSetup):
 
 
 def _base_course_config(setup: RunSetup):
-    from hiercontrol.sim.course import CourseConfig, Segment
+    from hiercontrol.terrains.course import CourseConfig, Segment
 
     if setup.course_config:
         import yaml

@@ -18,7 +18,7 @@ from pydantic import (
 from hiercontrol.joint_laws import LAWS
 from hiercontrol.rates import Rates
 from hiercontrol.references.config import TrotConfig
-from hiercontrol.sim.terrain import TerrainConfig
+from hiercontrol.terrains.periodic import TerrainConfig
 from hiercontrol.training.curriculum import CurriculumConfig
 from hiercontrol.training.randomization import RandomizationConfig
 from hiercontrol.training.rewards import RewardConfig

@@ -17,6 +17,9 @@ import mujoco
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from hiercontrol.terrains.heightfield import EPS as _EPS
+from hiercontrol.terrains.heightfield import floor_geom, ground_friction, write_heights
+
 SegmentKind = Literal[
     "flat",
     "stairs",
@@ -28,7 +31,6 @@ SegmentKind = Literal[
     "slippery",
 ]
 GROUND_KINDS = ("flat", "stairs", "obstacles", "lateral_stairs", "uneven")
-_EPS = 1e-9
 PIT = 0.12  # m, depth of the floating blocks' pit below z = 0
 SLAB = 0.03  # m, thickness of the slippery slab, set into the ground
 VISUAL_STRIDE = 4  # the drawn heightfield keeps every 4th sample (8 cm)
@@ -159,18 +161,9 @@ class Course:
 
     def write(self, model: mujoco.MjModel) -> None:
         """Write the heights into ``model``'s "course" heightfield (after compiling)."""
-        hid = model.hfield("course").id
-        nrow, ncol = int(model.hfield_nrow[hid]), int(model.hfield_ncol[hid])
-        if self.heights.shape != (nrow, ncol):
-            raise ValueError(
-                f"model's course hfield is {(nrow, ncol)}, heights {self.heights.shape}"
-            )
-        adr, elev = int(model.hfield_adr[hid]), float(model.hfield_size[hid, 2])
-        model.hfield_data[adr : adr + nrow * ncol] = ((self.heights + PIT) / elev).ravel()
-        vis = model.hfield("course_visual").id
+        write_heights(model, "course", self.heights, offset=PIT)
         coarse = self.heights[::VISUAL_STRIDE, ::VISUAL_STRIDE]
-        adr, n = int(model.hfield_adr[vis]), coarse.size
-        model.hfield_data[adr : adr + n] = ((coarse + PIT) / elev).ravel()
+        write_heights(model, "course_visual", coarse, offset=PIT)
 
     def height(self, x: float, y: float) -> float:
         """Static ground height at (x, y) (nearest grid sample; 0 outside the grid)."""
@@ -312,7 +305,7 @@ def build_course(spec: mujoco.MjSpec, cfg: CourseConfig | None = None) -> Course
 
     Compile the spec, then call :meth:`Course.write` on the model: MuJoCo's compiler rescales
     heightfield data to [0, 1], so the heights are written after compiling, as
-    :func:`~hiercontrol.sim.terrain.write_terrain` does. The floor plane drops under the
+    :func:`~hiercontrol.terrains.periodic.write_terrain` does. The floor plane drops under the
     heightfield, so feet touch one surface, not two. Floating blocks sit in a pit (the
     heightfield is cut ``PIT`` deep under them) and ride on their springs alone: they do not
     collide with the ground or with each other. The slippery slab is set ``SLAB`` deep into the
@@ -343,8 +336,8 @@ def build_course(spec: mujoco.MjSpec, cfg: CourseConfig | None = None) -> Course
         size=[(ncol - 1) * res / 2, (nrow - 1) * res / 2, elev, 0.1],
         userdata=np.zeros(nrow * ncol).tolist(),
     )
-    floor = next((g for g in spec.geoms if g.name == "floor"), None)
-    friction = list(floor.friction) if floor is not None else [0.6, 0.005, 0.0001]
+    floor = floor_geom(spec)
+    friction = ground_friction(spec)
     if floor is not None:
         floor.pos = [floor.pos[0], floor.pos[1], -PIT - 0.01]
     centre = [x0 + (ncol - 1) * res / 2, y0 + (nrow - 1) * res / 2, -PIT]
