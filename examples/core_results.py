@@ -6,12 +6,7 @@ speed. Each row is the `hiercontrol` command shown beside it.
 
 from __future__ import annotations
 
-import contextlib
-import io
-import json
-import shlex
-
-from hiercontrol.cli import main
+from _common import cli as call
 
 RUNS = [
     "run --course flat --policy nominal --law fixed-pd --cmd-vel 0 --duration 10",
@@ -28,15 +23,6 @@ RUNS = [
 ]
 REFS = [f"reference --cmd-vel {v}" for v in (0.5, 1.0, 2.0, 3.0)]
 BENCH = ["bench control --law variable-impedance", "bench control --law fixed-pd"]
-
-
-def call(cmd: str) -> dict:
-    buf = io.StringIO()
-    with contextlib.redirect_stdout(buf):
-        rc = main([*shlex.split(cmd), "--json"])
-    if rc != 0:
-        raise SystemExit(f"hiercontrol {cmd} failed with {rc}")
-    return json.loads(buf.getvalue())
 
 
 def table(header: list[str], rows: list[list]) -> str:

@@ -11,7 +11,8 @@ alone or in a complementary (Mahony) filter with the accelerometer. See docs/est
 Every noise is isotropic or split horizontal / vertical in the world frame, so the covariance of
 x, y and z decouples exactly: one 6x6 block (p, v, 4 feet along one axis) shared by x and y, one
 for z. The filter runs on those blocks (an 18x18 matrix would cost the same arithmetic in 9x the
-numpy calls' work, and numpy's per-call overhead is what bounds a batch of one).
+numpy calls' work, and numpy's per-call overhead is what bounds a batch of one). One file: the
+filter's config, state, prediction and updates are one concept and are read together.
 """
 
 from __future__ import annotations

@@ -2,7 +2,8 @@
 
 The same spec (``robot.mj_spec``, ``prune_for_training``, ``add_terrain``: the training env's)
 is compiled once; ``nworld`` worlds of it live in one ``mujoco_warp`` Model/Data on a Warp
-device (``"cpu"`` or ``"cuda[:k]"``) and are stepped together.
+device (``"cpu"`` or ``"cuda[:k]"``) and are stepped together. One file: the model mapping and
+the two stepping paths are one concept (the backend).
 
 Two ways in:
 

@@ -5,7 +5,8 @@ A course is a list of :class:`Segment` s laid out one after another from ``Cours
 followed by a flat ``finish``. Ground segments (stairs, obstacles, lateral stairs, uneven) are
 one heightfield; seesaws and floating blocks are bodies with joints; the slippery patch is a
 thin low-friction slab. :func:`build_course` adds it all to a robot's ``MjSpec`` and returns
-each segment's x range, which the course run uses for its per-segment table.
+each segment's x range, which the course run uses for its per-segment table. One file: the
+segment list, its heights and the bodies built from it are one concept (the course).
 """
 
 from __future__ import annotations

@@ -13,7 +13,8 @@ The model is compiled once (:func:`add_terrain`); :func:`write_terrain` rewrites
 of one MjModel in place, so all envs keep the same sizes and ``mujoco.rollout`` takes them.
 With ``collision="boxes"`` the model also holds a pool of boxes (:mod:`hiercontrol.terrains.boxes`)
 and piecewise-flat maps (stairs, lateral stairs, bars) collide as boxes instead of the
-heightfield; uneven ground always uses the heightfield.
+heightfield; uneven ground always uses the heightfield. One file: the config, the five height
+functions and the model writes are one concept (the periodic training map).
 """
 
 from __future__ import annotations
