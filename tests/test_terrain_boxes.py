@@ -49,16 +49,21 @@ def test_box_edges_are_halfway_between_samples():
     np.testing.assert_allclose(b, [0.03, 0.07, 0.0, 0.04, 0.1, 0.0])
 
 
-def test_written_pool_collides_where_the_map_is_high():
-    """A sphere dropped on a placed box rests at its top (the midphase tree is refitted: with the
-    compiled one it falls through); once parked, the box holds nothing up."""
+def _ball_over_pool() -> mujoco.MjModel:
+    """A floor, a pool of 4 parked boxes and a 5 cm ball 0.5 m above x = 0.5."""
     spec = mujoco.MjSpec()
     spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 1])
     add_box_pool(spec, 4, [1.0, 0.005, 0.0001], [1, 1, 1, 1])
     ball = spec.worldbody.add_body(name="ball", pos=[0.5, 0.0, 0.5])
     ball.add_freejoint()
     ball.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.05], mass=1.0)
-    m = spec.compile()
+    return spec.compile()
+
+
+def test_written_pool_collides_where_the_map_is_high():
+    """A sphere dropped on a placed box rests at its top (the midphase tree is refitted: with the
+    compiled one it falls through); once parked, the box holds nothing up."""
+    m = _ball_over_pool()
     pool = BoxPool(m)
     ids = pool.ids
     assert len(ids) == 4
@@ -78,13 +83,7 @@ def test_without_the_tree_refit_the_ball_falls_through():
     """Why :class:`BoxPool` refits the world body's tree: moving the geoms alone is not enough."""
     from hiercontrol.terrains.boxes import write_boxes
 
-    spec = mujoco.MjSpec()
-    spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 1])
-    add_box_pool(spec, 4, [1.0, 0.005, 0.0001], [1, 1, 1, 1])
-    ball = spec.worldbody.add_body(name="ball", pos=[0.5, 0.0, 0.5])
-    ball.add_freejoint()
-    ball.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.05], mass=1.0)
-    m = spec.compile()
+    m = _ball_over_pool()
     write_boxes(m, pool_ids(m), np.array([[0.3, 0.7, -0.2, 0.2, 0.12, 0.0]]))
     d = mujoco.MjData(m)
     for _ in range(1500):
