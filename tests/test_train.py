@@ -164,6 +164,18 @@ def test_bench_env_prints_its_figures(capsys):
                 "naive_physics_steps_per_s", "ratio", "rss_mib"):  # fmt: skip
         assert out[key] > 0
     assert out["physics_steps_per_s"] == pytest.approx(20 * out["env_steps_per_s"], rel=1e-3)
+    assert out["collision"] == "heightfield"  # the training config's default
+
+
+def test_bench_env_takes_the_box_collision(capsys):
+    import json
+
+    from hiercontrol.cli import main
+
+    args = ["bench", "env", "--num-envs", "4", "--windows", "2", "--terrain", "mixed"]
+    assert main([*args, "--collision", "boxes", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["collision"] == "boxes" and out["terrain"] == "mixed" and out["ratio"] > 0
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
