@@ -3,11 +3,25 @@
 from __future__ import annotations
 
 import functools
+import platform
 import subprocess
 from importlib import metadata
 from pathlib import Path
 
-PACKAGES = ("mujoco", "pin", "example-robot-data", "rsl-rl-lib", "torch", "numpy", "pydantic")
+PACKAGES = ("mujoco", "pin", "example-robot-data", "rsl-rl-lib", "torch", "numpy", "pydantic",
+            "mujoco-warp")  # fmt: skip
+
+
+def _cpu() -> str:
+    """The CPU model: float results of chaotic runs (the course at speed) can differ between CPUs,
+    since numpy and torch pick their kernels by instruction set."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return f"{line.split(':', 1)[1].strip()} ({platform.machine()})"
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
 
 
 def _version(dist: str) -> str | None:
@@ -38,4 +52,5 @@ def versions() -> dict[str, str | None]:
     """``{"hiercontrol": ..., "commit": ..., <package>: <version>}``; None where unknown."""
     out: dict[str, str | None] = {"hiercontrol": _version("hiercontrol"), "commit": _git_commit()}
     out.update({p: _version(p) for p in PACKAGES})
+    out["cpu"] = _cpu()
     return out
