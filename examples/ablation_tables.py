@@ -6,6 +6,7 @@
 from __future__ import annotations
 
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -33,6 +34,22 @@ def main() -> None:
             lo, hi = wilson(c["success_rate"], c["episodes"])
             row.append(f"{c['success_rate']:.0%} [{lo:.0%}, {hi:.0%}]")
         print(f"| {k[0]} | {k[1] * 100:.0f} | " + " | ".join(row) + " |")
+    print()
+    # the paper's Fig. 11 region where variable impedance leads: >= 2.4 m/s or >= 8 cm
+    region = [k for k in keys if k[0] >= 2.4 or k[1] >= 0.08 - 1e-9]
+    pooled = {}
+    for n in names:
+        ok = sum(round(fig11[n][k]["success_rate"] * fig11[n][k]["episodes"]) for k in region)
+        total = sum(fig11[n][k]["episodes"] for k in region)
+        pooled[n] = (ok, total)
+        lo, hi = wilson(ok / total, total)
+        print(f"{NAMES[n]}: >= 2.4 m/s or >= 8 cm ({len(region)} cells): {ok}/{total} = "
+              f"{ok / total:.0%} [{lo:.0%}, {hi:.0%}]")  # fmt: skip
+    if len(names) == 2:
+        (a, na), (b, nb) = pooled[names[0]], pooled[names[1]]
+        p = (a + b) / (na + nb)
+        z = (a / na - b / nb) / math.sqrt(p * (1 - p) * (1 / na + 1 / nb))
+        print(f"two-proportion z = {z:.2f} (two-sided p = {math.erfc(abs(z) / math.sqrt(2)):.3f})")
     print()
     fig12 = {n: cells(out / f"fig12_{n}.json") for n in names}
     print("| cmd (m/s) | " + " | ".join(f"{NAMES[n]} achieved (no fall)" for n in names) + " |")
