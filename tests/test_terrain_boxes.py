@@ -112,7 +112,7 @@ def test_env_on_boxes_stands_on_the_map():
     assert bank.box_fallbacks == 0
     for i, kind in enumerate(bank.kind):
         m = env.sim.models[i]
-        on_boxes = (m.geom_pos[bank.box_ids, 2] > PARK_Z).sum()
+        on_boxes = (m.geom_pos[bank.pool.ids, 2] > PARK_Z).sum()
         assert bool(m.geom_contype[bank._terrain]) == (kind == "uneven")
         assert (on_boxes > 0) == (kind in BOX_KINDS)
     import torch

@@ -34,8 +34,7 @@ class TerrainBank:
         self._terrain, self._floor = m.geom("terrain").id, m.geom("floor").id
         self.floor_z = float(m.geom_pos[self._floor, 2])
         self.pool = BoxPool(m)
-        self.box_ids = self.pool.ids
-        self.ground_geoms = [self._floor, self._terrain, *self.box_ids.tolist()]
+        self.ground_geoms = [self._floor, self._terrain, *self.pool.ids.tolist()]
         self.box_fallbacks = 0
 
     def regenerate(self, ids: np.ndarray, heights: np.ndarray, rng: np.random.Generator) -> None:
@@ -47,8 +46,8 @@ class TerrainBank:
             self.maps[i] = hm
             rough = bool(hm.any())
             boxes = None
-            if rough and len(self.box_ids) and self.kind[i] in BOX_KINDS:
-                boxes = boxes_from_map(hm, cfg.x0, cfg.y0, cfg.resolution, len(self.box_ids))
+            if rough and len(self.pool) and self.kind[i] in BOX_KINDS:
+                boxes = boxes_from_map(hm, cfg.x0, cfg.y0, cfg.resolution, len(self.pool))
                 self.box_fallbacks += boxes is None
             if len(self.pool):
                 self.pool.write(model, boxes if boxes is not None else np.zeros((0, 6)))
