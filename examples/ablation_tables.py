@@ -1,6 +1,11 @@
 """Markdown tables of docs/results.md's equal-budget ablation (examples/ablation_equal_budget.sh).
 
 .venv/bin/python examples/ablation_tables.py [docs/results/ablation_523]
+
+Prints each preset's Fig. 11 grid with 95 % Wilson intervals, the pooled success where the paper
+says variable impedance leads (>= 2.4 m/s or >= 8 cm) with a two-proportion z test per latency,
+the latency effect (success at 0 ms minus at 20 ms, per law, and the difference of the two with
+its normal-approximation interval), Fig. 12 and the flat and course runs.
 """
 
 from __future__ import annotations
@@ -12,18 +17,40 @@ from pathlib import Path
 
 from _common import wilson
 
-NAMES = {"a1_vi_lat20_it523": "VI 20 ms", "a1_pd_lat20_it523": "PD 20 ms"}
+NAMES = {
+    "a1_vi_lat20_it523": "VI 20 ms", "a1_pd_lat20_it523": "PD 20 ms",
+    "a1_vi_lat0_it523": "VI 0 ms", "a1_pd_lat0_it523": "PD 0 ms",
+}  # fmt: skip
 
 
 def cells(path: Path) -> dict:
     return {(c["cmd_vel"], c["height"]): c for c in json.loads(path.read_text())["cells"]}
 
 
-def main() -> None:
-    out = Path(sys.argv[1] if len(sys.argv) > 1 else "docs/results/ablation_523")
-    names = [n for n in NAMES if (out / f"fig11_{n}.json").exists()]
-    fig11 = {n: cells(out / f"fig11_{n}.json") for n in names}
-    keys = sorted(fig11[names[0]], key=lambda k: (k[1], k[0]))
+def pooled(grid: dict, keys: list) -> tuple[int, int]:
+    """(successes, episodes) over the cells ``keys``."""
+    ok = sum(round(grid[k]["success_rate"] * grid[k]["episodes"]) for k in keys)
+    return ok, sum(grid[k]["episodes"] for k in keys)
+
+
+def z_test(a: tuple[int, int], b: tuple[int, int]) -> str:
+    """Two-proportion z test of a's rate against b's."""
+    (x, n), (y, m) = a, b
+    p = (x + y) / (n + m)
+    if p in (0.0, 1.0):
+        return "z undefined (both 0 % or both 100 %)"
+    z = (x / n - y / m) / math.sqrt(p * (1 - p) * (1 / n + 1 / m))
+    return f"z = {z:.2f}, two-sided p = {math.erfc(abs(z) / math.sqrt(2)):.3f}"
+
+
+def diff(a: tuple[int, int], b: tuple[int, int]) -> tuple[float, float]:
+    """a's rate minus b's and the variance of that difference (normal approximation)."""
+    (x, n), (y, m) = a, b
+    pa, pb = x / n, y / m
+    return pa - pb, pa * (1 - pa) / n + pb * (1 - pb) / m
+
+
+def grid_table(fig11: dict, names: list, keys: list) -> None:
     head = " | ".join(f"{NAMES[n]} success [95 %]" for n in names)
     print(f"| cmd (m/s) | height (cm) | {head} |")
     print("| --- | --- |" + " --- |" * len(names))
@@ -35,22 +62,54 @@ def main() -> None:
             row.append(f"{c['success_rate']:.0%} [{lo:.0%}, {hi:.0%}]")
         print(f"| {k[0]} | {k[1] * 100:.0f} | " + " | ".join(row) + " |")
     print()
+
+
+def law_effect(fig11: dict, names: list, keys: list) -> None:
     # the paper's Fig. 11 region where variable impedance leads: >= 2.4 m/s or >= 8 cm
     region = [k for k in keys if k[0] >= 2.4 or k[1] >= 0.08 - 1e-9]
-    pooled = {}
+    pool = {n: pooled(fig11[n], region) for n in names}
     for n in names:
-        ok = sum(round(fig11[n][k]["success_rate"] * fig11[n][k]["episodes"]) for k in region)
-        total = sum(fig11[n][k]["episodes"] for k in region)
-        pooled[n] = (ok, total)
+        ok, total = pool[n]
         lo, hi = wilson(ok / total, total)
-        print(f"{NAMES[n]}: >= 2.4 m/s or >= 8 cm ({len(region)} cells): {ok}/{total} = "
+        print(f"- {NAMES[n]}: >= 2.4 m/s or >= 8 cm ({len(region)} cells): {ok}/{total} = "
               f"{ok / total:.0%} [{lo:.0%}, {hi:.0%}]")  # fmt: skip
-    if len(names) == 2:
-        (a, na), (b, nb) = pooled[names[0]], pooled[names[1]]
-        p = (a + b) / (na + nb)
-        z = (a / na - b / nb) / math.sqrt(p * (1 - p) * (1 / na + 1 / nb))
-        print(f"two-proportion z = {z:.2f} (two-sided p = {math.erfc(abs(z) / math.sqrt(2)):.3f})")
+    for lat in ("20", "0"):
+        vi, pd = f"a1_vi_lat{lat}_it523", f"a1_pd_lat{lat}_it523"
+        if vi in pool and pd in pool:
+            print(f"- VI against PD at {lat} ms in that region: {z_test(pool[vi], pool[pd])}")
     print()
+
+
+def latency_effect(fig11: dict, names: list, keys: list) -> None:
+    """Success lost to 20 ms latency, per law, over all cells and over the hard region."""
+    region = [k for k in keys if k[0] >= 2.4 or k[1] >= 0.08 - 1e-9]
+    for label, ks in (("all 20 cells", keys), (">= 2.4 m/s or >= 8 cm", region)):
+        losses = {}
+        for law in ("vi", "pd"):
+            a, b = f"a1_{law}_lat0_it523", f"a1_{law}_lat20_it523"
+            if a in names and b in names:
+                pa, pb = pooled(fig11[a], ks), pooled(fig11[b], ks)
+                d, var = diff(pa, pb)
+                losses[law] = (d, var)
+                half = 1.96 * math.sqrt(var)
+                print(f"- {label}: {law.upper()} loses {d:+.0%} [{d - half:+.0%}, {d + half:+.0%}] "
+                      f"success from 0 to 20 ms ({z_test(pa, pb)})")  # fmt: skip
+        if len(losses) == 2:
+            d = losses["pd"][0] - losses["vi"][0]
+            half = 1.96 * math.sqrt(losses["pd"][1] + losses["vi"][1])
+            print(f"- {label}: PD's loss minus VI's = {d:+.0%} [{d - half:+.0%}, {d + half:+.0%}] "
+                  "(> 0: variable impedance loses less to latency)")  # fmt: skip
+    print()
+
+
+def main() -> None:
+    out = Path(sys.argv[1] if len(sys.argv) > 1 else "docs/results/ablation_523")
+    names = [n for n in NAMES if (out / f"fig11_{n}.json").exists()]
+    fig11 = {n: cells(out / f"fig11_{n}.json") for n in names}
+    keys = sorted(fig11[names[0]], key=lambda k: (k[1], k[0]))
+    grid_table(fig11, names, keys)
+    law_effect(fig11, names, keys)
+    latency_effect(fig11, names, keys)
     fig12 = {n: cells(out / f"fig12_{n}.json") for n in names}
     print("| cmd (m/s) | " + " | ".join(f"{NAMES[n]} achieved (no fall)" for n in names) + " |")
     print("| --- |" + " --- |" * len(names))
