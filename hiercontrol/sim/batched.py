@@ -79,9 +79,16 @@ class BatchedSim:
             raise ValueError(
                 f"control must be ({len(ids)}, S, {self.nominal.nu}), got {control.shape}"
             )
-        states, sens = self._rollout.rollout(
-            models, self.datas, self.state[ids], control, control_spec=mujoco.mjtState.mjSTATE_CTRL
-        )
+        n, steps = control.shape[:2]
+        # shapes are checked here, so rollout's per-model Python checks (mj_stateSize for every
+        # model, every call) are skipped; fresh outputs: callers keep them past the next window
+        states = np.empty((n, steps, self.nstate))
+        sens = np.empty((n, steps, self.nominal.nsensordata))
+        self._rollout.rollout(
+            models, self.datas, np.ascontiguousarray(self.state[ids]), control,
+            control_spec=mujoco.mjtState.mjSTATE_CTRL.value, skip_checks=True, nstep=steps,
+            state=states, sensordata=sens,
+        )  # fmt: skip
         self.state[ids] = states[:, -1]
         self.last_sensordata[ids] = sens[:, -1]
         return states, sens
