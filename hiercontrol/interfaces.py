@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hiercontrol.types import Command, LawParams, Measurement, Reference, RobotState
+from hiercontrol.xp import const, namespace
 
 
 class StateEstimator(ABC):
@@ -100,8 +101,12 @@ class JointLaw(ABC):
         return None
 
     def clamp(self, tau: np.ndarray) -> np.ndarray:
-        """Clamp to ±torque_limits (two ufuncs: np.clip costs more at batch 1)."""
-        return np.minimum(np.maximum(tau, self._neg_limits), self.torque_limits)
+        """Clamp to ±torque_limits (two ufuncs: np.clip costs more at batch 1); numpy or torch."""
+        if isinstance(tau, np.ndarray):
+            return np.minimum(np.maximum(tau, self._neg_limits), self.torque_limits)
+        xp = namespace(tau)
+        return xp.minimum(xp.maximum(tau, const(self._neg_limits, tau)),
+                          const(self.torque_limits, tau))  # fmt: skip
 
 
 class Policy(ABC):

@@ -12,6 +12,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from hiercontrol.xp import is_torch_array
+
 NUM_JOINTS = 12
 NUM_LEGS = 4
 LEG_NAMES = ("FR", "FL", "RR", "RL")
@@ -21,9 +23,10 @@ JOINT_KINDS = ("hip", "thigh", "calf")
 def check_shape(owner: str, name: str, value: np.ndarray, shape: tuple[int | None, ...]) -> None:
     """Raise ``ValueError`` naming ``owner.name`` when ``value`` does not have ``shape``.
 
-    ``None`` in ``shape`` matches any size (used for the env dimension).
+    ``None`` in ``shape`` matches any size (used for the env dimension). Torch tensors (the
+    Warp device path) are checked like numpy arrays.
     """
-    if not isinstance(value, np.ndarray):
+    if not (isinstance(value, np.ndarray) or is_torch_array(value)):
         raise TypeError(f"{owner}.{name} must be a numpy array, got {type(value).__name__}")
     if value.ndim != len(shape) or any(
         s is not None and s != v for s, v in zip(shape, value.shape, strict=False)
@@ -53,7 +56,11 @@ class _Batched:
             shape = getattr(value, "shape", None)
             if shape is None or shape[1:] != trailing or len(shape) != len(trailing) + 1:
                 check_shape(type(self).__name__, name, value, self._shapes[name])
-            if name in self._bool_fields and value.dtype != np.bool_:
+            if (
+                name in self._bool_fields
+                and value.dtype != np.bool_
+                and str(value.dtype) != ("torch.bool")
+            ):
                 raise TypeError(
                     f"{type(self).__name__}.{name} must be a bool array, got {value.dtype}"
                 )

@@ -9,7 +9,7 @@ from importlib import metadata
 from pathlib import Path
 
 PACKAGES = ("mujoco", "pin", "example-robot-data", "rsl-rl-lib", "torch", "numpy", "pydantic",
-            "mujoco-warp")  # fmt: skip
+            "array-api-compat", "mujoco-warp")  # fmt: skip
 
 
 def _cpu() -> str:

@@ -25,6 +25,7 @@ FLOORS = {
     "versions": 0,
     "overrides": 0,
     "assets": 0,
+    "xp": 0,
     # the four layer contracts
     "interfaces": 1,
     # the robot model (Pinocchio registry, MuJoCo spec)

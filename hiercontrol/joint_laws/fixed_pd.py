@@ -6,6 +6,7 @@ import numpy as np
 
 from hiercontrol.joint_laws.pd_family import PDFamilyLaw, both_phases
 from hiercontrol.types import LawParams, check_shape
+from hiercontrol.xp import device, namespace
 
 #: the paper's baseline gains (Nm/rad, Nms/rad), the defaults of :class:`FixedPD`
 BASELINE_KP, BASELINE_KD = 28.0, 0.7
@@ -42,12 +43,14 @@ class FixedPD(PDFamilyLaw):
 
     def decode(self, action: np.ndarray) -> LawParams:
         check_shape("FixedPD", "action", action, (None, 12))
-        a = np.clip(action, -1.0, 1.0)
+        xp = namespace(action)
+        a = xp.clip(action, -1.0, 1.0)
         n = a.shape[0]
-        full = np.ones((n, 2, 12))
+        dtype = np.float64 if isinstance(a, np.ndarray) else a.dtype  # numpy: float64 as ever
+        full = xp.ones((n, 2, 12), dtype=dtype, device=device(a))
         return LawParams(
             kp=self.kp * full,
             kd=self.kd * full,
-            tau_ff=np.zeros((n, 2, 12)),
+            tau_ff=xp.zeros_like(full),
             q_offset=both_phases(self.offset_scale * a),
         )

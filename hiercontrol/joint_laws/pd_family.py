@@ -9,6 +9,7 @@ import numpy as np
 
 from hiercontrol.interfaces import AffineForm, JointLaw
 from hiercontrol.types import LawParams, Reference
+from hiercontrol.xp import const, namespace
 
 _LEG_OF_JOINT = np.repeat(np.arange(4), 3)
 
@@ -16,11 +17,15 @@ _LEG_OF_JOINT = np.repeat(np.arange(4), 3)
 def select(params: LawParams, stance: np.ndarray) -> tuple[np.ndarray, ...]:
     """Per-joint (kp, kd, tau_ff, q_offset), each (N, 12), picked by the leg's stance flag.
 
-    Index 0 of the set axis is stance, 1 is swing.
+    Index 0 of the set axis is stance, 1 is swing. numpy or torch like ``stance``.
     """
-    swing = ~stance[:, _LEG_OF_JOINT]  # (N, 12) bool
+    if isinstance(stance, np.ndarray):
+        swing = ~stance[:, _LEG_OF_JOINT]  # (N, 12) bool
+        where = np.where
+    else:
+        swing, where = ~stance[:, const(_LEG_OF_JOINT, stance)], namespace(stance).where
     return tuple(
-        np.where(swing, a[:, 1], a[:, 0])
+        where(swing, a[:, 1], a[:, 0])
         for a in (params.kp, params.kd, params.tau_ff, params.q_offset)
     )
 
@@ -39,6 +44,9 @@ class PDFamilyLaw(JointLaw):
         self._sel: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def _selected(self, params: LawParams, stance: np.ndarray) -> tuple[np.ndarray, ...]:
+        if not isinstance(stance, np.ndarray):  # torch: no cache (its key would sync a GPU)
+            kp, kd, tau_ff, dq = select(params, stance)
+            return kp, kd, kp * dq + tau_ff
         key = stance.tobytes()
         if key != self._key or params is not self._sel_params:
             kp, kd, tau_ff, dq = select(params, stance)
@@ -66,5 +74,5 @@ class PDFamilyLaw(JointLaw):
 
 
 def both_phases(x: np.ndarray) -> np.ndarray:
-    """(N, 12) -> (N, 2, 12): the same values for stance and swing."""
-    return np.repeat(x[:, None, :], 2, axis=1)
+    """(N, 12) -> (N, 2, 12): the same values for stance and swing; numpy or torch."""
+    return namespace(x).stack([x, x], axis=1)

@@ -7,6 +7,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from hiercontrol.joint_laws.pd_family import PDFamilyLaw
 from hiercontrol.types import LawParams, check_shape
+from hiercontrol.xp import namespace
 
 
 class ImpedanceScaling(BaseModel):
@@ -28,9 +29,10 @@ def scale_action(action: np.ndarray, s: ImpedanceScaling) -> tuple[np.ndarray, .
     [-1, 1] are clipped first, so the gains stay within [kp0 e^-alpha, kp0 e^alpha].
     """
     check_shape("VariableImpedance", "action", action, (None, 72))
-    a = np.clip(action, -1.0, 1.0).reshape(-1, 2, 3, 12)  # (N, phase, field, joint)
-    kp = s.kp0 * np.exp(s.alpha_p * a[:, :, 0])
-    kd = s.kd0 * np.exp(s.alpha_d * a[:, :, 1])
+    xp = namespace(action)
+    a = xp.reshape(xp.clip(action, -1.0, 1.0), (-1, 2, 3, 12))  # (N, phase, field, joint)
+    kp = s.kp0 * xp.exp(s.alpha_p * a[:, :, 0])
+    kd = s.kd0 * xp.exp(s.alpha_d * a[:, :, 1])
     tau = s.tau0 * a[:, :, 2]
     return kp, kd, tau
 
@@ -46,7 +48,7 @@ class VariableImpedance(PDFamilyLaw):
 
     def decode(self, action: np.ndarray) -> LawParams:
         kp, kd, tau = scale_action(action, self.scaling)
-        return LawParams(kp=kp, kd=kd, tau_ff=tau, q_offset=np.zeros_like(kp))
+        return LawParams(kp=kp, kd=kd, tau_ff=tau, q_offset=namespace(kp).zeros_like(kp))
 
     def metadata(self) -> dict:
         return {"action_layout": "stance(kp^,kd^,tau^ x12), swing(same)",

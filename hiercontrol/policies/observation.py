@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from hiercontrol.types import Command, Reference, RobotState
+from hiercontrol.xp import device, namespace
 
 #: (name, size) in the order the policy sees them (Table 1).
 OBS_LAYOUT: tuple[tuple[str, int], ...] = (
@@ -43,30 +44,32 @@ def build_observation(
     stance_ratio: float,
     h_torso_ref: float,
 ) -> np.ndarray:
-    """Table 1 observation (N, 67).
+    """Table 1 observation (N, 67), numpy or torch like ``state`` (the Warp device path).
 
     Velocities are in the body frame. Δyaw = yaw_cmd - yaw enters as (sin, cos).
     stance_1 is the FR+RL pair's reference stance flag, stance_2 the FL+RR pair's (SPEC choice).
     """
     n = state.num_envs
-    w, x, y, z = state.base_quat.T
-    dyaw = command.yaw - np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    out = np.empty((n, OBS_DIM))
+    xp = namespace(state.base_quat)
+    quat = state.base_quat
+    w, x, y, z = quat[:, 0], quat[:, 1], quat[:, 2], quat[:, 3]
+    dyaw = command.yaw - xp.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    out = xp.empty((n, OBS_DIM), dtype=quat.dtype, device=device(quat))
     sl = _SLICES
     out[:, sl["base_lin_vel"]] = state.base_lin_vel
     out[:, sl["base_ang_vel"]] = state.base_ang_vel
     out[:, sl["gravity"]] = state.gravity
     out[:, sl["cmd_v_xy"]] = command.v_xy
     out[:, sl["cmd_yaw_rate"]] = command.yaw_rate[:, None]
-    out[:, sl["sin_cos_dyaw"]] = np.stack([np.sin(dyaw), np.cos(dyaw)], axis=1)
+    out[:, sl["sin_cos_dyaw"]] = xp.stack([xp.sin(dyaw), xp.cos(dyaw)], axis=1)
     out[:, sl["period"]] = period
     out[:, sl["stance_ratio"]] = stance_ratio
     out[:, sl["h_torso_ref"]] = h_torso_ref
     out[:, sl["q_ref"]] = ref.q
     out[:, sl["qd_ref"]] = ref.qd
-    np.subtract(ref.q, state.q, out=out[:, sl["q_err"]])
-    np.subtract(ref.qd, state.qd, out=out[:, sl["qd_err"]])
-    out[:, sl["stance_pairs"]] = ref.stance[:, :2]  # FR (+RL), FL (+RR)
+    out[:, sl["q_err"]] = ref.q - state.q
+    out[:, sl["qd_err"]] = ref.qd - state.qd
+    out[:, sl["stance_pairs"]] = xp.astype(ref.stance[:, :2], out.dtype)  # FR (+RL), FL (+RR)
     return out
 
 

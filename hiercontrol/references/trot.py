@@ -18,6 +18,7 @@ from hiercontrol.references.gait import build_gait_table, check_joint_limits, no
 from hiercontrol.references.ik import LegKinematics
 from hiercontrol.robots.model import Robot
 from hiercontrol.types import Command, Reference
+from hiercontrol.xp import const, is_torch_array
 
 __all__ = ["TrotConfig", "TrotReference", "nominal_feet"]
 
@@ -124,6 +125,7 @@ class TrotReference(ReferenceGenerator):
         )
         self._key: bytes | None = None
         self._entries: dict[int, dict] = {}
+        self._device: dict[tuple, tuple] = {}  # (n, device, dtype) -> (key, rows, monomials)
         self._v = np.zeros((0, 2))
 
     # -- tables ------------------------------------------------------------------------------
@@ -210,6 +212,8 @@ class TrotReference(ReferenceGenerator):
         v = command.v_xy
         if v.tobytes() != self._key:
             self._update_cache(v)
+        if is_torch_array(t):
+            return self._query_torch(t, v.shape[0])
         if v.shape[0] == 1 and self._two_groups:
             return self._query_one(t)
         n = v.shape[0]
@@ -232,6 +236,36 @@ class TrotReference(ReferenceGenerator):
         if self._ff:
             force = self._leg_force[stance.dot(self._bits)]  # (N, 4)
             tau = (res[..., 6:9] * force[..., None]).reshape(n, 12)
+        q, qd = res[..., 0:3].reshape(n, 12), res[..., 3:6].reshape(n, 12)
+        return Reference.trusted(q=q, qd=qd, stance=stance, phase=phase, tau_ff=tau)
+
+    def _query_torch(self, t, n: int) -> Reference:
+        # The device path (torch ``t``): the numpy path's arithmetic on the device. The command
+        # stays on the host (it changes at resets); its cell rows and monomials are uploaded
+        # when it changes.
+        import torch  # only here: the deployment path needs no torch
+
+        if t.shape != (n,):
+            raise ValueError(f"t must have shape ({n},) like the command, got {tuple(t.shape)}")
+        key = (n, str(t.device), t.dtype)
+        hit = self._device.get(key)
+        if hit is None or hit[0] != self._key:
+            cbase = torch.as_tensor(self._cbase + self._leg_rows, device=t.device)
+            hit = (self._key, cbase, torch.as_tensor(self._vmono, dtype=t.dtype, device=t.device))
+            self._device[key] = hit
+        _, rows, vmono = hit
+        phase = torch.remainder(t[:, None] * self._inv_T + const(self._offsets, t), 1.0)
+        x = phase * self._P
+        i = x.long()
+        coef = const(self._coef, t)[rows + i]  # (n, 4, m * C)
+        vm = vmono[:, None, :].expand(n, 4, -1)
+        mono = torch.stack([vm, vm * (x - i)[..., None]], dim=-1).reshape(n, 4, -1)
+        res = torch.einsum("nlm,nlmc->nlc", mono, coef.reshape(n, 4, -1, _C))
+        stance = phase < self._mu
+        tau = None
+        if self._ff:
+            pattern = (stance.long() * const(self._bits, t)).sum(-1)
+            tau = (res[..., 6:9] * const(self._leg_force, t)[pattern][..., None]).reshape(n, 12)
         q, qd = res[..., 0:3].reshape(n, 12), res[..., 3:6].reshape(n, 12)
         return Reference.trusted(q=q, qd=qd, stance=stance, phase=phase, tau_ff=tau)
 

@@ -10,6 +10,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from hiercontrol.xp import const, namespace
+
 
 def quat_wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
     """MuJoCo (w, x, y, z) to Pinocchio (x, y, z, w)."""
@@ -42,13 +44,16 @@ _QUAT_BASIS = _quat_matrix_basis()
 
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     """Rotation matrices (N, 3, 3) world-from-body from unit quaternions (N, 4) (w, x, y, z)."""
-    if q.shape[0] == 1:  # the deployment case: one C call beats any numpy expression
+    if q.shape[0] == 1 and isinstance(
+        q, np.ndarray
+    ):  # the deployment case: one C call beats any numpy expression
         r = np.empty((1, 3, 3))
         mujoco.mju_quat2Mat(r.reshape(9), q[0])
         return r
     # One outer product and one matmul: cheap at batch 1, where numpy call overhead dominates.
+    # numpy or torch (the device path) alike
     qq = (q[:, :, None] * q[:, None, :]).reshape(q.shape[0], 16)
-    return (qq @ _QUAT_BASIS).reshape(q.shape[0], 3, 3)
+    return (qq @ const(_QUAT_BASIS, q)).reshape(q.shape[0], 3, 3)
 
 
 def rotate_inverse(q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -63,11 +68,12 @@ def rotate_inverse(q: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 def quat_to_rpy(q: np.ndarray) -> np.ndarray:
     """Roll, pitch, yaw (N, 3) (ZYX convention) from quaternions (N, 4) (w, x, y, z)."""
+    xp = namespace(q)
     w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
-    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return np.stack([roll, pitch, yaw], axis=-1)
+    roll = xp.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = xp.asin(xp.clip(2 * (w * y - z * x), -1.0, 1.0))
+    yaw = xp.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return xp.stack([roll, pitch, yaw], axis=-1)
 
 
 def mj_to_pin_q(qpos: np.ndarray, pin_from_mj: np.ndarray) -> np.ndarray:

@@ -10,6 +10,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from hiercontrol.xp import is_torch_array, namespace
+
 EPS = 1e-9  # keeps samples that fall exactly on a step edge on a fixed side
 DEFAULT_FRICTION = (0.6, 0.005, 0.0001)
 
@@ -47,18 +49,27 @@ def surface_height(
     """MuJoCo's surface of grid ``heights`` (..., nrow, ncol) at (x, y), clamped to the grid.
 
     Column 0 is at world x ``x0``, row 0 at ``y0``. ``k``: leading indices into a stack of maps,
-    one per point (e.g. ``(index,)``).
+    one per point (e.g. ``(index,)``). numpy, or torch tensors on one device (then ``heights``
+    and ``k`` are tensors too).
     """
     nrow, ncol = heights.shape[-2:]
-    u = (np.asarray(x, dtype=float) - x0) / resolution
-    v = (np.asarray(y, dtype=float) - y0) / resolution
-    c0 = np.clip(np.floor(u).astype(int), 0, ncol - 2)
-    r0 = np.clip(np.floor(v).astype(int), 0, nrow - 2)
-    fu, fv = np.clip(u - c0, 0.0, 1.0), np.clip(v - r0, 0.0, 1.0)
+    if is_torch_array(x):
+        u, v = (x - x0) / resolution, (y - y0) / resolution
+        c0 = u.floor().long().clamp(0, ncol - 2)
+        r0 = v.floor().long().clamp(0, nrow - 2)
+        fu, fv = (u - c0).clamp(0.0, 1.0), (v - r0).clamp(0.0, 1.0)
+        where = namespace(x).where
+    else:
+        u = (np.asarray(x, dtype=float) - x0) / resolution
+        v = (np.asarray(y, dtype=float) - y0) / resolution
+        c0 = np.clip(np.floor(u).astype(int), 0, ncol - 2)
+        r0 = np.clip(np.floor(v).astype(int), 0, nrow - 2)
+        fu, fv = np.clip(u - c0, 0.0, 1.0), np.clip(v - r0, 0.0, 1.0)
+        where = np.where
     z00, z10 = heights[(*k, r0, c0)], heights[(*k, r0, c0 + 1)]
     z01, z11 = heights[(*k, r0 + 1, c0)], heights[(*k, r0 + 1, c0 + 1)]
     lower = fu >= fv  # the triangle (r, c), (r, c + 1), (r + 1, c + 1)
-    return np.where(
+    return where(
         lower,
         z00 + fu * (z10 - z00) + fv * (z11 - z10),
         z00 + fv * (z01 - z00) + fu * (z11 - z01),

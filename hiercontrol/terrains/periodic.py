@@ -28,6 +28,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from hiercontrol.terrains.boxes import add_box_pool
 from hiercontrol.terrains.heightfield import EPS as _EPS
 from hiercontrol.terrains.heightfield import floor_geom, ground_friction, surface_height
+from hiercontrol.xp import is_torch_array, namespace
 
 TerrainKind = Literal["flat", "stairs", "lateral_stairs", "uneven", "obstacles"]
 KINDS: tuple[str, ...] = get_args(TerrainKind)
@@ -328,12 +329,14 @@ def wrap_xy(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(x', y', shift)``: x' in [0, length), y' in [-width/2, width/2), shift (N, 2) = new - old.
 
-    Whole periods only, so the terrain under a wrapped point is unchanged.
+    Whole periods only, so the terrain under a wrapped point is unchanged. numpy or torch.
     """
-    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
-    dx = -cfg.length * np.floor(x / cfg.length)
-    dy = -cfg.width * np.floor((y + cfg.width / 2) / cfg.width)
-    return x + dx, y + dy, np.stack([dx, dy], axis=-1)
+    if not is_torch_array(x):
+        x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    xp = namespace(x, y)
+    dx = -cfg.length * xp.floor(x / cfg.length)
+    dy = -cfg.width * xp.floor((y + cfg.width / 2) / cfg.width)
+    return x + dx, y + dy, xp.stack([dx, dy], axis=-1)
 
 
 def terrain_height(
@@ -348,16 +351,23 @@ def terrain_height(
     ``heights`` is one map (nrow, ncol) for all points, or a stack (M, nrow, ncol): point k
     reads map ``index[k]`` (default: map k, M = N). Interpolation is MuJoCo's: each cell is
     two triangles split along the diagonal from (row, col) to (row + 1, col + 1), so the
-    result is MuJoCo's surface, not a bilinear approximation of it.
+    result is MuJoCo's surface, not a bilinear approximation of it. numpy, or torch tensors
+    (``heights``, ``x``, ``y`` and ``index``) on one device.
     """
-    heights = np.asarray(heights)
+    torch_in = is_torch_array(heights)
+    if not torch_in:
+        heights = np.asarray(heights)
     if heights.ndim not in (2, 3) or heights.shape[-2:] != (cfg.nrow, cfg.ncol):
         raise ValueError(
             f"heights must be (nrow, ncol) = {(cfg.nrow, cfg.ncol)}, got {heights.shape}"
         )
     xw, yw, _ = wrap_xy(x, y, cfg)
     if heights.ndim == 3:
-        k = np.arange(heights.shape[0]) if index is None else np.asarray(index, dtype=int)
+        if torch_in:
+            k = namespace(heights).arange(heights.shape[0], device=heights.device)
+            k = k if index is None else index
+        else:
+            k = np.arange(heights.shape[0]) if index is None else np.asarray(index, dtype=int)
         if xw.ndim != 1 or k.shape != xw.shape:
             raise ValueError(f"{k.shape[0]} maps need as many points, got x of shape {xw.shape}")
         k = (k,)

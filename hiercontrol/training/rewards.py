@@ -23,11 +23,14 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from hiercontrol.xp import device, is_torch_array, namespace
+
 
 @dataclass
 class RewardInputs:
-    """Everything the reward needs for one policy step of N envs (numpy, leading env axis).
+    """Everything the reward needs for one policy step of N envs (leading env axis).
 
+    numpy arrays, or torch tensors on one device (the Warp device path; every field a tensor).
     ``*_sub`` arrays hold the S = N_sim physics substeps of the policy step, (N, S, J).
     ``h_ref`` may be a scalar. Soft limits are (J,). Shapes are checked on construction.
     """
@@ -52,8 +55,9 @@ class RewardInputs:
     qd_soft: np.ndarray  # (J,) rad/s
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            setattr(self, f.name, np.asarray(getattr(self, f.name), dtype=float))
+        if not is_torch_array(self.v_xy):
+            for f in fields(self):
+                setattr(self, f.name, np.asarray(getattr(self, f.name), dtype=float))
         n = self.v_xy.shape[0] if self.v_xy.ndim else -1
         j = self.q.shape[-1] if self.q.ndim else -1
         s = self.tau_sub.shape[1] if self.tau_sub.ndim == 3 else -1
@@ -82,53 +86,59 @@ RewardFn = Callable[[RewardInputs, "float | None"], np.ndarray]
 
 def wrap_angle(a: np.ndarray) -> np.ndarray:
     """Wrap angles to (-pi, pi]."""
-    return np.pi - np.mod(np.pi - np.asarray(a, dtype=float), 2.0 * np.pi)
+    if not is_torch_array(a):
+        a = np.asarray(a, dtype=float)
+    return np.pi - namespace(a).remainder(np.pi - a, 2.0 * np.pi)
 
 
 def r_lin(x: RewardInputs, scale: float | None) -> np.ndarray:
     """exp(-||v_xy,cmd - v_xy||^2 / scale)."""
-    return np.exp(-np.sum((x.cmd_v_xy - x.v_xy) ** 2, axis=1) / scale)
+    xp = namespace(x.v_xy)
+    return xp.exp(-xp.sum((x.cmd_v_xy - x.v_xy) ** 2, axis=1) / scale)
 
 
 def r_rot(x: RewardInputs, scale: float | None) -> np.ndarray:
     """exp(-(w_z,cmd - w_z)^2 / scale)."""
-    return np.exp(-((x.cmd_yaw_rate - x.yaw_rate) ** 2) / scale)
+    return namespace(x.v_xy).exp(-((x.cmd_yaw_rate - x.yaw_rate) ** 2) / scale)
 
 
 def r_yaw(x: RewardInputs, scale: float | None) -> np.ndarray:
     """exp(-wrap(yaw_cmd - yaw)^2 / scale), the difference wrapped to (-pi, pi]."""
-    return np.exp(-(wrap_angle(x.cmd_yaw - x.yaw) ** 2) / scale)
+    return namespace(x.v_xy).exp(-(wrap_angle(x.cmd_yaw - x.yaw) ** 2) / scale)
 
 
 def r_ori(x: RewardInputs, scale: float | None) -> np.ndarray:
     """exp(-(roll^2 + pitch^2) / scale)."""
-    return np.exp(-(x.roll**2 + x.pitch**2) / scale)
+    return namespace(x.v_xy).exp(-(x.roll**2 + x.pitch**2) / scale)
 
 
 def r_h(x: RewardInputs, scale: float | None) -> np.ndarray:
     """exp(-(h_ref - h)^2 / scale), h the torso height above the terrain under it."""
-    return np.exp(-((x.h_ref - x.height) ** 2) / scale)
+    return namespace(x.v_xy).exp(-((x.h_ref - x.height) ** 2) / scale)
 
 
 def r_jpos(x: RewardInputs, scale: float | None) -> np.ndarray:
     """exp(-sum_i (q_ref,i - q_i)^2 / scale)."""
-    return np.exp(-np.sum((x.q_ref - x.q) ** 2, axis=1) / scale)
+    xp = namespace(x.v_xy)
+    return xp.exp(-xp.sum((x.q_ref - x.q) ** 2, axis=1) / scale)
 
 
 def r_torq(x: RewardInputs, scale: float | None = None) -> np.ndarray:
     """sum_i sum_j tau_i,sub(j)^2 / N_sim: squared torque summed over joints, mean over substeps."""
-    return np.sum(x.tau_sub**2, axis=(1, 2)) / x.tau_sub.shape[1]
+    return namespace(x.v_xy).sum(x.tau_sub**2, axis=(1, 2)) / x.tau_sub.shape[1]
 
 
 def r_jerk(x: RewardInputs, scale: float | None = None) -> np.ndarray:
     """1 if any joint is strictly outside its soft position limits in any substep, else 0."""
+    xp = namespace(x.v_xy)
     out = (x.q_sub > x.q_soft_hi) | (x.q_sub < x.q_soft_lo)
-    return out.any(axis=(1, 2)).astype(float)
+    return xp.astype(xp.any(out, axis=(1, 2)), x.v_xy.dtype)
 
 
 def r_vjerk(x: RewardInputs, scale: float | None = None) -> np.ndarray:
     """1 if any |qd| is strictly above its soft velocity limit in any substep, else 0."""
-    return (np.abs(x.qd_sub) > x.qd_soft).any(axis=(1, 2)).astype(float)
+    xp = namespace(x.v_xy)
+    return xp.astype(xp.any(xp.abs(x.qd_sub) > x.qd_soft, axis=(1, 2)), x.v_xy.dtype)
 
 
 @dataclass(frozen=True)
@@ -244,20 +254,24 @@ def compute_reward(
 ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """Eq. 4: the total reward (N,) and each enabled term's weighted value (N,), before the clip.
 
-    Terms with weight 0 are neither computed nor returned.
+    Terms with weight 0 are neither computed nor returned. numpy or torch like ``inputs``.
     """
-    total = np.zeros(inputs.n_env)
+    xp, like = namespace(inputs.v_xy), inputs.v_xy
+    total = xp.zeros(inputs.n_env, dtype=like.dtype, device=device(like))
     parts: dict[str, np.ndarray] = {}
     for name, term in cfg.terms().items():
         if term.weight == 0.0:
             continue
-        value = term.weight * np.asarray(REWARD_TERMS[name].fn(inputs, term.scale), dtype=float)
+        value = REWARD_TERMS[name].fn(inputs, term.scale)
+        if not is_torch_array(like):
+            value = np.asarray(value, dtype=float)
+        value = term.weight * value
         if value.shape != total.shape:
             raise ValueError(f"reward term {name!r} gave shape {value.shape}, want {total.shape}")
         parts[name] = value
         total = total + value
     if cfg.clip_at_zero:
-        total = np.maximum(total, 0.0)
+        total = xp.clip(total, 0.0, None) if is_torch_array(like) else np.maximum(total, 0.0)
     return total, parts
 
 
