@@ -210,3 +210,58 @@ def test_layout_matches(sims):
     assert w.nstate == c.nstate and w.nsensordata == c.nominal.nsensordata
     assert mujoco.mj_stateSize(w.nominal, mujoco.mjtState.mjSTATE_FULLPHYSICS) == w.nstate
     assert np.array_equal(w.joint_qpos, c.joint_qpos) and w.dt == c.dt
+
+
+# -- the training env on the device path -----------------------------------------------------
+
+
+def _env_steps(cfg, steps: int, seed: int = 0):
+    from hiercontrol.training.env import HierEnv
+
+    env = HierEnv(cfg, seed=seed)
+    gen = torch.Generator().manual_seed(seed)
+    out = []
+    for _ in range(steps):
+        a = 0.3 * (2 * torch.rand(cfg.num_envs, env.num_actions, generator=gen) - 1)
+        out.append(env.step(a))
+    return env, out
+
+
+@pytest.mark.slow
+def test_env_device_path_tracks_the_c_env():
+    """``HierEnv`` on the Warp backend keeps its step on the device (torch float32 throughout)
+    and follows the C env from the same seed: 6 steps (0.12 s) on the curriculum's flat start,
+    observations within 1e-3 (measured 1.6e-5), rewards within 1e-3."""
+    from hiercontrol.training.config import EnvConfig
+
+    w_env, w = _env_steps(EnvConfig(num_envs=4, backend="warp", device="cpu"), 6)
+    _, c = _env_steps(EnvConfig(num_envs=4), 6)
+    assert isinstance(w_env.t, torch.Tensor) and w_env.t.dtype == torch.float32
+    assert isinstance(w_env.window.fresh, torch.Tensor)
+    for (wo, wr, wd, _), (co, cr, cd, _) in zip(w, c, strict=True):
+        assert wo["policy"].device == w_env.sim.torch_device
+        assert (wo["policy"] - co["policy"]).abs().max() < 1e-3
+        assert (wo["critic"] - co["critic"]).abs().max() < 1e-3
+        assert (wr - cr).abs().max() < 1e-3 and torch.equal(wd, cd)
+
+
+@pytest.mark.slow
+def test_env_device_path_resets_and_trains(tmp_path):
+    """Two PPO iterations end to end on the Warp backend; a reset mid-run (every env forced to
+    time out) uploads the new episode's rows: the clocks restart and the obs stay finite."""
+    from hiercontrol.training.config import EnvConfig, TrainConfig
+    from hiercontrol.training.train import train
+
+    env, _ = _env_steps(EnvConfig(num_envs=4, backend="warp", device="cpu"), 1)
+    env.episode_length_buf[:] = env.max_episode_length - 1
+    obs, _, done, extras = env.step(torch.zeros(4, env.num_actions))
+    assert done.all() and extras["time_outs"].all()
+    assert torch.equal(env.t, torch.zeros(4)) and torch.isfinite(obs["critic"]).all()
+    assert env.window.fresh.all()
+    cfg = TrainConfig.model_validate({
+        "name": "warp", "env": {"num_envs": 4, "backend": "warp", "device": "cpu"},
+        "runner": {"iterations": 2, "num_steps_per_env": 4, "save_interval": 1},
+        "ppo": {"num_mini_batches": 2, "num_learning_epochs": 1},
+    })  # fmt: skip
+    row = train(cfg, tmp_path, progress=False)
+    assert row["iteration"] == 1 and (tmp_path / "checkpoint.pt").exists()

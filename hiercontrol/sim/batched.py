@@ -17,6 +17,7 @@ import numpy as np
 from mujoco import rollout
 
 from hiercontrol.robots import Robot
+from hiercontrol.xp import const, namespace
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
@@ -94,8 +95,9 @@ class BatchedSim:
         return states, sens
 
     def affine_controls(self, kp: np.ndarray, kd: np.ndarray, bias: np.ndarray) -> np.ndarray:
-        """Controls (N, S, 36) for the motor/kp/kd actuators from (N, S, 12) law coefficients."""
-        return np.concatenate([bias, kp, kd], axis=-1)
+        """Controls (N, S, 36) for the motor/kp/kd actuators from (N, S, 12) law coefficients
+        (numpy, or torch on the Warp device path)."""
+        return namespace(kp).concat([bias, kp, kd], axis=-1)
 
     def torque_controls(self, tau: np.ndarray) -> np.ndarray:
         """Controls (..., 36) applying torques ``tau`` (..., 12) through the motors alone."""
@@ -104,5 +106,6 @@ class BatchedSim:
         return out
 
     def joint_state(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Joint positions and velocities (..., 12) of state arrays (..., nstate)."""
-        return states[..., self.joint_qpos], states[..., self.joint_qvel]
+        """Joint positions and velocities (..., 12) of states (..., nstate); numpy or torch."""
+        qpos, qvel = const(self.joint_qpos, states), const(self.joint_qvel, states)
+        return states[..., qpos], states[..., qvel]

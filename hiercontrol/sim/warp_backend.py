@@ -322,6 +322,11 @@ class WarpSim(BatchedSim):
         self._qpos[tid] = s[:, 1 : 1 + m.nq]
         self._qvel[tid] = s[:, 1 + m.nq :]
 
+    def set_base_xy(self, x: torch.Tensor, y: torch.Tensor) -> None:
+        """Move every world's base to (x, y) (the periodic terrain's wrap), on the device."""
+        self._qpos[:, 0] = x.to(self._qpos.dtype)
+        self._qpos[:, 1] = y.to(self._qpos.dtype)
+
     def device_state(self) -> torch.Tensor:
         """The worlds' states (N, nstate), float32 on the device (a copy)."""
         return torch.cat([self._time[:, None], self._qpos, self._qvel], dim=1)

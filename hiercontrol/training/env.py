@@ -6,6 +6,12 @@ the 20 control rows of the window from the offline reference (affine laws run in
 through ``mujoco.rollout``), roll out, then rewards (Table 3), terminations (a body other than
 foot or calf touched the ground), time-outs, curriculum (eq. 5, 6) and resets (terrain,
 randomisation).
+
+On the MuJoCo Warp backend (``env.backend: warp``) the step runs on the device: actions, the
+window, rewards, observations and the per-env clocks are torch tensors (float32) on the Warp
+device, through the same functions as the C backend's numpy (``hiercontrol/xp.py``). What stays
+on the host: the curriculum and the resets (terrain maps, randomisation, start poses are drawn
+per episode; the reset rows are uploaded), the command (uploaded when it changes) and the logs.
 """
 
 from __future__ import annotations
@@ -30,6 +36,13 @@ from hiercontrol.training.rewards import RewardInputs, compute_reward, soft_limi
 from hiercontrol.training.terrain_bank import TerrainBank
 from hiercontrol.training.window import WindowRunner
 from hiercontrol.types import Command, RobotState
+from hiercontrol.xp import device, namespace
+
+
+def _host(x) -> np.ndarray:
+    """numpy of a per-env array (a device tensor is copied to the host)."""
+    return x.cpu().numpy() if isinstance(x, torch.Tensor) else x
+
 
 #: physics steps per policy step of the default config (1 kHz / 50 Hz); an env's own is
 #: ``env.rates.policy_decimation``, from ``EnvConfig.rates`` like everything timed in training
@@ -52,14 +65,16 @@ class HierEnv(VecEnv):
             from hiercontrol.sim.warp_backend import WarpSim
 
             self.sim = WarpSim(self.robot, n, spec, cfg.nthread, device=cfg.device)
+            self.device = str(self.sim.torch_device)
         else:
             self.sim = BatchedSim(self.robot, n, spec, cfg.nthread)
+        self.on_device = cfg.backend == "warp"
         self.law = make_law(cfg.law, self.robot.torque_limits)
         self.num_actions = self.law.action_dim
         self.reference = TrotReference(self.robot, cfg.reference)
         self.rates = cfg.rates  # the one timing model, shared with MultiRateController
         self.window = WindowRunner(
-            self.sim, self.law, self.reference, self.rates, cfg.max_joint_speed
+            self.sim, self.law, self.reference, self.rates, cfg.max_joint_speed, self.on_device
         )
         self.terrain = TerrainBank(self.sim, cfg.terrain, n, fit=cfg.prune_model)
         m = self.sim.nominal
@@ -78,14 +93,16 @@ class HierEnv(VecEnv):
         f0 = m.sensor(f"touch_{self.robot.foot_names[0]}").adr[0]
         self.foot_touch = slice(f0, f0 + 4)
         self.max_episode_length = int(round(cfg.episode_length_s / self.step_dt))
-        self.episode_length_buf = torch.zeros(n, dtype=torch.long)
+        self.episode_length_buf = torch.zeros(n, dtype=torch.long, device=self.device)
         self.ep_budget = np.full(n, self.max_episode_length)  # steps this episode may last
-        self.last_action = np.zeros((n, self.num_actions))  # pending in the delay line
+        self.last_action = self._zeros(n, self.num_actions)  # pending in the delay line
         self._logs: list[dict] = []
-        self.t = np.zeros(n)  # seconds since the env's reset (reference phase)
-        self.distance = np.zeros(n)  # forward distance this episode (wrap-aware)
-        self.ep_return = np.zeros(n)  # sum of rewards this episode
+        self.t = self._zeros(n)  # seconds since the env's reset (reference phase)
+        self.distance = self._zeros(n)  # forward distance this episode (wrap-aware)
+        self.ep_return = self._zeros(n)  # sum of rewards this episode
         self.diverged_total = 0
+        self._all_ids = self._ids(np.arange(n))
+        self._mirror = {}  # device path: per-env host values the step reads, as tensors
         self._reset(np.arange(n))
         self._obs = self._observe()
 
@@ -99,38 +116,47 @@ class HierEnv(VecEnv):
         return self.rates.policy_dt
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
-        a = np.clip(actions.detach().cpu().numpy().astype(np.float64), -1.0, 1.0)
+        if self.on_device:
+            a = actions.detach().to(self.device, torch.float32).clamp(-1.0, 1.0)
+        else:
+            a = np.clip(actions.detach().cpu().numpy().astype(np.float64), -1.0, 1.0)
+        xp = namespace(a)
         res = self.window.run(a, self.t, self.command())
         self.last_action = a
         self.t += self.step_dt
         self.episode_length_buf += 1
         x_before = res.x_before
         diverged = res.diverged
-        shift = self.terrain.wrap(self.sim.state)
-        self.distance += np.where(diverged, 0.0, self.sim.state[:, 1] + shift - x_before)
+        now = self.sim.device_state() if self.on_device else self.sim.state
+        shift = self.terrain.wrap(now)
+        self.distance += xp.where(diverged, 0.0, now[:, 1] + shift - x_before)
+        if self.on_device:
+            self._mirror["sensors"] = res.sensordata[:, -1].clone()
 
-        state = self._robot_state()
+        state = self._robot_state(now)
         ref_now = self.reference.query(self.t, self.command())
-        inputs = self._reward_inputs(state, ref_now, res)
+        inputs = self._reward_inputs(state, ref_now, res, now)
         rew, terms = compute_reward(self.cfg.reward, inputs)
-        fell = (res.sensordata[:, :, self.touch] > 0).any(axis=(1, 2))
+        fell = xp.any(res.sensordata[:, :, self.touch] > 0, axis=(1, 2))
         terminated = fell | diverged
-        time_out = self.episode_length_buf.numpy() >= self.max_episode_length
+        time_out = self.episode_length_buf >= self.max_episode_length
+        time_out = time_out if self.on_device else time_out.numpy()
         done = terminated | time_out
-        rew = np.where(diverged, 0.0, rew)
+        rew = xp.where(diverged, 0.0, rew)
         self.ep_return += rew
 
         ok = ~diverged  # a diverged env's values are garbage: keep them out of the logs
         log = {f"Reward/{k}": float(v[ok].mean()) if ok.any() else 0.0 for k, v in terms.items()}
-        done_ids = np.flatnonzero(done)
+        done_ids = np.flatnonzero(_host(done))
         if len(done_ids):
             # the true length: the step counter may start at a random value (spread time-outs)
-            ep_len = self.t[done_ids] / self.step_dt
-            v_mean = self.distance[done_ids] / np.maximum(self.t[done_ids], 1e-9)
+            t_done = _host(self.t[self._ids(done_ids)]).astype(float)
+            ep_len = t_done / self.step_dt
+            v_mean = _host(self.distance[self._ids(done_ids)]) / np.maximum(t_done, 1e-9)
             log["Episode/forward_velocity"] = float(v_mean.mean())
-            log["Episode/return"] = float(self.ep_return[done_ids].mean())
+            log["Episode/return"] = float(_host(self.ep_return[self._ids(done_ids)]).mean())
             log["Episode/length_s"] = float(ep_len.mean() * self.step_dt)
-            log["Episode/fell_share"] = float(fell[done_ids].mean())
+            log["Episode/fell_share"] = float(_host(fell)[done_ids].mean())
             # scored against the episode's own budget: the first one starts part-way (spread)
             self.curriculum.update(done_ids, ep_len, self.ep_budget[done_ids], v_mean, self.rng)
             self._reset(done_ids)
@@ -152,6 +178,38 @@ class HierEnv(VecEnv):
             extras,
         )
 
+    # -- host or device arrays ---------------------------------------------------------------
+    def _zeros(self, *shape: int):
+        """Per-env values: numpy float64 (C backend) or torch float32 on the device (Warp)."""
+        if self.on_device:
+            return torch.zeros(shape, dtype=torch.float32, device=self.device)
+        return np.zeros(shape)
+
+    def _ids(self, ids: np.ndarray):
+        """Env ids for indexing the per-env values (a device tensor on the device path)."""
+        return torch.as_tensor(ids, device=self.device) if self.on_device else ids
+
+    def _upload(self, ids: np.ndarray) -> None:
+        """Device path: what the step reads of the host's per-env values, after a reset."""
+        if not self.on_device:
+            return
+        as_t = lambda x: torch.as_tensor(np.asarray(x), dtype=torch.float32, device=self.device)  # noqa: E731
+        g = self.dr["gravity"] / np.linalg.norm(self.dr["gravity"], axis=1, keepdims=True)
+        self._mirror["gravity"] = as_t(g)
+        self._mirror["privileged"] = as_t(self.randomizer.privileged(self.dr))
+        self._mirror["h"] = as_t(self.curriculum.h)
+        self._mirror["soft"] = tuple(as_t(x) for x in self.soft)
+        sens = self._mirror.get("sensors")
+        if sens is None:
+            sens = as_t(self.sim.last_sensordata)
+        else:
+            sens[self._ids(ids)] = as_t(self.sim.last_sensordata[ids])
+        self._mirror["sensors"] = sens
+        cmd = self.command()
+        self._mirror["command"] = Command.trusted(
+            v_xy=as_t(cmd.v_xy), yaw_rate=as_t(cmd.yaw_rate), yaw=as_t(cmd.yaw)
+        )
+
     def reset_all(self) -> None:
         """Start a new episode in every env (after loading a curriculum state)."""
         self._reset(np.arange(self.num_envs))
@@ -161,7 +219,7 @@ class HierEnv(VecEnv):
         """Start each env's episode clock at a random step so time-outs don't come in waves;
         that first episode is scored by the curriculum against its shortened budget."""
         start = self.rng.integers(0, self.max_episode_length, self.num_envs)
-        self.episode_length_buf[:] = torch.as_tensor(start)
+        self.episode_length_buf[:] = torch.as_tensor(start, device=self.device)
         self.ep_budget[:] = self.max_episode_length - start
 
     def drain_logs(self) -> list[dict]:
@@ -185,12 +243,13 @@ class HierEnv(VecEnv):
             self.dr[k][ids] = v
         for k, i in enumerate(ids):
             self.randomizer.apply(self.sim.models[i], new, k)
-        self.t[ids] = 0.0
-        self.distance[ids] = 0.0
-        self.ep_return[ids] = 0.0
-        self.episode_length_buf[torch.as_tensor(ids)] = 0
+        dev_ids = self._ids(ids)
+        self.t[dev_ids] = 0.0
+        self.distance[dev_ids] = 0.0
+        self.ep_return[dev_ids] = 0.0
+        self.episode_length_buf[torch.as_tensor(ids, device=self.device)] = 0
         self.ep_budget[ids] = self.max_episode_length
-        self.last_action[ids] = 0.0  # a fresh episode has no pending action (window.reset)
+        self.last_action[dev_ids] = 0.0  # a fresh episode has no pending action (window.reset)
         ref0 = self.reference.query(np.zeros(len(ids)), self.command().index(ids))
         noise = self.cfg.init_joint_noise
         q = ref0.q + self.rng.uniform(-noise, noise, ref0.q.shape)
@@ -199,14 +258,20 @@ class HierEnv(VecEnv):
             ids, base[:, 0], base[:, 1]
         )
         self.sim.reset_envs(ids, q, base)
-        self.window.reset(ids)
+        self.window.reset(dev_ids)
+        self._upload(ids)
 
-    def _robot_state(self) -> RobotState:
-        s = self.sim.state
+    def _robot_state(self, s=None) -> RobotState:
+        if s is None:
+            s = self.sim.device_state() if self.on_device else self.sim.state
         qpos, qvel = s[:, self.sim.qpos], s[:, self.sim.qvel]
         quat = qpos[:, 3:7]
         rot = quat_to_matrix(quat)
-        g = self.dr["gravity"] / np.linalg.norm(self.dr["gravity"], axis=1, keepdims=True)
+        if self.on_device:
+            g, sensors = self._mirror["gravity"], self._mirror["sensors"]
+        else:
+            g = self.dr["gravity"] / np.linalg.norm(self.dr["gravity"], axis=1, keepdims=True)
+            sensors = self.sim.last_sensordata
         q, qd = self.sim.joint_state(s)
         return RobotState(
             base_pos=qpos[:, :3],
@@ -216,23 +281,27 @@ class HierEnv(VecEnv):
             gravity=(g[:, None, :] @ rot)[:, 0],  # the randomised gravity, as an IMU feels it
             q=q,
             qd=qd,
-            contacts=self.sim.last_sensordata[:, self.foot_touch] > 1.0,
+            contacts=sensors[:, self.foot_touch] > 1.0,
         )
 
-    def _reward_inputs(self, state: RobotState, ref, res) -> RewardInputs:
+    def _reward_inputs(self, state: RobotState, ref, res, now) -> RewardInputs:
+        xp = namespace(state.base_quat)
         rpy = quat_to_rpy(state.base_quat)
         yaw = rpy[:, 2]
-        c, s = np.cos(yaw), np.sin(yaw)
-        v_world = self.sim.state[:, self.sim.qvel][:, :3]
-        v_heading = np.stack(
+        c, s = xp.cos(yaw), xp.sin(yaw)
+        v_world = now[:, self.sim.qvel][:, :3]
+        v_heading = xp.stack(
             [c * v_world[:, 0] + s * v_world[:, 1], -s * v_world[:, 0] + c * v_world[:, 1]], axis=1
         )
         rot = quat_to_matrix(state.base_quat)
         yaw_rate = (rot @ state.base_ang_vel[:, :, None])[:, 2, 0]
-        cmd = self.command()
+        cmd = self._mirror["command"] if self.on_device else self.command()
         height = state.base_pos[:, 2] - self.terrain.height(
-            np.arange(self.num_envs), state.base_pos[:, 0], state.base_pos[:, 1]
+            self._all_ids, state.base_pos[:, 0], state.base_pos[:, 1]
         )
+        soft = self._mirror["soft"] if self.on_device else self.soft
+        h_ref = xp.full(self.num_envs, self.cfg.reference.h_torso_ref, dtype=yaw.dtype,
+                        device=device(yaw))  # fmt: skip
         return RewardInputs(
             v_xy=v_heading,
             yaw_rate=yaw_rate,
@@ -243,37 +312,42 @@ class HierEnv(VecEnv):
             cmd_v_xy=cmd.v_xy,
             cmd_yaw_rate=cmd.yaw_rate,
             cmd_yaw=cmd.yaw,
-            h_ref=np.full(self.num_envs, self.cfg.reference.h_torso_ref),
+            h_ref=h_ref,
             q_ref=ref.q,
             q=state.q,
             tau_sub=res.tau,
             q_sub=res.q,
             qd_sub=res.qd,
-            q_soft_lo=self.soft[0],
-            q_soft_hi=self.soft[1],
-            qd_soft=self.soft[2],
+            q_soft_lo=soft[0],
+            q_soft_hi=soft[1],
+            qd_soft=soft[2],
         )
 
     def _observe(self, state: RobotState | None = None, ref=None) -> TensorDict:
         if state is None or ref is None:
             state, ref = self._robot_state(), self.reference.query(self.t, self.command())
-        obs = build_observation(state, ref, self.command(), *self.reference.gait)
-        ids = np.arange(self.num_envs)
-        terrain_h = self.terrain.height(ids, state.base_pos[:, 0], state.base_pos[:, 1])
-        priv = np.concatenate(
+        dev = self.on_device
+        cmd = self._mirror["command"] if dev else self.command()
+        obs = build_observation(state, ref, cmd, *self.reference.gait)
+        x, y = state.base_pos[:, 0], state.base_pos[:, 1]
+        terrain_h = self.terrain.height(self._all_ids, x, y)
+        xp = namespace(obs)
+        priv = xp.concat(
             [
-                self.randomizer.privileged(self.dr),
+                self._mirror["privileged"] if dev else self.randomizer.privileged(self.dr),
                 terrain_h[:, None],
-                self.curriculum.h[:, None],  # the terrain's difficulty height
+                # the terrain's difficulty height
+                self._mirror["h"][:, None] if dev else self.curriculum.h[:, None],
             ],
             axis=1,
         )
         parts = [obs, priv, self.last_action] if self.cfg.critic_pending_action else [obs, priv]
-        critic = np.concatenate(parts, axis=1)
+        critic = xp.concat(parts, axis=1)
         return TensorDict(
             {
                 "policy": torch.as_tensor(obs, dtype=torch.float32),
                 "critic": torch.as_tensor(critic, dtype=torch.float32),
             },
             batch_size=[self.num_envs],
+            device=self.device,
         )

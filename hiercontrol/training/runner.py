@@ -75,8 +75,9 @@ class HierRunner(OnPolicyRunner):
         self.cfg_model, self.run_dir = cfg, Path(run_dir)
         main = dist_info().is_main  # other ranks get no log dir: rsl-rl writes nothing for them
         with contextlib.redirect_stdout(None):  # rsl-rl prints both models
+            # PPO runs where the env's tensors are (the Warp device; the CPU for C MuJoCo)
             super().__init__(env, cfg.rsl_rl(), log_dir=str(self.run_dir) if main else None,
-                             device="cpu")  # fmt: skip
+                             device=env.device)  # fmt: skip
         init_actor(self.alg.actor, env, cfg)
         self.add_git_repo_to_log(__file__)
         self.done = -1  # the last iteration whose metrics row is written

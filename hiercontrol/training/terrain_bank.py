@@ -14,6 +14,7 @@ from hiercontrol.terrains.periodic import (
     wrap_xy,
     write_terrain,
 )
+from hiercontrol.xp import is_torch_array
 
 
 class TerrainBank:
@@ -24,6 +25,8 @@ class TerrainBank:
     Each map collides as one of three things: the floor plane raised to 0 (a flat map), the
     model's box pool (a piecewise-flat map with ``cfg.collision == "boxes"``) or the heightfield.
     ``box_fallbacks`` counts box maps that needed more boxes than the pool holds.
+    Lookups and the wrap take numpy or (the Warp device path) torch; the maps' device copy is
+    refreshed for the envs redrawn since the last lookup.
     """
 
     def __init__(self, sim: BatchedSim, cfg: TerrainConfig, num_envs: int, fit: bool = True):
@@ -36,6 +39,8 @@ class TerrainBank:
         self.pool = BoxPool(m)
         self.ground_geoms = [self._floor, self._terrain, *self.pool.ids.tolist()]
         self.box_fallbacks = 0
+        self._device_maps = None  # torch copy of ``maps`` (device path)
+        self._redrawn = np.ones(num_envs, dtype=bool)  # rows the device copy lacks
 
     def regenerate(self, ids: np.ndarray, heights: np.ndarray, rng: np.random.Generator) -> None:
         """New maps for envs ``ids`` at difficulties ``heights`` (m), written into their models."""
@@ -44,6 +49,7 @@ class TerrainBank:
             hm = height_map(self.kind[i], float(h), cfg, rng)
             model = self.sim.models[i]
             self.maps[i] = hm
+            self._redrawn[i] = True
             rough = bool(hm.any())
             boxes = None
             if rough and len(self.pool) and self.kind[i] in BOX_KINDS:
@@ -61,11 +67,30 @@ class TerrainBank:
 
     def height(self, ids: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Terrain height (n,) under world points (x, y) of envs ``ids`` (MuJoCo's surface)."""
+        if is_torch_array(x):
+            return terrain_height(self.device_maps(x), self.cfg, x, y, index=ids)
         return terrain_height(self.maps, self.cfg, x, y, index=ids)
+
+    def device_maps(self, like):
+        """The maps as a torch tensor on ``like``'s device, redrawn rows uploaded."""
+        import torch
+
+        if self._device_maps is None or self._device_maps.device != like.device:
+            self._device_maps = torch.as_tensor(self.maps, device=like.device)
+            self._redrawn[:] = False
+        elif self._redrawn.any():
+            rows = np.flatnonzero(self._redrawn)
+            dev_rows = torch.as_tensor(rows, device=like.device)
+            self._device_maps[dev_rows] = torch.as_tensor(self.maps[rows], device=like.device)
+            self._redrawn[:] = False
+        return self._device_maps
 
     def wrap(self, state: np.ndarray) -> np.ndarray:
         """Move bases outside the period back into it (in place); returns the x shift (N,)
-        such that unwrapped x = wrapped x + shift."""
+        such that unwrapped x = wrapped x + shift. A torch ``state`` (the device path) is the
+        worlds' copy: the wrapped base positions are written into the worlds too."""
         xw, yw, shift = wrap_xy(state[:, 1], state[:, 2], self.cfg)
         state[:, 1], state[:, 2] = xw, yw
+        if is_torch_array(state):
+            self.sim.set_base_xy(xw, yw)
         return -shift[:, 0]

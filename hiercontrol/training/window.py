@@ -11,6 +11,7 @@ from hiercontrol.interfaces import JointLaw, ReferenceGenerator
 from hiercontrol.rates import Rates
 from hiercontrol.sim.batched import BatchedSim
 from hiercontrol.types import Command, LawParams, Reference
+from hiercontrol.xp import const, device, namespace
 
 
 @dataclass
@@ -28,10 +29,11 @@ class WindowResult:
 def _stack_params(old: LawParams, new: LawParams, old_first: np.ndarray) -> LawParams:
     """Per-substep parameters (N*S, 2, 12): ``old`` where ``old_first`` (N, S), else ``new``."""
     mask = old_first[:, :, None, None]
+    xp = namespace(new.kp)
     out = {}
     for f in fields(LawParams):
         a, b = getattr(old, f.name), getattr(new, f.name)
-        out[f.name] = np.where(mask, a[:, None], b[:, None]).reshape(-1, 2, 12)
+        out[f.name] = xp.reshape(xp.where(mask, a[:, None], b[:, None]), (-1, 2, 12))
     return LawParams.trusted(**out)
 
 
@@ -53,6 +55,10 @@ class WindowRunner:
     every physics step, so ``rates.control_hz`` must equal ``rates.physics_hz``. The first window
     of an episode has no previous action: the new one acts from substep 0. Affine laws run inside
     MuJoCo (one rollout of S steps); others one step at a time with the torque computed in numpy.
+
+    ``device_path`` (the Warp backend): actions, times, parameters and results are torch tensors
+    on the sim's device and the worlds step through ``WarpSim.run_torch``; only the command (host
+    numpy, it changes at resets) crosses. Affine laws only.
     """
 
     def __init__(
@@ -62,6 +68,7 @@ class WindowRunner:
         reference: ReferenceGenerator,
         rates: Rates,
         max_joint_speed: float = 100.0,
+        device_path: bool = False,
     ):
         if rates.control_hz != rates.physics_hz:
             raise ValueError(
@@ -83,8 +90,18 @@ class WindowRunner:
         self.n_sim = n_sim
         self.old_first = np.arange(n_sim) < lag
         self.max_joint_speed = max_joint_speed
+        self.device_path = device_path
         self.params = law.nominal(sim.num_envs)
         self.fresh = np.ones(sim.num_envs, dtype=bool)  # no previous action in the delay line
+        if device_path:
+            import torch
+
+            dev = dict(device=sim.torch_device)
+            self.params = LawParams.trusted(**{
+                f.name: torch.as_tensor(getattr(self.params, f.name), dtype=torch.float32, **dev)
+                for f in fields(LawParams)
+            })  # fmt: skip
+            self.fresh = torch.ones(sim.num_envs, dtype=torch.bool, **dev)
         self.force_generic = False  # tests compare both paths
         self.last_window: tuple[np.ndarray, np.ndarray] | None = None
 
@@ -96,38 +113,46 @@ class WindowRunner:
         sim, s = self.sim, self.n_sim
         n = sim.num_envs
         new = self.law.decode(action)
-        params = _stack_params(self.params, new, self.old_first[None, :] & ~self.fresh[:, None])
+        old_first = const(self.old_first, self.fresh)[None, :] & ~self.fresh[:, None]
+        params = _stack_params(self.params, new, old_first)
         self.fresh[:] = False
-        t_sub = (t[:, None] + sim.dt * np.arange(s)).ravel()
+        xp = namespace(t)
+        t_sub = xp.reshape(
+            t[:, None] + sim.dt * xp.arange(s, dtype=t.dtype, device=device(t)), (-1,)
+        )
         cmd = Command.trusted(
             v_xy=np.repeat(command.v_xy, s, axis=0),
             yaw_rate=np.repeat(command.yaw_rate, s),
             yaw=np.repeat(command.yaw, s),
         )
         ref = self.reference.query(t_sub, cmd)
-        start = sim.state.copy()
+        start = sim.device_state() if self.device_path else sim.state.copy()
         affine = None if self.force_generic else self.law.affine(ref, params)
         if affine is not None:
-            kp, kd, bias = (a.reshape(n, s, 12) for a in (affine.kp, affine.kd, affine.bias))
+            kp, kd, bias = (xp.reshape(a, (n, s, 12)) for a in (affine.kp, affine.kd, affine.bias))
             control = sim.affine_controls(kp, kd, bias)
             self.last_window = (start, control)  # for the benchmark's raw-rollout baseline
-            states, sens = sim.run(control)
+            states, sens = sim.run_torch(control) if self.device_path else sim.run(control)
             q, qd = sim.joint_state(states)
             q0, qd0 = sim.joint_state(start)
-            q_before = np.concatenate([q0[:, None], q[:, :-1]], axis=1)
-            qd_before = np.concatenate([qd0[:, None], qd[:, :-1]], axis=1)
+            q_before = xp.concat([q0[:, None], q[:, :-1]], axis=1)
+            qd_before = xp.concat([qd0[:, None], qd[:, :-1]], axis=1)
             tau = self.law.clamp(bias - kp * q_before - kd * qd_before)
+        elif self.device_path:
+            raise NotImplementedError(
+                f"the device path runs affine laws only; {type(self.law).__name__} is not"
+            )
         else:
             states, sens, tau = self._generic(ref, params, n, s)
             q, qd = sim.joint_state(states)
         self.params = new
         elapsed = states[:, -1, 0] - start[:, 0]
         diverged = (
-            ~np.isfinite(states).all(axis=(1, 2))
-            | (np.abs(qd) > self.max_joint_speed).any(axis=(1, 2))
-            | (np.abs(elapsed - s * sim.dt) > 0.5 * sim.dt)  # MuJoCo reset the data itself
+            ~xp.all(xp.isfinite(states), axis=(1, 2))
+            | xp.any(xp.abs(qd) > self.max_joint_speed, axis=(1, 2))
+            | (xp.abs(elapsed - s * sim.dt) > 0.5 * sim.dt)  # MuJoCo reset the data itself
         )
-        return WindowResult(tau, q, qd, sens, diverged, start[:, 1].copy())
+        return WindowResult(tau, q, qd, sens, diverged, xp.asarray(start[:, 1], copy=True))
 
     def _generic(self, ref: Reference, params: LawParams, n: int, s: int):
         sim = self.sim
