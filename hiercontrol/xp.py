@@ -20,7 +20,11 @@ _CONSTS: dict[tuple, Any] = {}
 
 
 def namespace(*arrays: Any):
-    """The array-API namespace of ``arrays`` (``array_api_compat.numpy`` or ``.torch``)."""
+    """The array-API namespace of ``arrays``: ``numpy`` itself for numpy arrays (numpy 2 is
+    array-API compliant; its compat wrappers cost microseconds on the 1 kHz path), else
+    ``array_api_compat``'s (``array_api_compat.torch`` for torch tensors)."""
+    if all(isinstance(a, (np.ndarray, np.generic, float, int)) for a in arrays):
+        return np
     return array_namespace(*arrays)
 
 

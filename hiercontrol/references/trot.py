@@ -212,10 +212,14 @@ class TrotReference(ReferenceGenerator):
         v = command.v_xy
         if v.tobytes() != self._key:
             self._update_cache(v)
+        if (
+            v.shape[0] == 1
+            and self._two_groups
+            and (type(t) is np.ndarray or not is_torch_array(t))
+        ):
+            return self._query_one(t)
         if is_torch_array(t):
             return self._query_torch(t, v.shape[0])
-        if v.shape[0] == 1 and self._two_groups:
-            return self._query_one(t)
         n = v.shape[0]
         t = np.asarray(t, dtype=float)
         if t.shape != (n,):
