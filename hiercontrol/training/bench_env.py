@@ -1,12 +1,13 @@
 """``hiercontrol bench env``: throughput of the batched env against plain rollouts of the same work.
 
-Baselines measured in the same run: ``raw`` re-runs ``mujoco.rollout`` on the very models,
-start states and control rows the env produced (so ``ratio`` is the share of time the env spends
-in MuJoCo); ``unpruned`` replays the same rows on the full robot model (every sensor, islands
-on; ``speedup_vs_unpruned``); ``naive`` computes the law in numpy every 1 ms and calls
-``mj_step`` env by env. ``terrain`` "flat" is the curriculum's start; "mixed" gives every env
-its terrain kind (stairs, lateral stairs, uneven, obstacles) at ``height``; ``collision``
-overrides ``terrain.collision`` (heightfield or boxes for the piecewise-flat kinds).
+Baselines measured in the same run, each window's right after it: ``raw`` re-runs
+``mujoco.rollout`` on the very models, start states and control rows the env produced (so
+``ratio`` is the share of time the env spends in MuJoCo); ``unpruned`` replays the same rows
+on the full robot model (every sensor, islands on; ``speedup_vs_unpruned``); ``naive``
+computes the law in numpy every 1 ms and calls ``mj_step`` env by env. ``terrain`` "flat" is
+the curriculum's start; "mixed" gives every env its terrain kind (stairs, lateral stairs,
+uneven, obstacles) at ``height``; ``collision`` overrides ``terrain.collision`` (heightfield or
+boxes for the piecewise-flat kinds).
 """
 
 from __future__ import annotations
@@ -59,7 +60,9 @@ def bench_env(
         return 0.3 * (2 * torch.rand(num_envs, env.num_actions, generator=gen) - 1)
 
     env.step(actions())  # warm-up: caches, thread pool
-    recorded, t_env = [], 0.0
+    sim = env.sim
+    full = _env(num_envs, terrain, height, seed, False, collision).sim  # same seed: same maps
+    recorded, t_env, t_raw, t_full = [], 0.0, 0.0, 0.0
     for _ in range(windows):
         a = actions()
         t0 = time.perf_counter()
@@ -67,11 +70,9 @@ def bench_env(
         t_env += time.perf_counter() - t0
         start, control = env.window.last_window
         recorded.append((start.copy(), control))
-
-    sim = env.sim
-    t_raw = _replay(sim, recorded)
-    full = _env(num_envs, terrain, height, seed, False, collision).sim  # same seed: same maps
-    t_full = _replay(full, recorded)
+        # each window's baselines right after it: a shared machine's speed drifts over a run
+        t_raw += _replay(sim, recorded[-1:])
+        t_full += _replay(full, recorded[-1:])
 
     t_naive, naive_steps = _naive(env, recorded[:2])
     physics = num_envs * env.rates.policy_decimation * windows
