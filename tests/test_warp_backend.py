@@ -238,11 +238,14 @@ def test_env_device_path_tracks_the_c_env():
     _, c = _env_steps(EnvConfig(num_envs=4), 6)
     assert isinstance(w_env.t, torch.Tensor) and w_env.t.dtype == torch.float32
     assert isinstance(w_env.window.fresh, torch.Tensor)
-    for (wo, wr, wd, _), (co, cr, cd, _) in zip(w, c, strict=True):
+    for (wo, wr, wd, we), (co, cr, cd, ce) in zip(w, c, strict=True):
         assert wo["policy"].device == w_env.sim.torch_device
         assert (wo["policy"] - co["policy"]).abs().max() < 1e-3
         assert (wo["critic"] - co["critic"]).abs().max() < 1e-3
         assert (wr - cr).abs().max() < 1e-3 and torch.equal(wd, cd)
+        assert we["log"].keys() == ce["log"].keys()  # the logs: one host copy, the same means
+        for k, v in ce["log"].items():
+            assert abs(we["log"][k] - v) < 1e-3 * max(1.0, abs(v)), k
 
 
 @pytest.mark.slow

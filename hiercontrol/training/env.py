@@ -145,27 +145,27 @@ class HierEnv(VecEnv):
         rew = xp.where(diverged, 0.0, rew)
         self.ep_return += rew
 
-        ok = ~diverged  # a diverged env's values are garbage: keep them out of the logs
-        log = {f"Reward/{k}": float(v[ok].mean()) if ok.any() else 0.0 for k, v in terms.items()}
-        done_ids = np.flatnonzero(_host(done))
+        h = self._host_step(terms, rew, inputs, diverged, done, fell)
+        log = h["log"]
+        done_ids = np.flatnonzero(h["done"])
         if len(done_ids):
             # the true length: the step counter may start at a random value (spread time-outs)
-            t_done = _host(self.t[self._ids(done_ids)]).astype(float)
+            t_done = h["t"][done_ids]
             ep_len = t_done / self.step_dt
-            v_mean = _host(self.distance[self._ids(done_ids)]) / np.maximum(t_done, 1e-9)
+            v_mean = h["distance"][done_ids] / np.maximum(t_done, 1e-9)
             log["Episode/forward_velocity"] = float(v_mean.mean())
-            log["Episode/return"] = float(_host(self.ep_return[self._ids(done_ids)]).mean())
+            log["Episode/return"] = float(h["ep_return"][done_ids].mean())
             log["Episode/length_s"] = float(ep_len.mean() * self.step_dt)
-            log["Episode/fell_share"] = float(_host(fell)[done_ids].mean())
+            log["Episode/fell_share"] = float(h["fell"][done_ids].mean())
             # scored against the episode's own budget: the first one starts part-way (spread)
             self.curriculum.update(done_ids, ep_len, self.ep_budget[done_ids], v_mean, self.rng)
             self._reset(done_ids)
             state = ref_now = None  # the reset envs changed: observe afresh
-        self.diverged_total += int(diverged.sum())
-        log["Env/reward"] = float(rew.mean())
+        self.diverged_total += h["diverged"]
+        log["Env/reward"] = h["reward"]
         log["Env/diverged_total"] = float(self.diverged_total)
         log["Env/box_fallbacks"] = float(self.terrain.box_fallbacks)
-        log["Env/forward_velocity"] = float(inputs.v_xy[ok, 0].mean()) if ok.any() else 0.0
+        log["Env/forward_velocity"] = h["forward_velocity"]
         for k, v in self.curriculum.stats().items():
             log[f"Curriculum/{k}"] = float(v)
         self._obs = self._observe(state, ref_now)
@@ -177,6 +177,37 @@ class HierEnv(VecEnv):
             torch.as_tensor(done),
             extras,
         )
+
+    def _host_step(self, terms: dict, rew, inputs: RewardInputs, diverged, done, fell) -> dict:
+        """What the host needs of a step: the done and fell masks, the per-env clocks and the
+        log means over the envs that did not diverge (a diverged env's values are garbage).
+        On the device path in one device-to-host copy."""
+        ok = ~diverged
+        if not self.on_device:
+            any_ok = ok.any()
+            out = {f"Reward/{k}": float(v[ok].mean()) if any_ok else 0.0 for k, v in terms.items()}
+            return {
+                "log": out, "done": done, "fell": fell, "t": self.t, "distance": self.distance,
+                "ep_return": self.ep_return, "diverged": int(diverged.sum()),
+                "reward": float(rew.mean()),
+                "forward_velocity": float(inputs.v_xy[ok, 0].mean()) if any_ok else 0.0,
+            }  # fmt: skip
+        okf = ok.to(rew.dtype)
+        n_ok = okf.sum().clamp(min=1.0)
+        means = [(v * okf).sum() / n_ok for v in terms.values()]
+        means += [(inputs.v_xy[:, 0] * okf).sum() / n_ok, rew.mean(), diverged.sum().to(rew.dtype)]
+        per_env = [done, fell, self.t, self.distance, self.ep_return]
+        flat = torch.cat([torch.stack(means), *(x.to(rew.dtype) for x in per_env)])
+        host = flat.cpu().numpy().astype(np.float64)
+        k, n = len(means), self.num_envs
+        rows = host[k:].reshape(len(per_env), n)
+        log = {f"Reward/{name}": float(x) for name, x in zip(terms, host[: k - 3], strict=True)}
+        return {
+            "log": log,
+            "forward_velocity": float(host[k - 3]), "reward": float(host[k - 2]),
+            "diverged": int(host[k - 1]), "done": rows[0] > 0.5, "fell": rows[1] > 0.5,
+            "t": rows[2], "distance": rows[3], "ep_return": rows[4],
+        }  # fmt: skip
 
     # -- host or device arrays ---------------------------------------------------------------
     def _zeros(self, *shape: int):
