@@ -1,0 +1,52 @@
+#!/bin/bash
+# The learning issue's per-lever A/Bs: the default recipe against the recipe with one lever set
+# back to the paper's (or rsl-rl's) value; seed 0, the same budget for each (350 iterations of
+# 12 288 samples: 4.3 M samples, 1.0 simulated day), one training at a time, in the background:
+#   bash examples/lever_ab.sh train LEVER   # runs/levers/LEVER; resumes its checkpoint if stopped
+#   bash examples/lever_ab.sh eval LEVER    # through the 1 kHz controller -> docs/results/levers/
+# LEVER is one of the names below. Symmetry augmentation is not among them: not implemented.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+HC=.venv/bin/hiercontrol
+ITERATIONS=350
+declare -A LEVERS=(
+  [base]=""
+  [bias_init]="actor.gains=null actor.last_layer_gain=1"   # rsl-rl's init: action 0, kp 12
+  [std_groups]="actor.std_groups={}"                      # ppo.init_std 0.5 on all 72
+  [adaptive_lr]="ppo.schedule=adaptive ppo.learning_rate=1e-3"
+  [reward_scale]="env.reward_scale=1"
+  [pending_action]="env.critic_pending_action=false"
+  [envs_1024]="env.num_envs=1024 runner.num_steps_per_env=12"  # the same samples per update
+)
+what=${1:?train or eval}
+lever=${2:?lever name}
+[[ -v LEVERS[$lever] ]] || { echo "unknown lever $lever; one of: ${!LEVERS[*]}" >&2; exit 2; }
+run=runs/levers/$lever
+if [[ $what == train ]]; then
+  done_iter=-1 resume=()
+  if [[ -f $run/checkpoint.pt ]]; then
+    done_iter=$(.venv/bin/python -c "import sys, torch
+print(torch.load(sys.argv[1], weights_only=False)['iter'])" "$run/checkpoint.pt")
+    resume=(--resume "$run/checkpoint.pt")
+  fi
+  left=$((ITERATIONS - 1 - done_iter))
+  ((left > 0)) || { echo "$lever: already at iteration $done_iter"; exit 0; }
+  # shellcheck disable=SC2086  # the overrides are words
+  $HC train --config configs/a1_vi_lat20.yaml ${LEVERS[$lever]} runner.torch_threads=1 \
+    runner.iterations=$left --run-dir "$run" "${resume[@]}" --no-progress
+elif [[ $what == eval ]]; then
+  out=docs/results/levers
+  mkdir -p "$out"
+  ck=$run/checkpoint.pt
+  {
+    for v in 1.0 2.0 2.2; do
+      $HC run --policy "$ck" --course flat --cmd-vel $v --duration 10 --seed 7 --json --no-plot
+    done
+    $HC run --policy "$ck" --json --no-plot
+  } > "$out/$lever.jsonl"
+  $HC eval grid --policy "$ck" --velocities 2.2 --heights 0.06 --episodes 20 --workers 2 \
+    --json > "$out/${lever}_grid.json"
+  cp "$run/metrics.csv" "$out/${lever}_metrics.csv"
+else
+  echo "usage: bash examples/lever_ab.sh train|eval LEVER" >&2; exit 2
+fi
