@@ -30,6 +30,21 @@ def select(params: LawParams, stance: np.ndarray) -> tuple[np.ndarray, ...]:
     )
 
 
+def _numpy_coefficients(params: LawParams, stance: np.ndarray) -> tuple[np.ndarray, ...]:
+    """(kp, kd, kp q_offset + tau_ff) per joint. A field that is all zero (eq. 3's offsets,
+    fixed PD's feed-forward) is not selected: the same numbers, a third less work per window."""
+    swing = ~stance[:, _LEG_OF_JOINT]
+    kp = np.where(swing, params.kp[:, 1], params.kp[:, 0])
+    kd = np.where(swing, params.kd[:, 1], params.kd[:, 0])
+    has_dq, has_ff = params.q_offset.any(), params.tau_ff.any()
+    if has_ff:
+        tau_ff = np.where(swing, params.tau_ff[:, 1], params.tau_ff[:, 0])
+    if not has_dq:
+        return kp, kd, tau_ff if has_ff else np.zeros_like(kp)
+    const = kp * np.where(swing, params.q_offset[:, 1], params.q_offset[:, 0])
+    return kp, kd, const + tau_ff if has_ff else const
+
+
 class PDFamilyLaw(JointLaw):
     """Base for laws that are affine in (q, qd): eq. 2 with per-phase parameter sets.
 
@@ -49,8 +64,7 @@ class PDFamilyLaw(JointLaw):
             return kp, kd, kp * dq + tau_ff
         key = stance.tobytes()
         if key != self._key or params is not self._sel_params:
-            kp, kd, tau_ff, dq = select(params, stance)
-            self._sel = (kp, kd, kp * dq + tau_ff)
+            self._sel = _numpy_coefficients(params, stance)
             self._key, self._sel_params = key, params
         return self._sel
 

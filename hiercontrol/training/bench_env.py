@@ -59,19 +59,23 @@ def bench_env(
     def actions() -> torch.Tensor:
         return 0.3 * (2 * torch.rand(num_envs, env.num_actions, generator=gen) - 1)
 
-    env.step(actions())  # warm-up: caches, thread pool
+    for _ in range(2):  # warm-up: caches, thread pool (the first window after one still lags)
+        env.step(actions())
     sim = env.sim
     full = _env(num_envs, terrain, height, seed, False, collision).sim  # same seed: same maps
-    recorded, t_env, t_raw, t_full = [], 0.0, 0.0, 0.0
+    recorded, t_env, t_raw, t_full, shares = [], 0.0, 0.0, 0.0, []
     for _ in range(windows):
         a = actions()
         t0 = time.perf_counter()
         env.step(a)
-        t_env += time.perf_counter() - t0
+        dt_env = time.perf_counter() - t0
+        t_env += dt_env
         start, control = env.window.last_window
         recorded.append((start.copy(), control))
         # each window's baselines right after it: a shared machine's speed drifts over a run
-        t_raw += _replay(sim, recorded[-1:])
+        dt_raw = _replay(sim, recorded[-1:])
+        t_raw += dt_raw
+        shares.append(dt_raw / dt_env)
         t_full += _replay(full, recorded[-1:])
 
     t_naive, naive_steps = _naive(env, recorded[:2])
@@ -91,7 +95,9 @@ def bench_env(
     out["physics_us_per_step"] = round(1e6 * t_raw * sim.nthread / physics, 2)
     out["unpruned_physics_us_per_step"] = round(1e6 * t_full * sim.nthread / physics, 2)
     out["speedup_vs_unpruned"] = round(t_full / t_raw, 3)
-    out["ratio"] = round(out["physics_steps_per_s"] / out["raw_physics_steps_per_s"], 3)
+    # the median window's share of time in MuJoCo: robust to a slow window on a shared VM
+    out["ratio"] = round(float(np.median(shares)), 3)
+    out["ratio_of_totals"] = round(t_raw / t_env, 3)
     out["speedup_vs_naive"] = round(
         out["physics_steps_per_s"] / out["naive_physics_steps_per_s"], 2
     )
