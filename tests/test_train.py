@@ -256,13 +256,14 @@ def test_training_reward_is_scaled_and_critic_sees_the_pending_action():
 
 
 def test_a_checkpoint_from_before_rsl_rl_6_is_refused_in_one_line(tmp_path):
-    """The shipped a1_vi_lat0 (rsl-rl 5.5.1, critic without the pending action) still deploys;
-    resuming it under today's default config names the mismatch and the key that fits it."""
-    old = ROOT / "trained" / "a1_vi_lat0" / "checkpoint.pt"
+    """A checkpoint of rsl-rl 5.5.1 (the pinned old default, iteration 246, critic without the
+    pending action): resuming it under today's default config names the mismatch and the key
+    that fits it, and with that key it resumes."""
+    old = ROOT / "tests" / "data" / "a1_vi_lat20_it246.pt"
     with pytest.raises(ValueError, match="critic_pending_action=false") as e:
         train(tiny(), tmp_path, resume=old, progress=False)
     assert "\n" not in str(e.value)
-    row = train(tiny(env={"critic_pending_action": False, "latency_ms": 0, "num_envs": 512},
+    row = train(tiny(env={"critic_pending_action": False, "num_envs": 1024},
                      runner={"iterations": 1}), tmp_path / "b", resume=old,
                 progress=False)  # fmt: skip
     assert row["iteration"] == checkpoint.load(old)["iter"] + 1
