@@ -7,8 +7,9 @@ there), 3 uneven ground (4 cm) away from it, randomised. 0.5 s simulated: a 3 cm
 thighs and calves swing at 3 Hz under kp 40, kd 1.
 
 Stepping needs Warp's kernels compiled (about a minute on 2 cores for a cold cache in
-~/.cache/warp or $WARP_CACHE_PATH, ~1 s warm), so it is ``slow``; the model mapping (per-world
-fields, heightfield copies, parked geoms, the strict check) runs in the default suite.
+~/.cache/warp or $WARP_CACHE_PATH, ~1 s warm). The parity tests (physics on both backends, the
+device path, the training env's device step against the C env) run in the default suite, as the
+scale-out issue asks; the two-iteration training run on Warp is ``slow``.
 """
 
 import mujoco
@@ -151,7 +152,6 @@ def _diffs(rollouts, worlds):
     }
 
 
-@pytest.mark.slow
 def test_parity_flat_ground(rollouts):
     sc = rollouts["c"][0]
     assert np.abs(sc[FLAT, -1, 1:4] - sc[FLAT, 0, 1:4]).max() > 0.01  # it moved
@@ -161,7 +161,6 @@ def test_parity_flat_ground(rollouts):
         assert d[k] <= tol, (k, d[k], tol)
 
 
-@pytest.mark.slow
 def test_parity_heightfield(rollouts, sims):
     d = _diffs(rollouts, HFIELD)
     for k, tol in HFIELD_TOL.items():
@@ -186,7 +185,6 @@ def test_parity_heightfield(rollouts, sims):
         assert not (rollouts[name][1][..., :-4] > 0).any()
 
 
-@pytest.mark.slow
 def test_device_path_matches_host_path(sims):
     """``run_torch`` returns device tensors (Warp memory, no copy) equal to ``run``'s."""
     _, w, q = sims
@@ -227,7 +225,6 @@ def _env_steps(cfg, steps: int, seed: int = 0):
     return env, out
 
 
-@pytest.mark.slow
 def test_env_device_path_tracks_the_c_env():
     """``HierEnv`` on the Warp backend keeps its step on the device (torch float32 throughout)
     and follows the C env from the same seed: 6 steps (0.12 s) on the curriculum's flat start,
