@@ -4,7 +4,9 @@
 # 1.49 simulated days, seed 0), evaluated through the 1 kHz deployment controller:
 #   bash examples/ablation_equal_budget.sh [vi_lat20|pd_lat20|vi_lat0|pd_lat0|all]   (EPISODES=20)
 # vi_lat20: the default run's iteration-523 checkpoint (the shipped default until 2026-12-16, from
-# git); the others: trained/a1_<preset>/checkpoint.pt. A checkpoint at another iteration is refused.
+# git); the others: trained/a1_<preset>/checkpoint.pt. vi_lat0's budget is 525 iterations (its
+# stop signal went astray: 24 576 samples, 0.4 %, more than the others; its COMMAND.md). A
+# checkpoint at another iteration than its budget is refused.
 # Outputs: docs/results/ablation_523/; tables: .venv/bin/python examples/ablation_tables.py
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -24,9 +26,11 @@ checkpoint() {  # checkpoint PRESET -> path of its iteration-523 checkpoint
 one() {  # one PRESET
   local ck name
   ck=$(checkpoint "$1")
-  name="a1_$1_it$BUDGET"
+  local budget=$BUDGET
+  [[ $1 == vi_lat0 ]] && budget=525
+  name="a1_$1_it$budget"
   .venv/bin/python -c "import sys, torch; it = torch.load(sys.argv[1], weights_only=False)['iter']
-sys.exit(0 if it == $BUDGET else f'{sys.argv[1]} is iteration {it}, not the budget $BUDGET')" "$ck"
+sys.exit(0 if it == $budget else f'{sys.argv[1]} is iteration {it}, not the budget $budget')" "$ck"
   $HC eval grid --policy "$ck" --velocities 1.0,1.6,2.2,2.8 --heights 0.02,0.04,0.06,0.08,0.10 \
     --episodes "$EPISODES" --workers 2 --json > "$OUT/fig11_$name.json"
   $HC eval velocity --policy "$ck" --velocities 1.0,1.5,2.0,2.5,3.0 --heights 0.06 \

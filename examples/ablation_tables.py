@@ -19,8 +19,13 @@ from _common import wilson
 
 NAMES = {
     "a1_vi_lat20_it523": "VI 20 ms", "a1_pd_lat20_it523": "PD 20 ms",
-    "a1_vi_lat0_it523": "VI 0 ms", "a1_pd_lat0_it523": "PD 0 ms",
+    "a1_vi_lat0_it525": "VI 0 ms", "a1_pd_lat0_it523": "PD 0 ms",
 }  # fmt: skip
+
+
+def _key(law: str, lat: str) -> str:
+    """The result name of a preset (its budget: 523 iterations, vi_lat0 525)."""
+    return next(n for n in NAMES if n.startswith(f"a1_{law}_lat{lat}_it"))
 
 
 def cells(path: Path) -> dict:
@@ -74,7 +79,7 @@ def law_effect(fig11: dict, names: list, keys: list) -> None:
         print(f"- {NAMES[n]}: >= 2.4 m/s or >= 8 cm ({len(region)} cells): {ok}/{total} = "
               f"{ok / total:.0%} [{lo:.0%}, {hi:.0%}]")  # fmt: skip
     for lat in ("20", "0"):
-        vi, pd = f"a1_vi_lat{lat}_it523", f"a1_pd_lat{lat}_it523"
+        vi, pd = _key("vi", lat), _key("pd", lat)
         if vi in pool and pd in pool:
             print(f"- VI against PD at {lat} ms in that region: {z_test(pool[vi], pool[pd])}")
     print()
@@ -86,7 +91,7 @@ def latency_effect(fig11: dict, names: list, keys: list) -> None:
     for label, ks in (("all 20 cells", keys), (">= 2.4 m/s or >= 8 cm", region)):
         losses = {}
         for law in ("vi", "pd"):
-            a, b = f"a1_{law}_lat0_it523", f"a1_{law}_lat20_it523"
+            a, b = _key(law, "0"), _key(law, "20")
             if a in names and b in names:
                 pa, pb = pooled(fig11[a], ks), pooled(fig11[b], ks)
                 d, var = diff(pa, pb)
