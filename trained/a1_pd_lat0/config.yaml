@@ -1,8 +1,21 @@
+# hiercontrol: 0.1.0
+# commit: dcdb52646466216387fc9d7c724a2538e3d1c9c5+dirty
+# mujoco: 4.0.1
+# pin: 4.1.0
+# example-robot-data: 6.0.0
+# rsl-rl-lib: 6.1.0
+# torch: 2.13.0+cpu
+# numpy: 2.4.6
+# pydantic: 2.14.4
+# mujoco-warp: 4.0.0
+# cpu: AMD EPYC (x86_64)
 name: a1_pd_lat0
 seed: 0
 env:
   robot: a1
   law: fixed-pd
+  physics_hz: 1000
+  policy_hz: 50
   latency_ms: 0
   num_envs: 512
   nthread: null
@@ -36,6 +49,8 @@ env:
     - 0.55
     - 0.6
     - 1.0
+    collision: heightfield
+    box_pool: 32
   reference:
     h_torso_ref: 0.3
     period: 0.25
@@ -70,6 +85,10 @@ env:
     mass_scale:
     - 0.6
     - 1.4
+    joint_damping: null
+    frictionloss: null
+    armature: null
+    motor_strength: null
     enabled: true
   reward:
     lin:
@@ -117,6 +136,11 @@ env:
     v_margin_success: 0.2
     v_margin_fail: 0.5
   max_joint_speed: 100.0
+  prune_model: true
+  reward_scale: 0.02
+  critic_pending_action: true
+  backend: mujoco
+  device: cpu
 ppo:
   num_learning_epochs: 5
   num_mini_batches: 4
@@ -125,13 +149,23 @@ ppo:
   lam: 0.95
   value_loss_coef: 1.0
   entropy_coef: 0.005
-  learning_rate: 0.001
+  learning_rate: 0.0003
   max_grad_norm: 1.0
-  schedule: adaptive
+  schedule: fixed
   desired_kl: 0.01
   init_std: 0.5
+actor:
+  gains:
+    stance_kp: 40.0
+    stance_kd: 2.2
+    swing_kp: 28.0
+    swing_kd: 0.7
+  last_layer_gain: 0.01
+  std_groups:
+    gains: 0.4
+    feedforward: 0.1
 runner:
-  iterations: 1000
+  iterations: 5000
   num_steps_per_env: 24
   save_interval: 25
   hidden_dims:
@@ -139,3 +173,6 @@ runner:
   - 256
   - 128
   - 128
+  logger: tensorboard
+  torch_threads: 1
+  keep_checkpoints: false
