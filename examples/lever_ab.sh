@@ -4,7 +4,8 @@
 # 12 288 samples: 4.3 M samples, 1.0 simulated day), one training at a time, in the background:
 #   bash examples/lever_ab.sh train LEVER   # runs/levers/LEVER; resumes its checkpoint if stopped
 #   bash examples/lever_ab.sh eval LEVER    # through the 1 kHz controller -> docs/results/levers/
-# LEVER is one of the names below. Symmetry augmentation is not among them: not implemented.
+# LEVER is one of the names below: the recipe with one lever set back, or (symmetry) with one
+# lever added that the default does not use yet.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HC=.venv/bin/hiercontrol
@@ -17,6 +18,7 @@ declare -A LEVERS=(
   [reward_scale]="env.reward_scale=1"
   [pending_action]="env.critic_pending_action=false"
   [envs_1024]="env.num_envs=1024 runner.num_steps_per_env=12"  # the same samples per update
+  [symmetry]="ppo.symmetry.augment=true"                  # added: mirrored samples, rsl-rl's extension
 )
 what=${1:?train or eval}
 lever=${2:?lever name}

@@ -90,6 +90,15 @@ class JointLaw(ABC):
         ``stance_kd``, ``swing_kp``, ``swing_kd``); zeros for a law whose gains are fixed."""
         return np.zeros(self.action_dim)
 
+    def action_mirror(
+        self, joint_perm: np.ndarray, joint_sign: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(perm, sign) with ``sign * action[:, perm]`` the action of the robot's mirror image,
+        given the joint mirror (``Robot.joint_mirror``); symmetry augmentation needs it."""
+        raise NotImplementedError(
+            f"{type(self).__name__} does not define action_mirror, which ppo.symmetry needs"
+        )
+
     @abstractmethod
     def torque(
         self, q: np.ndarray, qd: np.ndarray, ref: Reference, params: LawParams

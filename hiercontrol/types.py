@@ -18,6 +18,8 @@ NUM_JOINTS = 12
 NUM_LEGS = 4
 LEG_NAMES = ("FR", "FL", "RR", "RL")
 JOINT_KINDS = ("hip", "thigh", "calf")
+#: each leg's mirror image in the sagittal (x-z) plane
+MIRROR_LEG = {"FR": "FL", "FL": "FR", "RR": "RL", "RL": "RR"}
 
 
 def check_shape(owner: str, name: str, value: np.ndarray, shape: tuple[int | None, ...]) -> None:

@@ -41,6 +41,12 @@ class FixedPD(PDFamilyLaw):
     def action_groups(self) -> dict[str, np.ndarray]:
         return {"offsets": np.arange(12)}
 
+    def action_mirror(
+        self, joint_perm: np.ndarray, joint_sign: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """A target offset moves with its joint and takes the joint's sign."""
+        return np.asarray(joint_perm), np.asarray(joint_sign, dtype=float)
+
     def decode(self, action: np.ndarray) -> LawParams:
         check_shape("FixedPD", "action", action, (None, 12))
         xp = namespace(action)

@@ -58,6 +58,15 @@ class VariableImpedance(PDFamilyLaw):
         field = np.arange(72).reshape(2, 3, 12)  # (phase, field, joint), as in eq. 3
         return {"gains": field[:, :2].ravel(), "feedforward": field[:, 2].ravel()}
 
+    def action_mirror(
+        self, joint_perm: np.ndarray, joint_sign: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Gains move with their joint; a torque also takes the joint's sign."""
+        idx = np.arange(72).reshape(2, 3, 12)[:, :, joint_perm]
+        sign = np.ones((2, 3, 12))
+        sign[:, 2] = joint_sign
+        return idx.ravel(), sign.ravel()
+
     def encode_gains(self, gains: dict[str, float]) -> np.ndarray:
         """Eq. 3 inverted: kp^ = ln(kp / kp0) / alpha_p, kd^ = ln(kd / kd0) / alpha_d, tau^ = 0."""
         s, a = self.scaling, np.zeros((2, 3, 12))

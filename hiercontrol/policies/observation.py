@@ -36,6 +36,38 @@ def obs_slices() -> dict[str, slice]:
     return out
 
 
+#: sign of each non-joint field under the sagittal mirror (y -> -y): polar vectors flip y,
+#: axial ones (angular velocity) flip x and z; yaw quantities flip
+_MIRROR_SIGNS = {
+    "base_lin_vel": (1, -1, 1),
+    "base_ang_vel": (-1, 1, -1),
+    "gravity": (1, -1, 1),
+    "cmd_v_xy": (1, -1),
+    "cmd_yaw_rate": (-1,),
+    "sin_cos_dyaw": (-1, 1),
+    "period": (1,),
+    "stance_ratio": (1,),
+    "h_torso_ref": (1,),
+}
+
+
+def observation_mirror(joint_perm: np.ndarray, joint_sign: np.ndarray) -> tuple[np.ndarray, ...]:
+    """(perm, sign) with ``sign * obs[:, perm]`` the observation of the robot's mirror image.
+
+    Joint fields follow the robot's joint mirror (``Robot.joint_mirror``); the stance flags
+    swap (FR+RL <-> FL+RR: the mirror image trots half a period later).
+    """
+    perm, sign = np.arange(OBS_DIM), np.ones(OBS_DIM)
+    for name, sl in _SLICES.items():
+        if name in _MIRROR_SIGNS:
+            sign[sl] = _MIRROR_SIGNS[name]
+        elif name == "stance_pairs":
+            perm[sl] = perm[sl][::-1]
+        else:
+            perm[sl], sign[sl] = sl.start + joint_perm, joint_sign
+    return perm, sign
+
+
 def build_observation(
     state: RobotState,
     ref: Reference,

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 import pinocchio as pin
 
-from hiercontrol.types import JOINT_KINDS, LEG_NAMES
+from hiercontrol.types import JOINT_KINDS, LEG_NAMES, MIRROR_LEG
 
 if TYPE_CHECKING:
     import mujoco
@@ -119,6 +119,43 @@ class Robot:
             for k, fid in enumerate(frames):
                 out[n, k] = data.oMf[fid].translation
         return out
+
+    @cached_property
+    def joint_mirror(self) -> tuple[np.ndarray, np.ndarray]:
+        """(perm, sign): a canonical joint array mirrored in the sagittal plane is
+        ``sign * a[:, perm]`` (FR <-> FL, RR <-> RL).
+
+        The signs come from the kinematics, not a convention: each joint's foot motion,
+        reflected (y -> -y), must equal its mirror joint's motion times ``sign``. Raises
+        ``ValueError`` for a robot that is not left-right symmetric.
+        """
+        perm = np.array([self.joint_names.index(joint_name(MIRROR_LEG[g], k))
+                         for g in LEG_NAMES for k in JOINT_KINDS])  # fmt: skip
+        flip = np.array([1.0, -1.0, 1.0])
+        q0 = np.clip(np.tile([0.1, 0.8, -1.5], 4) * np.tile([1, 1, 1, -1, 1, 1], 2),
+                     self.q_lower, self.q_upper)  # fmt: skip  # a mirror-symmetric pose
+        eps = 1e-4
+        batch = np.repeat(q0[None], 13, axis=0)
+        batch[1:] += eps * np.eye(12)
+        feet = self.foot_positions(batch)  # (13, 4, 3)
+        legs = perm.reshape(4, 3)[:, 0] // 3
+        if not np.allclose(feet[0][legs] * flip, feet[0], atol=1e-6):
+            raise ValueError(f"robot {self.name!r} is not left-right symmetric")
+        sign = np.empty(12)
+        for j in range(12):
+            leg, mleg = j // 3, perm[j] // 3
+            reflected = (feet[1 + j, leg] - feet[0, leg]) * flip
+            mirrored = feet[1 + perm[j], mleg] - feet[0, mleg]
+            for s in (1.0, -1.0):
+                if np.allclose(reflected, s * mirrored, atol=1e-3 * eps):
+                    sign[j] = s
+                    break
+            else:
+                raise ValueError(
+                    f"robot {self.name!r}: {self.joint_names[j]} has no mirror image in "
+                    f"{self.joint_names[perm[j]]}"
+                )
+        return perm, sign
 
     def mj_spec(self, trim_shanks: bool = True) -> mujoco.MjSpec:
         """A fresh MuJoCo spec: free base, 1 ms step, floor, foot sites, IMU, 36 actuators.

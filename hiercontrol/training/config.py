@@ -118,6 +118,26 @@ class EnvConfig(_Strict):
         )
 
 
+class SymmetryConfig(_Strict):
+    """Left-right symmetry (rsl-rl's extension): mirrored samples FR <-> FL, RR <-> RL, stance
+    pairs swapped, lateral quantities and hip joints with their signs (``training/symmetry.py``)."""
+
+    augment: bool = Field(False, description="append each mini-batch's mirror image to it")
+    mirror_loss_coeff: float = Field(
+        0.0, ge=0, description="weight of the policy's mirror loss (0: logged only)"
+    )
+
+    def rsl_rl(self) -> dict | None:
+        if not self.augment and self.mirror_loss_coeff == 0:
+            return None
+        return {
+            "data_augmentation_func": "hiercontrol.training.symmetry:augment",
+            "use_data_augmentation": self.augment,
+            "use_mirror_loss": self.mirror_loss_coeff > 0,
+            "mirror_loss_coeff": self.mirror_loss_coeff,
+        }
+
+
 class PPOConfig(_Strict):
     """rsl-rl PPO hyper-parameters (its defaults, legged_gym-style)."""
 
@@ -135,6 +155,7 @@ class PPOConfig(_Strict):
     )
     desired_kl: float = Field(0.01, gt=0)
     init_std: float = Field(0.5, gt=0, description="initial action std of the Gaussian head")
+    symmetry: SymmetryConfig = SymmetryConfig()
 
 
 class ActorInitConfig(_Strict):
@@ -224,6 +245,8 @@ class TrainConfig(_Strict):
         }
         ppo = self.ppo.model_dump()
         init_std = ppo.pop("init_std")
+        ppo.pop("symmetry")
+        ppo["symmetry_cfg"] = self.ppo.symmetry.rsl_rl()
         return {
             "num_steps_per_env": self.runner.num_steps_per_env,
             "save_interval": self.runner.save_interval,

@@ -21,6 +21,8 @@ from pydantic import BaseModel, ConfigDict, ValidationInfo, field_validator
 
 Range = tuple[float, float]
 PRIVILEGED_NAMES = ("friction", "mass_scale", "gravity_roll", "gravity_pitch")
+#: their signs in the robot's mirror image (a tilt about x reverses)
+PRIVILEGED_MIRROR_SIGN = (1.0, 1.0, -1.0, 1.0)
 
 
 class RandomizationConfig(BaseModel):

@@ -36,6 +36,7 @@ METRICS = (
     "update_s", "mean_reward", "episode_return", "episode_length_s",
     "mean_forward_velocity", "episode_forward_velocity", "curriculum_v_cmd", "curriculum_h",
     "fell_share", "diverged_total", "value_loss", "surrogate_loss", "action_std", "learning_rate",
+    "symmetry_loss",
 )  # fmt: skip
 _SIGNALS = {signal.SIGINT, signal.SIGTERM}
 
@@ -320,4 +321,5 @@ def metrics_row(it, steps, step_dt, logs, loss, stats, wall, collect, update) ->
         "surrogate_loss": round(float(loss.get("surrogate", np.nan)), 5),
         "action_std": round(float(stats.get("Model/mean_policy_std", np.nan)), 4),
         "learning_rate": stats.get("Optimizer/learning_rate", np.nan),
+        "symmetry_loss": round(float(loss.get("symmetry", np.nan)), 6),  # nan: symmetry off
     }

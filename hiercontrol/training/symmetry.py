@@ -1,0 +1,76 @@
+"""Left-right symmetry for rsl-rl's ``Symmetry`` extension: the mirror image of a sample.
+
+The robot's mirror image in its sagittal plane swaps FR <-> FL and RR <-> RL; each array maps by
+a signed permutation, ``sign * x[:, perm]``, built once per env from the robot's kinematics
+(``Robot.joint_mirror``), Table 1's layout (``observation_mirror``) and the law's action
+layout (``JointLaw.action_mirror``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+
+from hiercontrol.policies.observation import observation_mirror
+from hiercontrol.training.randomization import PRIVILEGED_MIRROR_SIGN
+
+
+@dataclass(frozen=True)
+class SignedPermutation:
+    """``apply(x) = sign * x[..., perm]``; an involution for a mirror."""
+
+    perm: torch.Tensor
+    sign: torch.Tensor
+
+    @classmethod
+    def of(cls, perm: np.ndarray, sign: np.ndarray, device: str = "cpu") -> SignedPermutation:
+        perm, sign = np.asarray(perm), np.asarray(sign, dtype=float)
+        if sorted(perm.tolist()) != list(range(len(perm))) or sign.shape != perm.shape:
+            raise ValueError("a mirror needs a permutation and one sign per entry")
+        return cls(torch.as_tensor(perm, device=device),
+                   torch.as_tensor(sign, dtype=torch.float32, device=device))  # fmt: skip
+
+    def apply(self, x: torch.Tensor) -> torch.Tensor:
+        return x[..., self.perm] * self.sign.to(x.dtype)
+
+    @staticmethod
+    def concat(*parts: SignedPermutation) -> SignedPermutation:
+        """The mirror of ``[x_1, x_2, ...]`` concatenated along the last axis."""
+        perms, offset = [], 0
+        for p in parts:
+            perms.append(p.perm + offset)
+            offset += len(p.perm)
+        return SignedPermutation(torch.cat(perms), torch.cat([p.sign for p in parts]))
+
+
+def mirror_maps(env) -> dict[str, SignedPermutation]:
+    """The signed permutations of ``env``'s observation groups and action."""
+    dev = str(env.device)
+    jp, js = env.robot.joint_mirror
+    action = SignedPermutation.of(*env.law.action_mirror(jp, js), device=dev)
+    policy = SignedPermutation.of(*observation_mirror(jp, js), device=dev)
+    # privileged terms, then the terrain height under the base and the curriculum's height
+    priv = SignedPermutation.of(np.arange(6), np.array([*PRIVILEGED_MIRROR_SIGN, 1, 1]), dev)
+    parts = [policy, priv, action] if env.cfg.critic_pending_action else [policy, priv]
+    return {"policy": policy, "critic": SignedPermutation.concat(*parts), "action": action}
+
+
+def augment(
+    env, obs: TensorDict | None = None, actions: torch.Tensor | None = None
+) -> tuple[TensorDict | None, torch.Tensor | None]:
+    """rsl-rl's ``data_augmentation_func``: each batch followed by its mirror image."""
+    maps = getattr(env, "_mirror_maps", None)
+    if maps is None:
+        maps = env._mirror_maps = mirror_maps(env)
+    obs_aug = act_aug = None
+    if obs is not None:
+        obs_aug = obs.repeat(2)
+        n = obs.batch_size[0]
+        for key in obs.keys():
+            obs_aug[key][n:] = maps[key].apply(obs[key])
+    if actions is not None:
+        act_aug = torch.cat([actions, maps["action"].apply(actions)])
+    return obs_aug, act_aug
