@@ -3,22 +3,27 @@
 # latency), each trained from scratch with the recipe for 523 iterations of 512 envs (6.44 M samples,
 # 1.49 simulated days, seed 0), evaluated through the 1 kHz deployment controller:
 #   bash examples/ablation_equal_budget.sh [vi_lat20|pd_lat20|vi_lat0|pd_lat0|all]   (EPISODES=20)
-# vi_lat20: the default run's iteration-523 checkpoint (the shipped default until 2026-12-16, from
-# git); the others: trained/a1_<preset>/checkpoint.pt. vi_lat0's budget is 525 iterations (its
-# stop signal went astray: 24 576 samples, 0.4 %, more than the others; its COMMAND.md). A
-# checkpoint at another iteration than its budget is refused.
-# Outputs: docs/results/ablation_523/; tables: .venv/bin/python examples/ablation_tables.py
+# BUDGET=523 (default): vi_lat20 is the default run's iteration-523 checkpoint (the shipped
+# default until 2026-12-16, from git), the others trained/a1_<preset>/checkpoint.pt as of
+# commit 44b439c (git); vi_lat0's budget is 525 iterations (its stop signal went astray:
+# 24 576 samples, 0.4 %, more than the others; its COMMAND.md).
+# BUDGET=750: every preset's trained/a1_<preset>/checkpoint.pt (the three arms continued to
+# the default's 750 iterations, 9.23 M samples, 2.13 simulated days).
+# A checkpoint at another iteration than its budget is refused.
+# Outputs: docs/results/ablation_$BUDGET/; tables: .venv/bin/python examples/ablation_tables.py DIR
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HC=.venv/bin/hiercontrol
-OUT=docs/results/ablation_523
 EPISODES=${EPISODES:-20}
-BUDGET=523
+BUDGET=${BUDGET:-523}
+OUT=docs/results/ablation_$BUDGET
 mkdir -p "$OUT" runs
-checkpoint() {  # checkpoint PRESET -> path of its iteration-523 checkpoint
-  if [[ $1 == vi_lat20 ]]; then
-    git show 7fd3ee8:trained/a1_vi_lat20/checkpoint.pt > runs/a1_vi_lat20_it523.pt
-    echo runs/a1_vi_lat20_it523.pt
+checkpoint() {  # checkpoint PRESET -> path of its checkpoint at the budget
+  if [[ $BUDGET == 523 ]]; then
+    local from=44b439c
+    [[ $1 == vi_lat20 ]] && from=7fd3ee8
+    git show "$from:trained/a1_$1/checkpoint.pt" > "runs/a1_$1_it523.pt"
+    echo "runs/a1_$1_it523.pt"
   else
     echo "trained/a1_$1/checkpoint.pt"
   fi
@@ -27,7 +32,7 @@ one() {  # one PRESET
   local ck name
   ck=$(checkpoint "$1")
   local budget=$BUDGET
-  [[ $1 == vi_lat0 ]] && budget=525
+  [[ $1 == vi_lat0 && $BUDGET == 523 ]] && budget=525
   name="a1_$1_it$budget"
   .venv/bin/python -c "import sys, torch; it = torch.load(sys.argv[1], weights_only=False)['iter']
 sys.exit(0 if it == $budget else f'{sys.argv[1]} is iteration {it}, not the budget $budget')" "$ck"

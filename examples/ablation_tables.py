@@ -1,6 +1,6 @@
 """Markdown tables of docs/results.md's equal-budget ablation (examples/ablation_equal_budget.sh).
 
-.venv/bin/python examples/ablation_tables.py [docs/results/ablation_523]
+.venv/bin/python examples/ablation_tables.py [docs/results/ablation_523 | ablation_750]
 
 Prints each preset's Fig. 11 grid with 95 % Wilson intervals, the pooled success where the paper
 says variable impedance leads (>= 2.4 m/s or >= 8 cm) with a two-proportion z test per latency,
@@ -17,15 +17,24 @@ from pathlib import Path
 
 from _common import wilson
 
-NAMES = {
-    "a1_vi_lat20_it523": "VI 20 ms", "a1_pd_lat20_it523": "PD 20 ms",
-    "a1_vi_lat0_it525": "VI 0 ms", "a1_pd_lat0_it523": "PD 0 ms",
-}  # fmt: skip
+PRESETS = (("vi", "20"), ("pd", "20"), ("vi", "0"), ("pd", "0"))  # the tables' column order
+NAMES: dict[str, str] = {}  # result name (a1_vi_lat20_it523) -> label, filled from the folder
+
+
+def discover(out: Path) -> list[str]:
+    """The presets with a Fig. 11 result in ``out``, one budget each (``_it<iterations>``)."""
+    for law, lat in PRESETS:
+        found = sorted(out.glob(f"fig11_a1_{law}_lat{lat}_it*.json"))
+        if len(found) > 1:
+            raise SystemExit(f"{out}: more than one budget for {law} {lat} ms: {found}")
+        if found:
+            NAMES[found[0].stem.removeprefix("fig11_")] = f"{law.upper()} {lat} ms"
+    return list(NAMES)
 
 
 def _key(law: str, lat: str) -> str:
-    """The result name of a preset (its budget: 523 iterations, vi_lat0 525)."""
-    return next(n for n in NAMES if n.startswith(f"a1_{law}_lat{lat}_it"))
+    """The result name of a preset."""
+    return next((n for n in NAMES if n.startswith(f"a1_{law}_lat{lat}_it")), "")
 
 
 def cells(path: Path) -> dict:
@@ -109,7 +118,7 @@ def latency_effect(fig11: dict, names: list, keys: list) -> None:
 
 def main() -> None:
     out = Path(sys.argv[1] if len(sys.argv) > 1 else "docs/results/ablation_523")
-    names = [n for n in NAMES if (out / f"fig11_{n}.json").exists()]
+    names = discover(out)
     fig11 = {n: cells(out / f"fig11_{n}.json") for n in names}
     keys = sorted(fig11[names[0]], key=lambda k: (k[1], k[0]))
     grid_table(fig11, names, keys)
