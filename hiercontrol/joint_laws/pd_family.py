@@ -14,8 +14,14 @@ from hiercontrol.xp import const, namespace
 _LEG_OF_JOINT = np.repeat(np.arange(4), 3)
 
 
-def select(params: LawParams, stance: np.ndarray) -> tuple[np.ndarray, ...]:
-    """Per-joint (kp, kd, tau_ff, q_offset), each (N, 12), picked by the leg's stance flag.
+_FIELDS = ("kp", "kd", "tau_ff", "q_offset")
+
+
+def select(
+    params: LawParams, stance: np.ndarray, fields: tuple[str, ...] = _FIELDS
+) -> tuple[np.ndarray, ...]:
+    """Per-joint ``fields`` of ``params`` (default kp, kd, tau_ff, q_offset), each (N, 12),
+    picked by the leg's stance flag.
 
     Index 0 of the set axis is stance, 1 is swing. numpy or torch like ``stance``.
     """
@@ -24,25 +30,20 @@ def select(params: LawParams, stance: np.ndarray) -> tuple[np.ndarray, ...]:
         where = np.where
     else:
         swing, where = ~stance[:, const(_LEG_OF_JOINT, stance)], namespace(stance).where
-    return tuple(
-        where(swing, a[:, 1], a[:, 0])
-        for a in (params.kp, params.kd, params.tau_ff, params.q_offset)
-    )
+    return tuple(where(swing, a[:, 1], a[:, 0]) for a in (getattr(params, f) for f in fields))
 
 
 def _numpy_coefficients(params: LawParams, stance: np.ndarray) -> tuple[np.ndarray, ...]:
     """(kp, kd, kp q_offset + tau_ff) per joint. A field that is all zero (eq. 3's offsets,
     fixed PD's feed-forward) is not selected: the same numbers, a third less work per window."""
-    swing = ~stance[:, _LEG_OF_JOINT]
-    kp = np.where(swing, params.kp[:, 1], params.kp[:, 0])
-    kd = np.where(swing, params.kd[:, 1], params.kd[:, 0])
-    has_dq, has_ff = params.q_offset.any(), params.tau_ff.any()
-    if has_ff:
-        tau_ff = np.where(swing, params.tau_ff[:, 1], params.tau_ff[:, 0])
-    if not has_dq:
-        return kp, kd, tau_ff if has_ff else np.zeros_like(kp)
-    const = kp * np.where(swing, params.q_offset[:, 1], params.q_offset[:, 0])
-    return kp, kd, const + tau_ff if has_ff else const
+    has_ff, has_dq = bool(params.tau_ff.any()), bool(params.q_offset.any())
+    fields = ("kp", "kd") + ("tau_ff",) * has_ff + ("q_offset",) * has_dq
+    sel = dict(zip(fields, select(params, stance, fields), strict=True))
+    kp = sel["kp"]
+    if has_dq:
+        offset = kp * sel["q_offset"]
+        return kp, sel["kd"], offset + sel["tau_ff"] if has_ff else offset
+    return kp, sel["kd"], sel["tau_ff"] if has_ff else np.zeros_like(kp)
 
 
 class PDFamilyLaw(JointLaw):
