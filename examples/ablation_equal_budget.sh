@@ -36,10 +36,14 @@ one() {  # one PRESET
   name="a1_$1_it$budget"
   .venv/bin/python -c "import sys, torch; it = torch.load(sys.argv[1], weights_only=False)['iter']
 sys.exit(0 if it == $budget else f'{sys.argv[1]} is iteration {it}, not the budget $budget')" "$ck"
+  local csv11=() csv12=()  # at 750 (the shipped checkpoints) also the CSVs the figure scripts read
+  if [[ $BUDGET != 523 ]]; then
+    csv11=(--csv "docs/results/fig11_a1_$1.csv") csv12=(--csv "docs/results/fig12_a1_$1.csv")
+  fi
   $HC eval grid --policy "$ck" --velocities 1.0,1.6,2.2,2.8 --heights 0.02,0.04,0.06,0.08,0.10 \
-    --episodes "$EPISODES" --workers 2 --json > "$OUT/fig11_$name.json"
+    --episodes "$EPISODES" --workers 2 "${csv11[@]}" --json > "$OUT/fig11_$name.json"
   $HC eval velocity --policy "$ck" --velocities 1.0,1.5,2.0,2.5,3.0 --heights 0.06 \
-    --episodes "$EPISODES" --workers 2 --json > "$OUT/fig12_$name.json"
+    --episodes "$EPISODES" --workers 2 "${csv12[@]}" --json > "$OUT/fig12_$name.json"
   for v in 1.0 2.0 2.2 3.0; do
     $HC run --policy "$ck" --course flat --cmd-vel $v --duration 10 --seed 7 --json --no-plot
   done > "$OUT/flat_$name.jsonl"

@@ -1,7 +1,7 @@
 #!/bin/bash
 set -x
 # Every evaluation number of docs/results.md, into docs/results/ and docs/img/; each JSON
-# carries the versions and commit it was made with. About 35 min on 2 idle cores:
+# carries the versions and commit it was made with. About an hour on 2 idle cores:
 #   bash examples/evaluate_all.sh
 cd "$(dirname "$0")/.."
 mkdir -p runs docs/results
@@ -20,8 +20,12 @@ $HC bench env --num-envs 1024 --windows 5 --terrain mixed --height 0.05 --json >
 $PY examples/prune_replay.py > docs/results/prune_replay.json 2>/dev/null
 $HC run --estimator ekf --json --no-plot > docs/results/course_default_ekf.json 2>/dev/null
 $HC eval grid --policy trained/a1_vi_lat20/checkpoint.pt --velocities 2.2 --heights 0.06 --episodes 50 --workers 2 --json > docs/results/cell50_a1_vi_lat20.json 2>/dev/null
-$PY examples/fig12_velocity_tracking.py --episodes 10 --workers 2 > docs/results/fig12.md 2>runs/fig12.err
-$PY examples/fig11_success_grid.py --episodes 10 --workers 2 > docs/results/fig11.md 2>runs/fig11.err
+# Fig. 11 and 12 of the four presets at 20 episodes per cell: the ablation at the shipped budget
+# (750 iterations) writes the JSONs and the CSVs, which the figure scripts read back and plot
+BUDGET=750 bash examples/ablation_equal_budget.sh all 2>runs/ablation_750.err
+$PY examples/ablation_tables.py docs/results/ablation_750 > docs/results/ablation_750/tables.md
+$PY examples/fig12_velocity_tracking.py --episodes 20 --reuse > docs/results/fig12.md 2>runs/fig12.err
+$PY examples/fig11_success_grid.py --episodes 20 --reuse > docs/results/fig11.md 2>runs/fig11.err
 $PY examples/course_results.py --cmd-vels 2.2,1.0 > docs/results/course.md 2>runs/course.err
 $PY examples/fig5_and_fig2.py > docs/results/fig5.md 2>runs/fig5.err
 for c in a1_vi_lat20 a1_vi_lat0 a1_pd_lat20 a1_pd_lat0; do echo "$c $($PY examples/training_summary.py trained/$c/metrics.csv)"; done > docs/results/training_summaries.txt
