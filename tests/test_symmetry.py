@@ -11,6 +11,7 @@ from hiercontrol.references.trot import TrotReference
 from hiercontrol.robots.model import load_robot
 from hiercontrol.training.config import EnvConfig, TrainConfig
 from hiercontrol.training.env import HierEnv
+from hiercontrol.training.randomization import PRIVILEGED_NAMES, rotate_gravity
 from hiercontrol.training.symmetry import augment, mirror_maps
 from hiercontrol.training.train import train
 from hiercontrol.types import Command, RobotState
@@ -62,11 +63,13 @@ def random_state(rng, n: int) -> tuple[RobotState, Command]:
     return state, cmd
 
 
-def test_observation_mirror_is_the_mirrored_robots_observation(a1, rng):
+@pytest.mark.parametrize("name", ["a1", "go1"])
+def test_observation_mirror_is_the_mirrored_robots_observation(name, rng):
     """Mirror the robot, its command and the reference (half a period later): Table 1 of the
     mirror image is the signed permutation of Table 1."""
-    perm, sign = a1.joint_mirror
-    ref = TrotReference(a1)
+    robot = load_robot(name)
+    perm, sign = robot.joint_mirror
+    ref = TrotReference(robot)
     period = ref.gait[0]
     state, cmd = random_state(rng, 16)
     t = rng.uniform(0, 2, 16)
@@ -80,11 +83,13 @@ def test_observation_mirror_is_the_mirrored_robots_observation(a1, rng):
     np.testing.assert_allclose(osign * obs[:, operm], obs_m, atol=1e-7)
 
 
+@pytest.mark.parametrize("name", ["a1", "go1"])
 @pytest.mark.parametrize("law_name", ["variable-impedance", "fixed-pd", "cubic-spring"])
-def test_action_mirror_gives_the_mirrored_torques(law_name, a1, rng):
-    perm, sign = a1.joint_mirror
-    law = make_law(law_name, a1.torque_limits)
-    ref_gen = TrotReference(a1)
+def test_action_mirror_gives_the_mirrored_torques(law_name, name, rng):
+    robot = load_robot(name)
+    perm, sign = robot.joint_mirror
+    law = make_law(law_name, robot.torque_limits)
+    ref_gen = TrotReference(robot)
     state, cmd = random_state(rng, 8)
     state.q = state.q * 0.3 + np.tile([0.0, 0.8, -1.5], 4)
     t = rng.uniform(0, 2, 8)
@@ -95,6 +100,33 @@ def test_action_mirror_gives_the_mirrored_torques(law_name, a1, rng):
     ref_m = ref_gen.query(t + ref_gen.gait[0] / 2, cmd_m)
     tau_m = law.torque(state_m.q, state_m.qd, ref_m, law.decode(asign * action[:, aperm]))
     np.testing.assert_allclose(tau_m, sign * tau[:, perm], atol=1e-6)
+
+
+def test_the_critic_extras_mirror_as_the_physics_says(rng):
+    """The gravity tilt about x reverses in the mirror image; the critic's map negates exactly
+    the column that carries it, and keeps friction, mass, pitch and the terrain heights."""
+    g0 = np.array([0.0, 0.0, -9.81])
+    roll, pitch = rng.uniform(-0.1, 0.1, 8), rng.uniform(-0.2, 0.2, 8)
+    np.testing.assert_allclose(rotate_gravity(g0, -roll, pitch),
+                               rotate_gravity(g0, roll, pitch) * REFLECT, atol=1e-12)  # fmt: skip
+    env = HierEnv(EnvConfig(num_envs=3, nthread=1), seed=0)
+    critic = env.get_observations()["critic"]
+    col = OBS_DIM + PRIVILEGED_NAMES.index("gravity_roll")
+    np.testing.assert_allclose(critic[:, col].numpy(), env.dr["roll"], rtol=1e-6)
+    m = mirror_maps(env)["critic"]
+    extras = range(OBS_DIM, OBS_DIM + 6)  # privileged, terrain height, curriculum height
+    assert [int(m.perm[i]) for i in extras] == list(extras)
+    assert [float(m.sign[i]) for i in extras] == [1, 1, -1, 1, 1, 1]
+
+
+def test_an_asymmetric_robot_is_refused(a1):
+    import dataclasses
+
+    lopsided = dataclasses.replace(
+        a1, torque_limits=a1.torque_limits * np.r_[np.ones(3), 0.9 * np.ones(9)]
+    )
+    with pytest.raises(ValueError, match="torque limits are not left-right symmetric"):
+        _ = lopsided.joint_mirror
 
 
 def test_a_law_without_a_mirror_says_so(a1):
@@ -130,6 +162,39 @@ def test_augment_appends_the_mirror_image_of_each_group(pending):
     assert augment(env, None, actions)[0] is None and augment(env, obs, None)[1] is None
 
 
+def test_a_law_without_a_mirror_fails_before_the_first_rollout(tmp_path, monkeypatch):
+    from hiercontrol.interfaces import JointLaw
+    from hiercontrol.joint_laws.variable_impedance import VariableImpedance
+
+    monkeypatch.setattr(VariableImpedance, "action_mirror", JointLaw.action_mirror)
+    cfg = TrainConfig.model_validate({"env": {"num_envs": 4, "nthread": 1},
+                                      "runner": {"iterations": 1, "num_steps_per_env": 2},
+                                      "ppo": {"num_mini_batches": 1,
+                                              "symmetry": {"augment": True}}})  # fmt: skip
+    with pytest.raises(NotImplementedError, match="VariableImpedance does not define"):
+        train(cfg, tmp_path, progress=False)
+    assert not (tmp_path / "metrics.csv").exists() or len(
+        (tmp_path / "metrics.csv").read_text().splitlines()) <= 1  # fmt: skip
+
+
+def test_the_normaliser_sees_each_sample_and_its_mirror():
+    from hiercontrol.training.symmetry import symmetric_normalization
+
+    env = HierEnv(EnvConfig(num_envs=3, nthread=1), seed=0)
+    seen = []
+
+    class Model(torch.nn.Module):
+        def update_normalization(self, obs):
+            seen.append(obs)
+
+    model = Model()
+    symmetric_normalization(model, env)
+    obs = env.get_observations()
+    model.update_normalization(obs)
+    assert seen[0].batch_size[0] == 6 and torch.equal(seen[0]["policy"][:3], obs["policy"])
+    assert torch.equal(seen[0]["policy"][3:], mirror_maps(env)["policy"].apply(obs["policy"]))
+
+
 def test_symmetry_config_reaches_rsl_rl_and_trains(tmp_path):
     base = {"name": "tiny", "env": {"num_envs": 8, "nthread": 2},
             "runner": {"iterations": 2, "num_steps_per_env": 4, "save_interval": 1},
@@ -145,3 +210,7 @@ def test_symmetry_config_reaches_rsl_rl_and_trains(tmp_path):
     rows = (tmp_path / "metrics.csv").read_text().splitlines()
     col = rows[0].split(",").index("symmetry_loss")
     assert all(float(r.split(",")[col]) > 0 for r in rows[1:])  # the mirror loss was computed
+    # the mirror loss alone: rsl-rl mirrors the observations itself (no augmentation)
+    base["ppo"]["symmetry"] = {"augment": False, "mirror_loss_coeff": 0.1}
+    row = train(TrainConfig.model_validate(base), tmp_path / "loss_only", progress=False)
+    assert row["iteration"] == 1

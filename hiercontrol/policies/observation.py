@@ -51,6 +51,9 @@ _MIRROR_SIGNS = {
 }
 
 
+_JOINT_FIELDS = ("q_ref", "qd_ref", "q_err", "qd_err")
+
+
 def observation_mirror(joint_perm: np.ndarray, joint_sign: np.ndarray) -> tuple[np.ndarray, ...]:
     """(perm, sign) with ``sign * obs[:, perm]`` the observation of the robot's mirror image.
 
@@ -63,8 +66,10 @@ def observation_mirror(joint_perm: np.ndarray, joint_sign: np.ndarray) -> tuple[
             sign[sl] = _MIRROR_SIGNS[name]
         elif name == "stance_pairs":
             perm[sl] = perm[sl][::-1]
-        else:
+        elif name in _JOINT_FIELDS:
             perm[sl], sign[sl] = sl.start + joint_perm, joint_sign
+        else:
+            raise ValueError(f"observation field {name!r} has no mirror rule")
     return perm, sign
 
 

@@ -132,8 +132,8 @@ class Robot:
         perm = np.array([self.joint_names.index(joint_name(MIRROR_LEG[g], k))
                          for g in LEG_NAMES for k in JOINT_KINDS])  # fmt: skip
         flip = np.array([1.0, -1.0, 1.0])
-        q0 = np.clip(np.tile([0.1, 0.8, -1.5], 4) * np.tile([1, 1, 1, -1, 1, 1], 2),
-                     self.q_lower, self.q_upper)  # fmt: skip  # a mirror-symmetric pose
+        # hips at 0: a mirror-symmetric pose whichever way the hip axes point
+        q0 = np.clip(np.tile([0.0, 0.8, -1.5], 4), self.q_lower, self.q_upper)
         eps = 1e-4
         batch = np.repeat(q0[None], 13, axis=0)
         batch[1:] += eps * np.eye(12)
@@ -155,6 +155,14 @@ class Robot:
                     f"robot {self.name!r}: {self.joint_names[j]} has no mirror image in "
                     f"{self.joint_names[perm[j]]}"
                 )
+        lower = np.where(sign > 0, self.q_lower[perm], -self.q_upper[perm])
+        upper = np.where(sign > 0, self.q_upper[perm], -self.q_lower[perm])
+        for what, a, b in (("joint lower limits", lower, self.q_lower),
+                           ("joint upper limits", upper, self.q_upper),
+                           ("torque limits", self.torque_limits[perm], self.torque_limits),
+                           ("velocity limits", self.qd_limit[perm], self.qd_limit)):  # fmt: skip
+            if not np.allclose(a, b, atol=1e-6):
+                raise ValueError(f"robot {self.name!r}: its {what} are not left-right symmetric")
         return perm, sign
 
     def mj_spec(self, trim_shanks: bool = True) -> mujoco.MjSpec:

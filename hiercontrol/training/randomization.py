@@ -20,9 +20,16 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, ValidationInfo, field_validator
 
 Range = tuple[float, float]
-PRIVILEGED_NAMES = ("friction", "mass_scale", "gravity_roll", "gravity_pitch")
-#: their signs in the robot's mirror image (a tilt about x reverses)
-PRIVILEGED_MIRROR_SIGN = (1.0, 1.0, -1.0, 1.0)
+#: the critic's privileged inputs: (name, key in ``Randomizer.sample``'s values, sign in the
+#: robot's mirror image: a tilt about x reverses)
+PRIVILEGED = (
+    ("friction", "friction", 1.0),
+    ("mass_scale", "mass_scale", 1.0),
+    ("gravity_roll", "roll", -1.0),
+    ("gravity_pitch", "pitch", 1.0),
+)
+PRIVILEGED_NAMES = tuple(name for name, _, _ in PRIVILEGED)
+PRIVILEGED_MIRROR_SIGN = tuple(sign for _, _, sign in PRIVILEGED)
 
 
 class RandomizationConfig(BaseModel):
@@ -163,4 +170,4 @@ class Randomizer:
     def privileged(self, values: dict[str, np.ndarray]) -> np.ndarray:
         """Critic inputs (n, 4): friction, mass scale, gravity roll, pitch (rad); see
         ``PRIVILEGED_NAMES``. The policy already sees the tilted gravity through the IMU."""
-        return np.stack([values[k] for k in ("friction", "mass_scale", "roll", "pitch")], axis=1)
+        return np.stack([values[key] for _, key, _ in PRIVILEGED], axis=1)

@@ -80,6 +80,12 @@ class HierRunner(OnPolicyRunner):
             super().__init__(env, cfg.rsl_rl(), log_dir=str(self.run_dir) if main else None,
                              device=env.device)  # fmt: skip
         init_actor(self.alg.actor, env, cfg)
+        if cfg.ppo.symmetry.rsl_rl() is not None:
+            from hiercontrol.training import symmetry
+
+            symmetry.prepare(env)
+            for model in (self.alg.actor, self.alg.critic):
+                symmetry.symmetric_normalization(model, env)
         self.add_git_repo_to_log(__file__)
         self.done = -1  # the last iteration whose metrics row is written
         self.progress = progress  # a tqdm bar or None

@@ -58,18 +58,48 @@ def mirror_maps(env) -> dict[str, SignedPermutation]:
     return {"policy": policy, "critic": SignedPermutation.concat(*parts), "action": action}
 
 
+def prepare(env) -> dict[str, SignedPermutation]:
+    """Build and check ``env``'s mirror maps before training starts: a law without a mirror,
+    an asymmetric robot or a map that does not fit an observation group fails here, by name,
+    not at the first update."""
+    maps = mirror_maps(env)
+    obs = env.get_observations()
+    for key in obs.keys():
+        if key not in maps:
+            raise ValueError(f"symmetry: no mirror for the observation group {key!r}")
+        if len(maps[key].perm) != obs[key].shape[1]:
+            raise ValueError(f"symmetry: the mirror of {key!r} has {len(maps[key].perm)} "
+                             f"entries, the group {obs[key].shape[1]}")  # fmt: skip
+    env._mirror_maps = maps
+    return maps
+
+
+def symmetric_normalization(model: torch.nn.Module, env) -> None:
+    """Feed ``model``'s empirical normaliser each rollout batch with its mirror image, so its
+    statistics are symmetric and a mirrored sample is normalised as its original would be
+    (rsl-rl updates them from the rollout only)."""
+    update = model.update_normalization
+
+    def with_mirror(obs: TensorDict) -> None:
+        update(augment(env, obs)[0])
+
+    model.update_normalization = with_mirror
+
+
 def augment(
     env, obs: TensorDict | None = None, actions: torch.Tensor | None = None
 ) -> tuple[TensorDict | None, torch.Tensor | None]:
     """rsl-rl's ``data_augmentation_func``: each batch followed by its mirror image."""
     maps = getattr(env, "_mirror_maps", None)
     if maps is None:
-        maps = env._mirror_maps = mirror_maps(env)
+        maps = prepare(env)
     obs_aug = act_aug = None
     if obs is not None:
         obs_aug = obs.repeat(2)
         n = obs.batch_size[0]
         for key in obs.keys():
+            if key not in maps:
+                raise ValueError(f"symmetry: no mirror for the observation group {key!r}")
             obs_aug[key][n:] = maps[key].apply(obs[key])
     if actions is not None:
         act_aug = torch.cat([actions, maps["action"].apply(actions)])
