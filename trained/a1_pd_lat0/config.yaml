@@ -1,5 +1,5 @@
 # hiercontrol: 0.1.0
-# commit: dcdb52646466216387fc9d7c724a2538e3d1c9c5+dirty
+# commit: 9a0c97be17245a84776f8f6474806e5f115bad39
 # mujoco: 4.0.1
 # pin: 4.1.0
 # example-robot-data: 6.0.0
@@ -7,6 +7,7 @@
 # torch: 2.13.0+cpu
 # numpy: 2.4.6
 # pydantic: 2.14.4
+# array-api-compat: 1.16.0
 # mujoco-warp: 4.0.0
 # cpu: AMD EPYC (x86_64)
 name: a1_pd_lat0
@@ -154,6 +155,9 @@ ppo:
   schedule: fixed
   desired_kl: 0.01
   init_std: 0.5
+  symmetry:
+    augment: false
+    mirror_loss_coeff: 0.0
 actor:
   gains:
     stance_kp: 40.0
@@ -165,7 +169,7 @@ actor:
     gains: 0.4
     feedforward: 0.1
 runner:
-  iterations: 5000
+  iterations: 227
   num_steps_per_env: 24
   save_interval: 25
   hidden_dims:
