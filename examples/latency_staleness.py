@@ -24,12 +24,10 @@ from hiercontrol.evaluation.course_run import run_course
 from hiercontrol.evaluation.grid import EVAL_SEED0, uneven_course
 from hiercontrol.versions import versions
 
-CHECKPOINTS = {  # the ablation at equal budget (docs/results.md)
-    "a1_vi_lat20": ("git", "7fd3ee8:trained/a1_vi_lat20/checkpoint.pt"),
-    "a1_pd_lat20": ("file", "trained/a1_pd_lat20/checkpoint.pt"),
-    "a1_vi_lat0": ("file", "trained/a1_vi_lat0/checkpoint.pt"),
-    "a1_pd_lat0": ("file", "trained/a1_pd_lat0/checkpoint.pt"),
-}
+#: the first ablation's iteration-523 checkpoints (525 for VI 0 ms), from git: the arms in
+#: trained/ have been continued to 750 since (docs/results.md)
+CHECKPOINTS = {"a1_vi_lat20": "7fd3ee8", "a1_pd_lat20": "44b439c", "a1_vi_lat0": "44b439c",
+               "a1_pd_lat0": "44b439c"}  # fmt: skip
 CELLS = ((2.8, 0.06), (2.2, 0.08))  # hard cells where every policy succeeds at times
 
 
@@ -61,11 +59,9 @@ class Staleness:
 
 
 def checkpoint(name: str) -> str:
-    kind, where = CHECKPOINTS[name]
-    if kind == "file":
-        return str(ROOT / where)
-    path = ROOT / "runs" / f"{name}_it523.pt"
+    path = ROOT / "runs" / f"{name}_ablation523.pt"
     path.parent.mkdir(exist_ok=True)
+    where = f"{CHECKPOINTS[name]}:trained/{name}/checkpoint.pt"
     path.write_bytes(subprocess.run(["git", "show", where], cwd=ROOT, check=True,
                                     capture_output=True).stdout)  # fmt: skip
     return str(path)

@@ -17,3 +17,24 @@ def a1():
 @pytest.fixture
 def rng():
     return np.random.default_rng(0)
+
+
+@pytest.fixture
+def random_state():
+    """``make(rng, n)``: a RobotState of n robots with random fields and unit quaternions."""
+    from hiercontrol.types import RobotState
+
+    def make(rng, n: int) -> RobotState:
+        quat = rng.normal(size=(n, 4))
+        return RobotState(
+            base_pos=rng.normal(size=(n, 3)),
+            base_quat=quat / np.linalg.norm(quat, axis=1, keepdims=True),
+            base_lin_vel=rng.normal(size=(n, 3)),
+            base_ang_vel=rng.normal(size=(n, 3)),
+            gravity=rng.normal(size=(n, 3)),
+            q=rng.normal(size=(n, 12)),
+            qd=rng.normal(size=(n, 12)),
+            contacts=rng.random((n, 4)) > 0.5,
+        )
+
+    return make

@@ -46,32 +46,20 @@ def mirrored(state: RobotState, cmd: Command, perm, sign) -> tuple[RobotState, C
     return m, Command(v_xy=cmd.v_xy * REFLECT[:2], yaw_rate=-cmd.yaw_rate, yaw=-cmd.yaw)
 
 
-def random_state(rng, n: int) -> tuple[RobotState, Command]:
-    quat = rng.normal(size=(n, 4))
-    quat /= np.linalg.norm(quat, axis=1, keepdims=True)
-    state = RobotState(
-        base_pos=rng.normal(size=(n, 3)),
-        base_quat=quat,
-        base_lin_vel=rng.normal(size=(n, 3)),
-        base_ang_vel=rng.normal(size=(n, 3)),
-        gravity=rng.normal(size=(n, 3)),
-        q=rng.normal(size=(n, 12)),
-        qd=rng.normal(size=(n, 12)),
-        contacts=rng.random((n, 4)) > 0.5,
-    )
+def random_state_and_command(make_state, rng, n: int) -> tuple[RobotState, Command]:
     cmd = Command(v_xy=rng.normal(size=(n, 2)), yaw_rate=rng.normal(size=n), yaw=rng.normal(size=n))
-    return state, cmd
+    return make_state(rng, n), cmd
 
 
 @pytest.mark.parametrize("name", ["a1", "go1"])
-def test_observation_mirror_is_the_mirrored_robots_observation(name, rng):
+def test_observation_mirror_is_the_mirrored_robots_observation(name, rng, random_state):
     """Mirror the robot, its command and the reference (half a period later): Table 1 of the
     mirror image is the signed permutation of Table 1."""
     robot = load_robot(name)
     perm, sign = robot.joint_mirror
     ref = TrotReference(robot)
     period = ref.gait[0]
-    state, cmd = random_state(rng, 16)
+    state, cmd = random_state_and_command(random_state, rng, 16)
     t = rng.uniform(0, 2, 16)
     obs = build_observation(state, ref.query(t, cmd), cmd, *ref.gait)
     state_m, cmd_m = mirrored(state, cmd, perm, sign)
@@ -85,12 +73,12 @@ def test_observation_mirror_is_the_mirrored_robots_observation(name, rng):
 
 @pytest.mark.parametrize("name", ["a1", "go1"])
 @pytest.mark.parametrize("law_name", ["variable-impedance", "fixed-pd", "cubic-spring"])
-def test_action_mirror_gives_the_mirrored_torques(law_name, name, rng):
+def test_action_mirror_gives_the_mirrored_torques(law_name, name, rng, random_state):
     robot = load_robot(name)
     perm, sign = robot.joint_mirror
     law = make_law(law_name, robot.torque_limits)
     ref_gen = TrotReference(robot)
-    state, cmd = random_state(rng, 8)
+    state, cmd = random_state_and_command(random_state, rng, 8)
     state.q = state.q * 0.3 + np.tile([0.0, 0.8, -1.5], 4)
     t = rng.uniform(0, 2, 8)
     action = rng.uniform(-1, 1, (8, law.action_dim))

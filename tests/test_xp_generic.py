@@ -96,19 +96,10 @@ def test_law_decode_affine_clamp(robot, reference, rng, law_name):
     np.testing.assert_array_equal(law.clamp(tau), law.clamp(_t(tau)).numpy())
 
 
-def test_observation(robot, reference, rng):
+def test_observation(robot, reference, rng, random_state):
     cmd = _command(rng)
     ref = reference.query(rng.uniform(0, 5, N), cmd)
-    state = RobotState(
-        base_pos=rng.normal(size=(N, 3)),
-        base_quat=_quats(rng),
-        base_lin_vel=rng.normal(size=(N, 3)),
-        base_ang_vel=rng.normal(size=(N, 3)),
-        gravity=rng.normal(size=(N, 3)),
-        q=rng.normal(size=(N, 12)),
-        qd=rng.normal(size=(N, 12)),
-        contacts=rng.random((N, 4)) > 0.5,
-    )
+    state = random_state(rng, N)
     to_t = {f.name: _t(getattr(state, f.name)) for f in fields(state)}
     ref_t = type(ref).trusted(**{f.name: _t(getattr(ref, f.name)) for f in fields(ref)})
     cmd_t = Command.trusted(v_xy=_t(cmd.v_xy), yaw_rate=_t(cmd.yaw_rate), yaw=_t(cmd.yaw))

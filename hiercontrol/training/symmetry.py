@@ -97,9 +97,7 @@ def augment(
     if obs is not None:
         obs_aug = obs.repeat(2)
         n = obs.batch_size[0]
-        for key in obs.keys():
-            if key not in maps:
-                raise ValueError(f"symmetry: no mirror for the observation group {key!r}")
+        for key in obs.keys():  # prepare() checked that every group has its map
             obs_aug[key][n:] = maps[key].apply(obs[key])
     if actions is not None:
         act_aug = torch.cat([actions, maps["action"].apply(actions)])
