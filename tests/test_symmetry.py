@@ -10,7 +10,7 @@ from hiercontrol.policies.observation import OBS_DIM, build_observation, observa
 from hiercontrol.references.trot import TrotReference
 from hiercontrol.robots.model import load_robot
 from hiercontrol.training.config import EnvConfig, TrainConfig
-from hiercontrol.training.env import HierEnv
+from hiercontrol.training.env import CRITIC_TERMS, HierEnv
 from hiercontrol.training.randomization import PRIVILEGED_NAMES, rotate_gravity
 from hiercontrol.training.symmetry import augment, mirror_maps
 from hiercontrol.training.train import train
@@ -105,6 +105,28 @@ def test_the_critic_extras_mirror_as_the_physics_says(rng):
     extras = range(OBS_DIM, OBS_DIM + 6)  # privileged, terrain height, curriculum height
     assert [int(m.perm[i]) for i in extras] == list(extras)
     assert [float(m.sign[i]) for i in extras] == [1, 1, -1, 1, 1, 1]
+
+
+def test_the_critic_is_laid_out_as_critic_terms():
+    """Each term of ``CRITIC_TERMS`` sits where the table says, so the mirror's signs, read from
+    the same table, land on the right columns."""
+    env = HierEnv(EnvConfig(num_envs=3, nthread=1), seed=0)
+    env.curriculum.h[:] = [0.01, 0.02, 0.03]  # distinct from every other column
+    critic = env._observe()["critic"].numpy()
+    state = env._robot_state()
+    x, y = state.base_pos[:, 0], state.base_pos[:, 1]
+    want = {
+        "privileged": env.randomizer.privileged(env.dr),
+        "terrain_height": env.terrain.height(env._all_ids, x, y)[:, None],
+        "curriculum_height": env.curriculum.h[:, None],
+    }
+    assert [name for name, _ in CRITIC_TERMS] == list(want)
+    col = OBS_DIM
+    for name, signs in CRITIC_TERMS:
+        np.testing.assert_allclose(critic[:, col : col + len(signs)], want[name], rtol=1e-6)
+        col += len(signs)
+    pending = env.num_actions if env.cfg.critic_pending_action else 0
+    assert col == critic.shape[1] - pending
 
 
 def test_an_asymmetric_robot_is_refused(a1):

@@ -31,7 +31,7 @@ from hiercontrol.sim.batched import BatchedSim
 from hiercontrol.terrains.periodic import add_terrain
 from hiercontrol.training.config import EnvConfig
 from hiercontrol.training.curriculum import Curriculum
-from hiercontrol.training.randomization import Randomizer
+from hiercontrol.training.randomization import PRIVILEGED_MIRROR_SIGN, Randomizer
 from hiercontrol.training.rewards import RewardInputs, compute_reward, soft_limits
 from hiercontrol.training.terrain_bank import TerrainBank
 from hiercontrol.training.window import WindowRunner
@@ -47,6 +47,15 @@ def _host(x) -> np.ndarray:
 #: physics steps per policy step of the default config (1 kHz / 50 Hz); an env's own is
 #: ``env.rates.policy_decimation``, from ``EnvConfig.rates`` like everything timed in training
 N_SIM = EnvConfig().rates.policy_decimation
+
+#: the critic's terms after Table 1's observation, in order, with each column's sign in the
+#: robot's mirror image (the gravity tilt about x reverses; heights do not). ``_observe`` builds
+#: the critic in this order and ``symmetry.mirror_maps`` reads the signs from here.
+CRITIC_TERMS: tuple[tuple[str, tuple[float, ...]], ...] = (
+    ("privileged", PRIVILEGED_MIRROR_SIGN),  # Table 2's draws, randomization.PRIVILEGED
+    ("terrain_height", (1.0,)),  # under the base
+    ("curriculum_height", (1.0,)),  # the terrain's difficulty height
+)
 
 
 class HierEnv(VecEnv):
@@ -363,15 +372,13 @@ class HierEnv(VecEnv):
         x, y = state.base_pos[:, 0], state.base_pos[:, 1]
         terrain_h = self.terrain.height(self._all_ids, x, y)
         xp = namespace(obs)
-        priv = xp.concat(
-            [
-                self._mirror["privileged"] if dev else self.randomizer.privileged(self.dr),
-                terrain_h[:, None],
-                # the terrain's difficulty height
-                self._mirror["h"][:, None] if dev else self.curriculum.h[:, None],
-            ],
-            axis=1,
-        )
+        m = self._mirror
+        terms = {
+            "privileged": m["privileged"] if dev else self.randomizer.privileged(self.dr),
+            "terrain_height": terrain_h[:, None],
+            "curriculum_height": m["h"][:, None] if dev else self.curriculum.h[:, None],
+        }
+        priv = xp.concat([terms[name] for name, _ in CRITIC_TERMS], axis=1)
         parts = [obs, priv, self.last_action] if self.cfg.critic_pending_action else [obs, priv]
         critic = xp.concat(parts, axis=1)
         return TensorDict(

@@ -15,7 +15,7 @@ import torch
 from tensordict import TensorDict
 
 from hiercontrol.policies.observation import observation_mirror
-from hiercontrol.training.randomization import PRIVILEGED_MIRROR_SIGN
+from hiercontrol.training.env import CRITIC_TERMS
 
 
 @dataclass(frozen=True)
@@ -52,8 +52,8 @@ def mirror_maps(env) -> dict[str, SignedPermutation]:
     jp, js = env.robot.joint_mirror
     action = SignedPermutation.of(*env.law.action_mirror(jp, js), device=dev)
     policy = SignedPermutation.of(*observation_mirror(jp, js), device=dev)
-    # privileged terms, then the terrain height under the base and the curriculum's height
-    priv = SignedPermutation.of(np.arange(6), np.array([*PRIVILEGED_MIRROR_SIGN, 1, 1]), dev)
+    signs = np.array([s for _, term in CRITIC_TERMS for s in term])
+    priv = SignedPermutation.of(np.arange(len(signs)), signs, dev)
     parts = [policy, priv, action] if env.cfg.critic_pending_action else [policy, priv]
     return {"policy": policy, "critic": SignedPermutation.concat(*parts), "action": action}
 
