@@ -4,6 +4,7 @@
 # 12 288 samples: 4.3 M samples, 1.0 simulated day), one training at a time, in the background:
 #   bash examples/lever_ab.sh train LEVER   # runs/levers/LEVER; resumes its checkpoint if stopped
 #   bash examples/lever_ab.sh eval LEVER    # through the 1 kHz controller -> docs/results/levers/
+#   .venv/bin/python examples/lever_tables.py   # the A/B table of docs/training.md
 # LEVER is one of the names below: the recipe with one lever set back, or (symmetry) with one
 # lever added that the default does not use yet.
 set -euo pipefail
@@ -46,8 +47,9 @@ elif [[ $what == eval ]]; then
     done
     $HC run --policy "$ck" --json --no-plot
   } > "$out/$lever.jsonl"
-  $HC eval grid --policy "$ck" --velocities 2.2 --heights 0.06 --episodes 20 --workers 2 \
-    --json > "$out/${lever}_grid.json"
+  # after one simulated day the headline cell may still be out of reach: a middle cell too
+  $HC eval grid --policy "$ck" --velocities 1.5,2.2 --heights 0.03,0.06 --episodes 20 \
+    --workers 2 --json > "$out/${lever}_grid.json"
   cp "$run/metrics.csv" "$out/${lever}_metrics.csv"
 else
   echo "usage: bash examples/lever_ab.sh train|eval LEVER" >&2; exit 2

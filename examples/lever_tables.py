@@ -1,0 +1,107 @@
+"""The learning issue's per-lever A/B table (docs/training.md) from examples/lever_ab.sh's results.
+
+.venv/bin/python examples/lever_tables.py [docs/results/levers]
+
+One row per lever with results (``base`` first): through the 1 kHz controller with 20 ms latency,
+flat ground at 1.0 / 2.0 / 2.2 m/s and the course at 2.2 m/s (mean forward velocity, or the time
+of the fall); the grid cells (success over 20 episodes, 95 % Wilson interval) and their pooled
+success against ``base`` (two-proportion z); and from metrics.csv, the curriculum's command and
+height at the end (mean of the last 10 iterations) and the simulated days until the curriculum's
+mean command first reached 1.0 m/s. Seed 0 and one run per arm: a difference inside the
+intervals is not evidence either way.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import sys
+from pathlib import Path
+
+from _common import ROOT, wilson
+
+# the order of lever_ab.sh; what each arm changes against base
+LEVERS = {
+    "base": "the default recipe",
+    "bias_init": "rsl-rl's init (action 0, kp 12)",
+    "adaptive_lr": "adaptive KL 0.01, 1e-3",
+    "reward_scale": "reward x 1",
+    "pending_action": "no pending action in the critic",
+    "std_groups": "init std 0.5 on all 72",
+    "envs_1024": "1024 envs x 12 steps",
+    "symmetry": "+ symmetry augmentation",
+}
+DAY = 86400.0
+
+
+def runs(out: Path, lever: str) -> tuple[list[dict], dict, list[dict]]:
+    """(the flat and course runs, the grid, the metrics rows) of one lever."""
+    jsonl = [json.loads(line) for line in (out / f"{lever}.jsonl").read_text().splitlines()]
+    grid = json.loads((out / f"{lever}_grid.json").read_text())
+    with open(out / f"{lever}_metrics.csv") as f:
+        rows = list(csv.DictReader(f))
+    return jsonl, grid, rows
+
+
+def run_cell(r: dict) -> str:
+    if r.get("diverged"):
+        return "diverged"
+    v = f"{r['mean_forward_velocity']:.2f}"
+    if r["fell"]:
+        return f"{v}, falls at {r['sim_time']:.1f} s"
+    if r.get("course") == "paper":
+        return v + (", finishes" if r.get("finished") else ", does not finish")
+    return v
+
+
+def pooled(grid: dict) -> tuple[int, int]:
+    cells = grid["cells"]
+    ok = sum(round(c["success_rate"] * c["episodes"]) for c in cells)
+    return ok, sum(c["episodes"] for c in cells)
+
+
+def z(a: tuple[int, int], b: tuple[int, int]) -> str:
+    (x, n), (y, m) = a, b
+    p = (x + y) / (n + m)
+    if p in (0.0, 1.0):
+        return "-"
+    return f"{(x / n - y / m) / math.sqrt(p * (1 - p) * (1 / n + 1 / m)):+.2f}"
+
+
+def training(rows: list[dict]) -> str:
+    last = rows[-10:]
+    v = sum(float(r["curriculum_v_cmd"]) for r in last) / len(last)
+    h = sum(float(r["curriculum_h"]) for r in last) / len(last)
+    first = next((r for r in rows if float(r["curriculum_v_cmd"]) >= 1.0), None)
+    days = f"{float(first['sim_seconds']) / DAY:.2f}" if first else "not reached"
+    return f"{v:.2f} m/s, {100 * h:.1f} cm | {days}"
+
+
+def main() -> None:
+    out = Path(sys.argv[1]) if len(sys.argv) > 1 else ROOT / "docs" / "results" / "levers"
+    done = [lv for lv in LEVERS if (out / f"{lv}_grid.json").is_file()]
+    if "base" not in done:
+        raise SystemExit(f"{out}: no results for base yet (bash examples/lever_ab.sh eval base)")
+    base_grid = runs(out, "base")[1]
+    heads = [f"{c['cmd_vel']:g} m/s, {100 * c['height']:g} cm" for c in base_grid["cells"]]
+    tail = ["pooled, z vs base", "curriculum at the end", "days to 1.0 m/s"]
+    cols = ["lever", "change", "flat 1.0", "flat 2.0", "flat 2.2", "course 2.2", *heads, *tail]
+    print("| " + " | ".join(cols) + " |")
+    print("|" + " --- |" * len(cols))
+    for lv in done:
+        jsonl, grid, rows = runs(out, lv)
+        flat = {r["cmd_vel"]: run_cell(r) for r in jsonl if r["course"] == "flat"}
+        course = next(run_cell(r) for r in jsonl if r["course"] == "paper")
+        cells = []
+        for c in grid["cells"]:
+            lo, hi = wilson(c["success_rate"], c["episodes"])
+            cells.append(f"{100 * c['success_rate']:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}]")
+        ok, n = pooled(grid)
+        vs = "" if lv == "base" else f", z = {z(pooled(grid), pooled(base_grid))}"
+        print(f"| {lv} | {LEVERS[lv]} | {flat[1.0]} | {flat[2.0]} | {flat[2.2]} | {course} | "
+              + " | ".join(cells) + f" | {ok}/{n}{vs} | {training(rows)} |")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()

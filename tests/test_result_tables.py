@@ -1,0 +1,48 @@
+"""The result-table scripts read what the evaluation commands write: examples/lever_tables.py on
+a synthetic docs/results/levers/ with known numbers."""
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _run(course: str, v: float, fell: bool = False, t: float = 10.0) -> dict:
+    return {"course": course, "cmd_vel": v, "mean_forward_velocity": v - 0.01, "fell": fell,
+            "sim_time": t, "finished": not fell, "diverged": False}  # fmt: skip
+
+
+def _lever(out: Path, name: str, successes: int, v_cmd: list[float], fall: bool) -> None:
+    runs = [_run("flat", v) for v in (1.0, 2.0)] + [_run("flat", 2.2, fall, 3.4)]
+    runs.append(_run("paper", 2.2))
+    (out / f"{name}.jsonl").write_text("".join(json.dumps(r) + "\n" for r in runs))
+    cells = [{"cmd_vel": 2.2, "height": 0.06, "success_rate": successes / 20, "episodes": 20}]
+    (out / f"{name}_grid.json").write_text(json.dumps({"cells": cells}))
+    with open(out / f"{name}_metrics.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["iteration", "sim_seconds", "curriculum_v_cmd", "curriculum_h"])
+        for i, v in enumerate(v_cmd):
+            w.writerow([i, 43200.0 * (i + 1), v, 0.02])
+
+
+def test_lever_table_rows(tmp_path):
+    _lever(tmp_path, "base", 10, [0.5, 1.0, 1.2], fall=False)
+    _lever(tmp_path, "bias_init", 0, [0.2, 0.3, 0.4], fall=True)
+    proc = subprocess.run([sys.executable, str(ROOT / "examples" / "lever_tables.py"),
+                           str(tmp_path)], capture_output=True, text=True, check=True)  # fmt: skip
+    header, _, base, lever = proc.stdout.splitlines()
+    assert "2.2 m/s, 6 cm" in header
+    assert base.startswith("| base |") and "| 50 % [30, 70] |" in base
+    assert "| 0.90 m/s, 2.0 cm | 1.00 |" in base  # last-10 mean; day 1 is iteration 1
+    assert "2.19, falls at 3.4 s" in lever and "| 0 % [0, 16] |" in lever
+    assert "0/20, z = -3.65" in lever and "| not reached |" in lever
+
+
+def test_lever_table_needs_base(tmp_path):
+    _lever(tmp_path, "bias_init", 0, [0.2], fall=False)
+    proc = subprocess.run([sys.executable, str(ROOT / "examples" / "lever_tables.py"),
+                           str(tmp_path)], capture_output=True, text=True)  # fmt: skip
+    assert proc.returncode != 0 and "no results for base" in proc.stderr
