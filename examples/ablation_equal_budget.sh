@@ -9,6 +9,8 @@
 # 24 576 samples, 0.4 %, more than the others; its COMMAND.md).
 # BUDGET=750: every preset's trained/a1_<preset>/checkpoint.pt (the three arms continued to
 # the default's 750 iterations, 9.23 M samples, 2.13 simulated days).
+# SEED=S (BUDGET=750 only): trained/seeds/a1_<preset>_sS/checkpoint.pt instead, from
+# examples/ablation_seed.sh; outputs to docs/results/ablation_750_seedS/.
 # A checkpoint at another iteration than its budget is refused.
 # Outputs: docs/results/ablation_$BUDGET/; tables: .venv/bin/python examples/ablation_tables.py DIR
 set -euo pipefail
@@ -16,7 +18,12 @@ cd "$(dirname "$0")/.."
 HC=.venv/bin/hiercontrol
 EPISODES=${EPISODES:-20}
 BUDGET=${BUDGET:-523}
+SEED=${SEED:-0}
 OUT=docs/results/ablation_$BUDGET
+if [[ $SEED != 0 ]]; then
+  [[ $BUDGET == 750 ]] || { echo "SEED=$SEED: further seeds are trained to BUDGET=750" >&2; exit 2; }
+  OUT=${OUT}_seed$SEED
+fi
 mkdir -p "$OUT" runs
 checkpoint() {  # checkpoint PRESET -> path of its checkpoint at the budget
   if [[ $BUDGET == 523 ]]; then
@@ -24,6 +31,8 @@ checkpoint() {  # checkpoint PRESET -> path of its checkpoint at the budget
     [[ $1 == vi_lat20 ]] && from=7fd3ee8
     git show "$from:trained/a1_$1/checkpoint.pt" > "runs/a1_$1_it523.pt"
     echo "runs/a1_$1_it523.pt"
+  elif [[ $SEED != 0 ]]; then
+    echo "trained/seeds/a1_$1_s$SEED/checkpoint.pt"
   else
     echo "trained/a1_$1/checkpoint.pt"
   fi
@@ -37,7 +46,7 @@ one() {  # one PRESET
   .venv/bin/python -c "import sys, torch; it = torch.load(sys.argv[1], weights_only=False)['iter']
 sys.exit(0 if it == $budget else f'{sys.argv[1]} is iteration {it}, not the budget $budget')" "$ck"
   local csv11=() csv12=()  # at 750 (the shipped checkpoints) also the CSVs the figure scripts read
-  if [[ $BUDGET != 523 ]]; then
+  if [[ $BUDGET != 523 && $SEED == 0 ]]; then
     csv11=(--csv "docs/results/fig11_a1_$1.csv") csv12=(--csv "docs/results/fig12_a1_$1.csv")
   fi
   $HC eval grid --policy "$ck" --velocities 1.0,1.6,2.2,2.8 --heights 0.02,0.04,0.06,0.08,0.10 \
