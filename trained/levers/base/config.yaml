@@ -1,5 +1,5 @@
 # hiercontrol: 0.1.0
-# commit: 9a0c97be17245a84776f8f6474806e5f115bad39
+# commit: 10eae35e0467df4ca619c5f5825ca327891312be
 # mujoco: 4.0.1
 # pin: 4.1.0
 # example-robot-data: 6.0.0
@@ -169,7 +169,7 @@ actor:
     gains: 0.4
     feedforward: 0.1
 runner:
-  iterations: 264
+  iterations: 196
   num_steps_per_env: 24
   save_interval: 25
   hidden_dims:
