@@ -6,11 +6,15 @@
 #   bash examples/lever_ab.sh eval LEVER    # through the 1 kHz controller -> docs/results/levers/
 #   .venv/bin/python examples/lever_tables.py   # the A/B table of docs/training.md
 # LEVER is one of the names below: the recipe with one lever set back, or (symmetry) with one
-# lever added that the default does not use yet.
+# lever added that the default does not use yet. PRESET=a1_pd_lat20 (any configs/ preset) runs
+# the same arms on that preset, for the ablation issue's baseline care (its own initial std,
+# `offsets_std`, and learning rate, `adaptive_lr`), named PRESET-LEVER (a1_pd_lat20-base).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 HC=.venv/bin/hiercontrol
 ITERATIONS=350
+PRESET=${PRESET:-a1_vi_lat20}
+[[ -f configs/$PRESET.yaml ]] || { echo "unknown preset $PRESET (configs/)" >&2; exit 2; }
 declare -A LEVERS=(
   [base]=""
   [bias_init]="actor.gains=null actor.last_layer_gain=1"   # rsl-rl's init: action 0, kp 12
@@ -20,11 +24,14 @@ declare -A LEVERS=(
   [pending_action]="env.critic_pending_action=false"
   [envs_1024]="env.num_envs=1024 runner.num_steps_per_env=12"  # the same samples per update
   [symmetry]="ppo.symmetry.augment=true"                  # added: mirrored samples, rsl-rl's extension
+  [offsets_std]="actor.std_groups.offsets=0.25"           # fixed PD: half its 0.5 on the offsets
 )
 what=${1:?train or eval}
 lever=${2:?lever name}
 [[ -v LEVERS[$lever] ]] || { echo "unknown lever $lever; one of: ${!LEVERS[*]}" >&2; exit 2; }
-run=runs/levers/$lever
+name=$lever
+[[ $PRESET == a1_vi_lat20 ]] || name=$PRESET-$lever
+run=runs/levers/$name
 if [[ $what == train ]]; then
   done_iter=-1 resume=()
   if [[ -f $run/checkpoint.pt ]]; then
@@ -35,7 +42,7 @@ print(torch.load(sys.argv[1], weights_only=False)['iter'])" "$run/checkpoint.pt"
   left=$((ITERATIONS - 1 - done_iter))
   ((left > 0)) || { echo "$lever: already at iteration $done_iter"; exit 0; }
   # shellcheck disable=SC2086  # the overrides are words
-  $HC train --config configs/a1_vi_lat20.yaml ${LEVERS[$lever]} runner.torch_threads=1 \
+  $HC train --config "configs/$PRESET.yaml" ${LEVERS[$lever]} runner.torch_threads=1 \
     runner.iterations=$left --run-dir "$run" "${resume[@]}" --no-progress
 elif [[ $what == eval ]]; then
   out=docs/results/levers
@@ -46,11 +53,11 @@ elif [[ $what == eval ]]; then
       $HC run --policy "$ck" --course flat --cmd-vel $v --duration 10 --seed 7 --json --no-plot
     done
     $HC run --policy "$ck" --json --no-plot
-  } > "$out/$lever.jsonl"
+  } > "$out/$name.jsonl"
   # after one simulated day the headline cell may still be out of reach: a middle cell too
   $HC eval grid --policy "$ck" --velocities 1.5,2.2 --heights 0.03,0.06 --episodes 20 \
-    --workers 2 --json > "$out/${lever}_grid.json"
-  cp "$run/metrics.csv" "$out/${lever}_metrics.csv"
+    --workers 2 --json > "$out/${name}_grid.json"
+  cp "$run/metrics.csv" "$out/${name}_metrics.csv"
 else
-  echo "usage: bash examples/lever_ab.sh train|eval LEVER" >&2; exit 2
+  echo "usage: [PRESET=NAME] bash examples/lever_ab.sh train|eval LEVER" >&2; exit 2
 fi

@@ -1,6 +1,6 @@
 """The learning issue's per-lever A/B table (docs/training.md) from examples/lever_ab.sh's results.
 
-.venv/bin/python examples/lever_tables.py [docs/results/levers]
+.venv/bin/python examples/lever_tables.py [docs/results/levers] [--preset a1_pd_lat20]
 
 One row per lever with results (``base`` first): through the 1 kHz controller with 20 ms latency,
 flat ground at 1.0 / 2.0 / 2.2 m/s and the course at 2.2 m/s (mean forward velocity, or the time
@@ -8,15 +8,16 @@ of the fall); the grid cells (success over 20 episodes, 95 % Wilson interval) an
 success against ``base`` (two-proportion z); and from metrics.csv, the curriculum's command and
 height at the end (mean of the last 10 iterations) and the simulated days until the curriculum's
 mean command first reached 1.0 m/s. Seed 0 and one run per arm: a difference inside the
-intervals is not evidence either way.
+intervals is not evidence either way. ``--preset`` reads the arms run on another preset
+(``PRESET=... bash examples/lever_ab.sh``, named PRESET-LEVER).
 """
 
 from __future__ import annotations
 
+import argparse
 import csv
 import json
 import math
-import sys
 from pathlib import Path
 
 from _common import ROOT, wilson
@@ -31,6 +32,7 @@ LEVERS = {
     "std_groups": "init std 0.5 on all 72",
     "envs_1024": "1024 envs x 12 steps",
     "symmetry": "+ symmetry augmentation",
+    "offsets_std": "fixed PD: init std 0.25 on the offsets",
 }
 DAY = 86400.0
 
@@ -79,18 +81,23 @@ def training(rows: list[dict]) -> str:
 
 
 def main() -> None:
-    out = Path(sys.argv[1]) if len(sys.argv) > 1 else ROOT / "docs" / "results" / "levers"
-    done = [lv for lv in LEVERS if (out / f"{lv}_grid.json").is_file()]
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("out", nargs="?", type=Path, default=ROOT / "docs" / "results" / "levers")
+    ap.add_argument("--preset", default="a1_vi_lat20")
+    args = ap.parse_args()
+    out, prefix = args.out, "" if args.preset == "a1_vi_lat20" else f"{args.preset}-"
+    done = [lv for lv in LEVERS if (out / f"{prefix}{lv}_grid.json").is_file()]
     if "base" not in done:
-        raise SystemExit(f"{out}: no results for base yet (bash examples/lever_ab.sh eval base)")
-    base_grid = runs(out, "base")[1]
+        raise SystemExit(f"{out}: no results for {prefix}base yet "
+                         f"(PRESET={args.preset} bash examples/lever_ab.sh eval base)")  # fmt: skip
+    base_grid = runs(out, prefix + "base")[1]
     heads = [f"{c['cmd_vel']:g} m/s, {100 * c['height']:g} cm" for c in base_grid["cells"]]
     tail = ["pooled, z vs base", "curriculum at the end", "days to 1.0 m/s"]
     cols = ["lever", "change", "flat 1.0", "flat 2.0", "flat 2.2", "course 2.2", *heads, *tail]
     print("| " + " | ".join(cols) + " |")
     print("|" + " --- |" * len(cols))
     for lv in done:
-        jsonl, grid, rows = runs(out, lv)
+        jsonl, grid, rows = runs(out, prefix + lv)
         flat = {r["cmd_vel"]: run_cell(r) for r in jsonl if r["course"] == "flat"}
         course = next(run_cell(r) for r in jsonl if r["course"] == "paper")
         cells = []

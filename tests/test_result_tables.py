@@ -41,6 +41,18 @@ def test_lever_table_rows(tmp_path):
     assert "0/20, z = -3.65" in lever and "| not reached |" in lever
 
 
+def test_lever_table_of_another_preset(tmp_path):
+    _lever(tmp_path, "base", 20, [1.0], fall=False)  # the default preset's: not read
+    _lever(tmp_path, "a1_pd_lat20-base", 5, [0.5], fall=False)
+    _lever(tmp_path, "a1_pd_lat20-offsets_std", 10, [0.5], fall=False)
+    proc = subprocess.run([sys.executable, str(ROOT / "examples" / "lever_tables.py"),
+                           str(tmp_path), "--preset", "a1_pd_lat20"],
+                          capture_output=True, text=True, check=True)  # fmt: skip
+    rows = proc.stdout.splitlines()[2:]
+    assert [r.split(" | ")[0] for r in rows] == ["| base", "| offsets_std"]
+    assert "5/20 |" in rows[0] and "10/20, z = " in rows[1]
+
+
 def test_lever_table_needs_base(tmp_path):
     _lever(tmp_path, "bias_init", 0, [0.2], fall=False)
     proc = subprocess.run([sys.executable, str(ROOT / "examples" / "lever_tables.py"),
