@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import math
 import shlex
 from pathlib import Path
 
@@ -71,6 +72,22 @@ def velocity(cell: dict) -> str:
     if cell.get("mean_velocity") is None:
         return "all diverged"
     return f"{cell['mean_velocity']:.2f} ± {cell['std_velocity']:.2f}"
+
+
+def successes(cells: list[dict]) -> tuple[int, int]:
+    """(successes, episodes) pooled over grid cells."""
+    return (sum(round(c["success_rate"] * c["episodes"]) for c in cells),
+            sum(c["episodes"] for c in cells))  # fmt: skip
+
+
+def z_score(a: tuple[int, int], b: tuple[int, int]) -> float | None:
+    """Two-proportion z of a's rate against b's ((successes, episodes) each); None where both
+    are 0 % or both 100 %."""
+    (x, n), (y, m) = a, b
+    p = (x + y) / (n + m)
+    if p in (0.0, 1.0):
+        return None
+    return (x / n - y / m) / math.sqrt(p * (1 - p) * (1 / n + 1 / m))
 
 
 def wilson(rate: float, n: int, z: float = 1.96) -> tuple[float, float]:

@@ -15,6 +15,7 @@
 # Outputs: docs/results/ablation_$BUDGET/; tables: .venv/bin/python examples/ablation_tables.py DIR
 set -euo pipefail
 cd "$(dirname "$0")/.."
+source examples/_checkpoint.sh
 HC=.venv/bin/hiercontrol
 EPISODES=${EPISODES:-20}
 BUDGET=${BUDGET:-523}
@@ -43,8 +44,7 @@ one() {  # one PRESET
   local budget=$BUDGET
   [[ $1 == vi_lat0 && $BUDGET == 523 ]] && budget=525
   name="a1_$1_it$budget"
-  .venv/bin/python -c "import sys, torch; it = torch.load(sys.argv[1], weights_only=False)['iter']
-sys.exit(0 if it == $budget else f'{sys.argv[1]} is iteration {it}, not the budget $budget')" "$ck"
+  require_iter "$ck" "$budget"
   local csv11=() csv12=()  # at 750 (the shipped checkpoints) also the CSVs the figure scripts read
   if [[ $BUDGET != 523 && $SEED == 0 ]]; then
     csv11=(--csv "docs/results/fig11_a1_$1.csv") csv12=(--csv "docs/results/fig12_a1_$1.csv")

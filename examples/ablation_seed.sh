@@ -7,6 +7,7 @@
 # then evaluated as seed 0 was: BUDGET=750 SEED=SEED bash examples/ablation_equal_budget.sh PRESET
 set -euo pipefail
 cd "$(dirname "$0")/.."
+source examples/_checkpoint.sh
 BUDGET=750
 preset=${1:?preset: vi_lat20, pd_lat20, vi_lat0 or pd_lat0}
 seed=${2:?seed}
@@ -14,8 +15,7 @@ seed=${2:?seed}
 run=runs/seeds/a1_${preset}_s$seed
 done_iter=-1 resume=()
 if [[ -f $run/checkpoint.pt ]]; then
-  done_iter=$(.venv/bin/python -c "import sys, torch
-print(torch.load(sys.argv[1], weights_only=False)['iter'])" "$run/checkpoint.pt")
+  done_iter=$(checkpoint_iter "$run/checkpoint.pt")
   resume=(--resume "$run/checkpoint.pt")
 fi
 left=$((BUDGET - done_iter))
@@ -23,8 +23,6 @@ if ((left > 0)); then
   .venv/bin/hiercontrol train --config "configs/a1_$preset.yaml" --seed "$seed" \
     runner.torch_threads=1 runner.iterations=$left --run-dir "$run" "${resume[@]}" --no-progress
 fi
-.venv/bin/python -c "import sys, torch; it = torch.load(sys.argv[1], weights_only=False)['iter']
-sys.exit(0 if it == $BUDGET else f'{sys.argv[1]}: stopped at iteration {it} of $BUDGET')" \
-  "$run/checkpoint.pt"
+require_iter "$run/checkpoint.pt" $BUDGET
 out=trained/seeds/a1_${preset}_s$seed
 mkdir -p "$out" && cp "$run"/{checkpoint.pt,metrics.csv,config.yaml} "$out/"

@@ -15,7 +15,7 @@ import math
 import sys
 from pathlib import Path
 
-from _common import wilson
+from _common import successes, wilson, z_score
 
 PRESETS = (("vi", "20"), ("pd", "20"), ("vi", "0"), ("pd", "0"))  # the tables' column order
 NAMES: dict[str, str] = {}  # result name (a1_vi_lat20_it523) -> label, filled from the folder
@@ -43,17 +43,14 @@ def cells(path: Path) -> dict:
 
 def pooled(grid: dict, keys: list) -> tuple[int, int]:
     """(successes, episodes) over the cells ``keys``."""
-    ok = sum(round(grid[k]["success_rate"] * grid[k]["episodes"]) for k in keys)
-    return ok, sum(grid[k]["episodes"] for k in keys)
+    return successes([grid[k] for k in keys])
 
 
 def z_test(a: tuple[int, int], b: tuple[int, int]) -> str:
     """Two-proportion z test of a's rate against b's."""
-    (x, n), (y, m) = a, b
-    p = (x + y) / (n + m)
-    if p in (0.0, 1.0):
+    z = z_score(a, b)
+    if z is None:
         return "z undefined (both 0 % or both 100 %)"
-    z = (x / n - y / m) / math.sqrt(p * (1 - p) * (1 / n + 1 / m))
     return f"z = {z:.2f}, two-sided p = {math.erfc(abs(z) / math.sqrt(2)):.3f}"
 
 

@@ -11,6 +11,7 @@
 # `offsets_std`, and learning rate, `adaptive_lr`), named PRESET-LEVER (a1_pd_lat20-base).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+source examples/_checkpoint.sh
 HC=.venv/bin/hiercontrol
 ITERATIONS=350
 PRESET=${PRESET:-a1_vi_lat20}
@@ -35,8 +36,7 @@ run=runs/levers/$name
 if [[ $what == train ]]; then
   done_iter=-1 resume=()
   if [[ -f $run/checkpoint.pt ]]; then
-    done_iter=$(.venv/bin/python -c "import sys, torch
-print(torch.load(sys.argv[1], weights_only=False)['iter'])" "$run/checkpoint.pt")
+    done_iter=$(checkpoint_iter "$run/checkpoint.pt")
     resume=(--resume "$run/checkpoint.pt")
   fi
   left=$((ITERATIONS - 1 - done_iter))

@@ -17,10 +17,9 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import math
 from pathlib import Path
 
-from _common import ROOT, wilson
+from _common import ROOT, successes, wilson, z_score
 
 # the order of lever_ab.sh; what each arm changes against base
 LEVERS = {
@@ -57,20 +56,6 @@ def run_cell(r: dict) -> str:
     return v
 
 
-def pooled(grid: dict) -> tuple[int, int]:
-    cells = grid["cells"]
-    ok = sum(round(c["success_rate"] * c["episodes"]) for c in cells)
-    return ok, sum(c["episodes"] for c in cells)
-
-
-def z(a: tuple[int, int], b: tuple[int, int]) -> str:
-    (x, n), (y, m) = a, b
-    p = (x + y) / (n + m)
-    if p in (0.0, 1.0):
-        return "-"
-    return f"{(x / n - y / m) / math.sqrt(p * (1 - p) * (1 / n + 1 / m)):+.2f}"
-
-
 def training(rows: list[dict]) -> str:
     last = rows[-10:]
     v = sum(float(r["curriculum_v_cmd"]) for r in last) / len(last)
@@ -104,8 +89,9 @@ def main() -> None:
         for c in grid["cells"]:
             lo, hi = wilson(c["success_rate"], c["episodes"])
             cells.append(f"{100 * c['success_rate']:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}]")
-        ok, n = pooled(grid)
-        vs = "" if lv == "base" else f", z = {z(pooled(grid), pooled(base_grid))}"
+        ok, n = successes(grid["cells"])
+        zv = z_score((ok, n), successes(base_grid["cells"]))
+        vs = "" if lv == "base" else f", z = {'-' if zv is None else f'{zv:+.2f}'}"
         print(f"| {lv} | {LEVERS[lv]} | {flat[1.0]} | {flat[2.0]} | {flat[2.2]} | {course} | "
               + " | ".join(cells) + f" | {ok}/{n}{vs} | {training(rows)} |")  # fmt: skip
 
