@@ -5,8 +5,8 @@
 #   bash examples/lever_ab.sh train LEVER   # runs/levers/LEVER; resumes its checkpoint if stopped
 #   bash examples/lever_ab.sh eval LEVER    # through the 1 kHz controller -> docs/results/levers/
 #   .venv/bin/python examples/lever_tables.py   # the A/B table of docs/training.md
-# LEVER is one of the names below: the recipe with one lever set back, or (symmetry) with one
-# lever added that the default does not use yet. PRESET=a1_pd_lat20 (any configs/ preset) runs
+# LEVER is one of the arms of examples/levers.tsv: the recipe with one lever set back, or
+# (symmetry) with one lever added that the default does not use yet. PRESET=a1_pd_lat20 (any configs/ preset) runs
 # the same arms on that preset, for the ablation issue's baseline care (its own initial std,
 # `offsets_std`, and learning rate, `adaptive_lr`), named PRESET-LEVER (a1_pd_lat20-base).
 set -euo pipefail
@@ -16,17 +16,13 @@ HC=.venv/bin/hiercontrol
 ITERATIONS=350
 PRESET=${PRESET:-a1_vi_lat20}
 [[ -f configs/$PRESET.yaml ]] || { echo "unknown preset $PRESET (configs/)" >&2; exit 2; }
-declare -A LEVERS=(
-  [base]=""
-  [bias_init]="actor.gains=null actor.last_layer_gain=1"   # rsl-rl's init: action 0, kp 12
-  [std_groups]="actor.std_groups={}"                      # ppo.init_std 0.5 on all 72
-  [adaptive_lr]="ppo.schedule=adaptive ppo.learning_rate=1e-3"
-  [reward_scale]="env.reward_scale=1"
-  [pending_action]="env.critic_pending_action=false"
-  [envs_1024]="env.num_envs=1024 runner.num_steps_per_env=12"  # the same samples per update
-  [symmetry]="ppo.symmetry.augment=true"                  # added: mirrored samples, rsl-rl's extension
-  [offsets_std]="actor.std_groups.offsets=0.25"           # fixed PD: half its 0.5 on the offsets
-)
+# the arms and their overrides: examples/levers.tsv (the table's change column reads it too)
+declare -A LEVERS=()
+while IFS=$'\t' read -r arm overrides _; do
+  [[ -z $arm || $arm == \#* ]] && continue
+  [[ $overrides == - ]] && overrides=""
+  LEVERS[$arm]=$overrides
+done < examples/levers.tsv
 what=${1:?train or eval}
 lever=${2:?lever name}
 [[ -v LEVERS[$lever] ]] || { echo "unknown lever $lever; one of: ${!LEVERS[*]}" >&2; exit 2; }

@@ -21,18 +21,15 @@ from pathlib import Path
 
 from _common import ROOT, successes, wilson, z_score
 
-# the order of lever_ab.sh; what each arm changes against base
-LEVERS = {
-    "base": "the default recipe",
-    "bias_init": "rsl-rl's init (action 0, kp 12)",
-    "adaptive_lr": "adaptive KL 0.01, 1e-3",
-    "reward_scale": "reward x 1",
-    "pending_action": "no pending action in the critic",
-    "std_groups": "init std 0.5 on all 72",
-    "envs_1024": "1024 envs x 12 steps",
-    "symmetry": "+ symmetry augmentation",
-    "offsets_std": "fixed PD: init std 0.25 on the offsets",
-}
+
+def levers() -> dict[str, str]:
+    """The arms of examples/levers.tsv, in its order: name -> what the arm changes."""
+    lines = (ROOT / "examples" / "levers.tsv").read_text().splitlines()
+    rows = (line.split("\t") for line in lines)
+    return {r[0]: r[2] for r in rows if r[0] and not r[0].startswith("#")}
+
+
+LEVERS = levers()
 DAY = 86400.0
 
 

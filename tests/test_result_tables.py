@@ -58,3 +58,24 @@ def test_lever_table_needs_base(tmp_path):
     proc = subprocess.run([sys.executable, str(ROOT / "examples" / "lever_tables.py"),
                            str(tmp_path)], capture_output=True, text=True)  # fmt: skip
     assert proc.returncode != 0 and "no results for base" in proc.stderr
+
+
+def test_every_lever_arm_is_a_valid_change_of_the_recipe():
+    """Each arm of examples/levers.tsv sets real config keys to valid values and changes the
+    recipe (a typo would otherwise surface only when its training starts)."""
+    from hiercontrol.overrides import override_model
+    from hiercontrol.training.config import TrainConfig
+
+    lines = (ROOT / "examples" / "levers.tsv").read_text().splitlines()
+    rows = [line.split("\t") for line in lines]
+    arms = {r[0]: r for r in rows if not r[0].startswith("#")}
+    assert list(arms)[0] == "base" and all(len(r) == 3 and r[2] for r in arms.values())
+    vi = TrainConfig.from_yaml(ROOT / "configs" / "a1_vi_lat20.yaml")
+    pd = TrainConfig.from_yaml(ROOT / "configs" / "a1_pd_lat20.yaml")
+    assert arms["base"][1] == "-"
+    for name, (_, overrides, _) in arms.items():
+        if name == "base":
+            continue
+        base = pd if name == "offsets_std" else vi
+        changed = override_model(base, overrides.split())
+        assert changed != base, name
