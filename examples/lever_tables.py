@@ -9,7 +9,9 @@ success against ``base`` (two-proportion z); and from metrics.csv, the curriculu
 height at the end (mean of the last 10 iterations) and the simulated days until the curriculum's
 mean command first reached 1.0 m/s. Seed 0 and one run per arm: a difference inside the
 intervals is not evidence either way. ``--preset`` reads the arms run on another preset
-(``PRESET=... bash examples/lever_ab.sh``, named PRESET-LEVER).
+(``PRESET=... bash examples/lever_ab.sh``, named PRESET-LEVER). ``--update docs/training.md``
+writes the table between that file's ``<!-- lever-table -->`` markers, and the arms without
+results on the line after them, instead of printing it.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import re
 from pathlib import Path
 
 from _common import ROOT, successes, wilson, z_score
@@ -62,22 +65,18 @@ def training(rows: list[dict]) -> str:
     return f"{v:.2f} m/s, {100 * h:.1f} cm | {days}"
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("out", nargs="?", type=Path, default=ROOT / "docs" / "results" / "levers")
-    ap.add_argument("--preset", default="a1_vi_lat20")
-    args = ap.parse_args()
-    out, prefix = args.out, "" if args.preset == "a1_vi_lat20" else f"{args.preset}-"
+def table(out: Path, preset: str) -> tuple[list[str], list[str]]:
+    """(the markdown table's lines, the arms without results) of the arms run on ``preset``."""
+    prefix = "" if preset == "a1_vi_lat20" else f"{preset}-"
     done = [lv for lv in LEVERS if (out / f"{prefix}{lv}_grid.json").is_file()]
     if "base" not in done:
         raise SystemExit(f"{out}: no results for {prefix}base yet "
-                         f"(PRESET={args.preset} bash examples/lever_ab.sh eval base)")  # fmt: skip
+                         f"(PRESET={preset} bash examples/lever_ab.sh eval base)")  # fmt: skip
     base_grid = runs(out, prefix + "base")[1]
     heads = [f"{c['cmd_vel']:g} m/s, {100 * c['height']:g} cm" for c in base_grid["cells"]]
     tail = ["pooled, z vs base", "curriculum at the end", "days to 1.0 m/s"]
     cols = ["lever", "change", "flat 1.0", "flat 2.0", "flat 2.2", "course 2.2", *heads, *tail]
-    print("| " + " | ".join(cols) + " |")
-    print("|" + " --- |" * len(cols))
+    lines = ["| " + " | ".join(cols) + " |", "|" + " --- |" * len(cols)]
     for lv in done:
         jsonl, grid, rows = runs(out, prefix + lv)
         flat = {r["cmd_vel"]: run_cell(r) for r in jsonl if r["course"] == "flat"}
@@ -89,8 +88,37 @@ def main() -> None:
         ok, n = successes(grid["cells"])
         zv = z_score((ok, n), successes(base_grid["cells"]))
         vs = "" if lv == "base" else f", z = {'-' if zv is None else f'{zv:+.2f}'}"
-        print(f"| {lv} | {LEVERS[lv]} | {flat[1.0]} | {flat[2.0]} | {flat[2.2]} | {course} | "
-              + " | ".join(cells) + f" | {ok}/{n}{vs} | {training(rows)} |")  # fmt: skip
+        runs_ = [lv, LEVERS[lv], flat[1.0], flat[2.0], flat[2.2], course, *cells]
+        lines.append("| " + " | ".join(runs_) + f" | {ok}/{n}{vs} | {training(rows)} |")
+    # offsets_std is the fixed-PD baseline's own arm, not one of the default's
+    return lines, [lv for lv in LEVERS if lv not in done and lv != "offsets_std"]
+
+
+def update(doc: Path, lines: list[str], missing: list[str]) -> None:
+    """Replace the table between ``doc``'s lever-table markers and the line after them."""
+    text = doc.read_text()
+    pending = ", ".join(f"`{lv}`" for lv in missing) if missing else "none"
+    block = "\n".join(["<!-- lever-table -->", *lines, "<!-- /lever-table -->", "",
+                        f"Arms not run yet: {pending}."])  # fmt: skip
+    pat = re.compile(
+        r"<!-- lever-table -->\n.*?<!-- /lever-table -->\n\n(Arms not run yet: [^\n]*)?", re.S
+    )
+    if not pat.search(text):
+        raise SystemExit(f"{doc}: no <!-- lever-table --> ... <!-- /lever-table --> block")
+    doc.write_text(pat.sub(lambda _: block, text, count=1))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("out", nargs="?", type=Path, default=ROOT / "docs" / "results" / "levers")
+    ap.add_argument("--preset", default="a1_vi_lat20")
+    ap.add_argument("--update", type=Path, help="write the table into this markdown file")
+    args = ap.parse_args()
+    lines, missing = table(args.out, args.preset)
+    if args.update:
+        update(args.update, lines, missing)
+    else:
+        print("\n".join(lines))
 
 
 if __name__ == "__main__":

@@ -79,3 +79,21 @@ def test_every_lever_arm_is_a_valid_change_of_the_recipe():
         base = pd if name == "offsets_std" else vi
         changed = override_model(base, overrides.split())
         assert changed != base, name
+
+
+def test_lever_table_update_rewrites_only_its_block(tmp_path):
+    _lever(tmp_path, "base", 10, [0.5, 1.0, 1.2], fall=False)
+    doc = tmp_path / "training.md"
+    old = "<!-- lever-table -->\n| stale |\n<!-- /lever-table -->\n\nArms not run yet: `x`.\n"
+    doc.write_text("# before\n\n" + old + "\nafter\n")
+    script = str(ROOT / "examples" / "lever_tables.py")
+    subprocess.run([sys.executable, script, str(tmp_path), "--update", str(doc)], check=True)
+    text = doc.read_text()
+    assert text.startswith("# before\n\n<!-- lever-table -->\n| lever |") and "stale" not in text
+    assert text.endswith("<!-- /lever-table -->\n\nArms not run yet: `bias_init`, `adaptive_lr`, "
+                         "`reward_scale`, `pending_action`, `std_groups`, `envs_1024`, "
+                         "`symmetry`.\n\nafter\n")  # fmt: skip
+    doc.write_text("no markers\n")
+    proc = subprocess.run([sys.executable, script, str(tmp_path), "--update", str(doc)],
+                          capture_output=True, text=True)  # fmt: skip
+    assert proc.returncode != 0 and "no <!-- lever-table -->" in proc.stderr
