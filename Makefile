@@ -4,7 +4,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 LOCK := requirements.lock
 
-.PHONY: run test test-slow lint format bench lock clean
+.PHONY: run test test-slow lint typecheck format bench lock clean
 
 # The environment is the lock file, exactly; pyproject's bounds only say what else may work.
 $(STAMP): pyproject.toml $(LOCK)
@@ -27,6 +27,11 @@ test-slow: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check hiercontrol tests examples
 	$(BIN)/ruff format --check hiercontrol tests examples
+
+# mypy over hiercontrol/ (pyproject's [tool.mypy]: the pydantic plugin, no stubs for mujoco,
+# pinocchio, rsl-rl or warp)
+typecheck: $(STAMP)
+	$(BIN)/mypy
 
 format: $(STAMP)
 	$(BIN)/ruff format hiercontrol tests examples

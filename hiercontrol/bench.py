@@ -86,7 +86,7 @@ def bench_control(
             meas = restand()
 
     policy = MLPPolicy(law.action_dim)
-    obs = build_observation(state, ref, cmd, *ref_gen.gait)
+    obs = build_observation(state, ref_gen.query(t, cmd), cmd, *ref_gen.gait)
     inf_ns = np.empty(ticks, np.int64)
     for _ in range(100):
         policy.act(obs)

@@ -85,21 +85,24 @@ class MultiRateController:
                     f"{self._t.shape[0]}"
                 )
             self._t.fill(i * r.physics_dt)
-            self.state = self.estimator.update(meas, self.ref)
-            self.ref = self.reference.query(self._t, command)
+            self.state = state = self.estimator.update(meas, self.ref)
+            self.ref = ref = self.reference.query(self._t, command)
             if i % r.policy_decimation == 0:
                 lag = 0 if self._fresh else r.latency_steps
-                self._run_policy(command, activate_at=i + lag)
+                self._run_policy(state, ref, command, activate_at=i + lag)
                 self._fresh = False
             while self._pending and self._pending[0][0] <= i:
                 self.params = self._pending.popleft()[1]
-            self._tau = self.law.torque(self.state.q, self.state.qd, self.ref, self.params)
+            self._tau = self.law.torque(state.q, state.qd, ref, self.params)
         self._step += 1
+        assert self._tau is not None  # step 0 after a reset is a control step
         return self._tau
 
-    def _run_policy(self, command: Command, activate_at: int) -> None:
+    def _run_policy(
+        self, state: RobotState, ref: Reference, command: Command, activate_at: int
+    ) -> None:
         obs = build_observation(
-            self.state, self.ref, command, self.period, self.stance_ratio, self.h_torso_ref
+            state, ref, command, self.period, self.stance_ratio, self.h_torso_ref
         )
         action = self.policy.act(obs)
         self.last_obs, self.last_action = obs, action

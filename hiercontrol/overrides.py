@@ -15,10 +15,12 @@ import re
 import types
 import typing
 from collections.abc import Iterable, Sequence
-from typing import Any
+from typing import Any, TypeVar
 
 import yaml
 from pydantic import BaseModel, ValidationError
+
+M = TypeVar("M", bound=BaseModel)
 
 
 class _Loader(yaml.SafeLoader):
@@ -70,8 +72,8 @@ def _unwrap(annotation: Any) -> tuple[str, Any]:
         args = [a for a in typing.get_args(annotation) if a is not Ellipsis]
         return ("seq", args[0] if args else Any)
     if origin is dict:
-        args = typing.get_args(annotation)
-        return ("map", args[1] if len(args) == 2 else Any)
+        kv = typing.get_args(annotation)
+        return ("map", kv[1] if len(kv) == 2 else Any)
     return ("leaf", None)
 
 
@@ -113,9 +115,9 @@ def apply_overrides(
     keys are written on the command line and is shown in errors. Validation is the caller's
     (``model.model_validate``), so the YAML's own checks apply.
     """
-    items = list(overrides)
+    items: list[Any] = list(overrides)
     if items and isinstance(items[0], str):
-        items = parse_overrides(items)  # type: ignore[arg-type]
+        items = parse_overrides(items)
     data = copy.deepcopy(data)
     for key, value in items:
         if prefix and not key.startswith(prefix):
@@ -138,7 +140,7 @@ def apply_overrides(
                 if not -len(node) <= idx < len(node):
                     raise ValueError(f"{full!r}: index out of range ({len(node)} items)")
                 nxt = _unwrap(sub)
-                part = idx  # type: ignore[assignment]
+                part = idx
             elif kind == "map":
                 nxt = _unwrap(sub)
             else:
@@ -159,7 +161,7 @@ def apply_overrides(
     return data
 
 
-def override_model(obj: BaseModel, overrides: Iterable[str], prefix: str = "") -> BaseModel:
+def override_model(obj: M, overrides: Iterable[str], prefix: str = "") -> M:
     """``obj`` with ``overrides`` (``KEY=VALUE`` strings) applied and validated again."""
     items = parse_overrides(overrides)
     if not items:

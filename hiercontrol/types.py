@@ -9,6 +9,7 @@ Shapes are checked on construction and a mismatch names the field.
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
+from typing import Any
 
 import numpy as np
 
@@ -43,6 +44,7 @@ class _Batched:
     _shapes: dict[str, tuple[int | None, ...]] = {}
     #: fields that must hold booleans (a 0/1 int array would invert wrongly under ``~``)
     _bool_fields: tuple[str, ...] = ()
+    _trailing: tuple[tuple[str, tuple[int | None, ...]], ...] = ()
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
@@ -55,7 +57,7 @@ class _Batched:
             value = getattr(self, name)
             if value is None:
                 continue
-            shape = getattr(value, "shape", None)
+            shape: Any = getattr(value, "shape", None)
             if shape is None or shape[1:] != trailing or len(shape) != len(trailing) + 1:
                 check_shape(type(self).__name__, name, value, self._shapes[name])
             if (

@@ -14,7 +14,11 @@ from typing import Any
 import numpy as np
 from array_api_compat import array_namespace, device, is_torch_array
 
-__all__ = ["array_namespace", "const", "device", "is_torch_array", "namespace"]
+__all__ = ["Array", "array_namespace", "const", "device", "is_torch_array", "namespace"]
+
+#: A numpy array (the C backend) or a torch tensor (the device path): code typed with it is
+#: written once against the array API and serves both.
+Array = Any
 
 _CONSTS: dict[tuple, Any] = {}
 

@@ -83,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
               f"byte {e.start})", file=sys.stderr)  # fmt: skip
         return 2
     except (ValueError, OSError) as e:  # OSError: e.g. a full disk or a read-only run folder
-        msg = e
+        msg: object = e
         if isinstance(e, OSError):
             msg = f"{e.filename}: {e.strerror}" if e.filename else (e.strerror or e)
         print(f"hiercontrol {args.command}: error: {msg}", file=sys.stderr)

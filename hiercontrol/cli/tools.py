@@ -144,9 +144,9 @@ def _train(args) -> int:
     from hiercontrol.training.config import TrainConfig
 
     cfg = TrainConfig.from_yaml(config)
-    flags = (("env.num_envs", args.num_envs), ("runner.iterations", args.iterations),
+    given = (("env.num_envs", args.num_envs), ("runner.iterations", args.iterations),
              ("seed", args.seed))  # fmt: skip
-    flags = [f"{k}={v}" for k, v in flags if v is not None]
+    flags = [f"{k}={v}" for k, v in given if v is not None]
     cfg = override_model(cfg, [*args.overrides, *flags])  # the flags win
     if args.run_dir is not None:
         run_dir = Path(args.run_dir)

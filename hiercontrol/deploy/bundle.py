@@ -21,6 +21,7 @@ import json
 import shutil
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -78,7 +79,7 @@ def write_bundle(checkpoint: str | Path, out_dir: str | Path, check: bool = True
     rates = dep.rates
     sim = Simulation(dep.robot)
     mujoco.mj_saveModel(sim.model, str(out / "robot.mjb"), None)
-    tables = _tables(dep, rates.control_hz)
+    tables: dict[str, Any] = _tables(dep, rates.control_hz)
     np.savez_compressed(out / "reference.npz", **tables)
     names = list(dep.robot.joint_names)
     period, mu, h = dep.reference_config.gait

@@ -20,6 +20,7 @@ from hiercontrol.policies import MLPPolicy, NominalPolicy
 from hiercontrol.rates import Rates
 from hiercontrol.references import StandReference, TrotConfig, TrotReference
 from hiercontrol.robots import Robot, available_robots, load_robot
+from hiercontrol.robots.model import TorqueLimits
 
 REFERENCES = ("auto", "trot", "stand")
 POLICIES = ("nominal", "baseline-gains", "default")
@@ -144,7 +145,7 @@ def _check_gains(law_name: str, gains: dict) -> None:
     law_cls = LAWS.get(law_name)
     options = getattr(law_cls, "gain_options", ())
     if gains and not set(gains) <= set(options):
-        owners = [n for n, c in LAWS.items() if set(gains) <= set(c.gain_options)]
+        owners = [n for n, c in LAWS.items() if set(gains) <= set(getattr(c, "gain_options", ()))]
         raise ValueError(
             f"kp/kd set the {' / '.join(owners) or 'no'} law's gains; the {law_name} law takes "
             "them from the policy"
@@ -157,7 +158,7 @@ def load_deployment(
     law: str = "auto",
     latency_ms: float | None = None,
     gravity_feedforward: bool | None = None,
-    torque_limits: str = "default",
+    torque_limits: TorqueLimits = "default",
     kp: float | None = None,
     kd: float | None = None,
 ) -> Deployment:

@@ -186,7 +186,8 @@ def run(bundle: Bundle, cmd_vel: float, duration: float, seed: int = 0, referenc
     q0 = ref_at(0)[0] + rng.uniform(-noise, noise, 12)
     robot = MujocoRobot(bundle)
     robot.reset(q0, (0.0, 0.0, bundle.cfg["gait"]["h_torso_ref"]))
-    pending, params, tau, fresh = deque(), None, np.zeros(12), True
+    pending: deque = deque()
+    params, tau, fresh = None, np.zeros(12), True
     x0 = float(robot.data.qpos[0])
     times, base, joints = [], [], []
     for i in range(round(duration * r["physics_hz"])):

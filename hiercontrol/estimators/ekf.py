@@ -84,12 +84,12 @@ class EKFEstimator(StateEstimator):
         self._vpin = np.zeros(self._model.nv)
         qd_lim = c.joint_vel_factor * robot.qd_limit
         lo = np.concatenate(
-            [[-c.gyro_limit] * 3, [-c.accel_limit] * 3, robot.q_lower - c.joint_margin]
-            + [-qd_lim, [-c.force_limit] * 4]
+            [np.full(3, -c.gyro_limit), np.full(3, -c.accel_limit), robot.q_lower - c.joint_margin]
+            + [-qd_lim, np.full(4, -c.force_limit)]
         )
         hi = np.concatenate(
-            [[c.gyro_limit] * 3, [c.accel_limit] * 3, robot.q_upper + c.joint_margin]
-            + [qd_lim, [c.force_limit] * 4]
+            [np.full(3, c.gyro_limit), np.full(3, c.accel_limit), robot.q_upper + c.joint_margin]
+            + [qd_lim, np.full(4, c.force_limit)]
         )
         self._lo, self._hi, self._mid, self._inv_half = lo, hi, (lo + hi) / 2, 2 / (hi - lo)
         # One axis, relative coordinates r_i = p_foot_i - p, state (p, v, r_1..r_4). A step of
@@ -100,14 +100,20 @@ class EKFEstimator(StateEstimator):
         e = np.zeros((6, 6))
         e[0, 1], e[2:, 1] = 1.0, -1.0
         ev, qv = np.eye(6)[1], (c.accel_std * dt) ** 2
-        self._steps = [None]  # by window length m: ([F | b], gravity's share, F, F^T, Q_m)
+        # by window length m: ([F | b], gravity's share, F, F^T, Q_m)
+        self._steps: dict[int, tuple[np.ndarray, ...]] = {}
         for m in range(1, self._every + 1):
             h = m * dt
             b = np.array([0.5 * h * h, h] + [-0.5 * h * h] * 4)
             f = np.eye(6) + h * e
-            qm = sum(np.outer(ev + j * dt * e @ ev, ev + j * dt * e @ ev) for j in range(m)) * qv
+            qm = (
+                np.asarray(
+                    sum(np.outer(ev + j * dt * e @ ev, ev + j * dt * e @ ev) for j in range(m))
+                )
+                * qv
+            )
             g_share = b[:, None] * np.array([0.0, 0.0, -GRAVITY])
-            self._steps.append((np.concatenate((f, b[:, None]), 1), g_share, f, f.T.copy(), qm))
+            self._steps[m] = (np.concatenate((f, b[:, None]), 1), g_share, f, f.T.copy(), qm)
         # Velocity measurement information (1 / variance) per leg, horizontal and vertical, by
         # ticks since touchdown (0: swing; the last entry holds on). Vertically the foot sinks
         # into the ground at touchdown and rises back before lift-off: unweighted over the
@@ -127,7 +133,7 @@ class EKFEstimator(StateEstimator):
         self._lost_ticks = round(c.lost_contact_s / dt)
         self._p0 = np.diag([1e-4, 0.1**2] + [c.fk_pos_std**2] * 4)
         self._g = np.array([0.0, 0.0, -GRAVITY])
-        self._x: np.ndarray | None = None
+        self._x = np.empty((0, 6, 3))  # no envs until reset
 
     # -- public state ------------------------------------------------------------------------
 
@@ -241,7 +247,7 @@ class EKFEstimator(StateEstimator):
     def update(self, meas: Measurement, ref: Reference | None = None) -> RobotState:
         """Screen the sensors and return the estimate; every ``update_every``-th call (the
         first after a reset included) first runs the filter on the buffered IMU samples."""
-        if self._x is None or self._x.shape[0] != meas.num_envs:
+        if self._x.shape[0] != meas.num_envs:
             self.reset(meas)
         raw = self._raw(meas)
         ok = None

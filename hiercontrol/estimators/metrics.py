@@ -47,8 +47,9 @@ class EstimatorErrorMonitor:
     def step(self, sim, ctrl) -> bool:
         """Accumulate the squared errors of the estimate made at the previous step."""
         state = ctrl.state
-        if state is not None and state is not self._last_state:  # a new estimate this step
-            vel, height, grav, omega = self._truth
+        truth = self._truth
+        if state is not None and state is not self._last_state and truth is not None:
+            vel, height, grav, omega = truth  # what the estimate made now describes
             dv = state.base_lin_vel[0] - vel
             e2 = float(dv @ dv)
             self._sums[0] += e2

@@ -193,7 +193,7 @@ def plot_velocity(run: CourseRun, path: str, cmd_vel: float | None = None) -> st
 
     tr = np.asarray(run.result.trace) if run.result.trace else np.zeros((0, 2))
     fig, ax = plt.subplots(figsize=(9, 3.2))
-    colors = plt.cm.tab10.colors
+    colors = [plt.cm.tab10(i) for i in range(10)]
     for i, s in enumerate(run.result.extra.get("segments", [])):
         if s["t_enter"] is None:
             continue

@@ -197,6 +197,7 @@ def run_episode(
     wall = time.perf_counter() - wall0
     t = t_last
     dist = float(sim.data.qpos[0]) - x0 if not diverged else float("nan")
+    reporters: list[Monitor | Disturbance] = [*monitors, *disturbances]
     return RunResult(
         mean_forward_velocity=float("nan") if diverged else (dist / t if t > 0 else 0.0),
         distance=dist,
@@ -209,5 +210,5 @@ def run_episode(
         diverged_step=div_step,
         diverged_reason=div_reason,
         trace=trace,
-        extra={k: v for obj in (*monitors, *disturbances) for k, v in obj.summary().items()},
+        extra={k: v for obj in reporters for k, v in obj.summary().items()},
     )

@@ -11,7 +11,10 @@ Heavy modules load inside :func:`run`, so importing this one stays cheap for the
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # the CLI imports this module before it needs the robots
+    from hiercontrol.robots.model import TorqueLimits
 
 COURSES = ("paper", "flat", "uneven")
 
@@ -51,7 +54,7 @@ class RunSetup:
     duration: float | None = None
     seed: int = 0
     latency_ms: float | None = None
-    torque_limits: str = "default"
+    torque_limits: TorqueLimits = "default"
     gravity_feedforward: bool | None = None
     estimator: str = "ground-truth"
     sensor_noise: str | None = None
@@ -151,7 +154,7 @@ def run(setup: RunSetup) -> RunOutcome:
     """Build the controller of ``setup``, run it on the course or on flat ground, summarise."""
     from hiercontrol.deploy import load_deployment
     from hiercontrol.estimators import make_estimator
-    from hiercontrol.evaluation.episode import run_episode
+    from hiercontrol.evaluation.episode import Monitor, run_episode
 
     course_cfg = course_config(setup)
     on_course = course_cfg is not None
@@ -176,7 +179,7 @@ def run(setup: RunSetup) -> RunOutcome:
         from hiercontrol.sim.sensors import SensorModel, SensorNoiseConfig
 
         sensors = SensorModel(SensorNoiseConfig.default())
-    monitors = [StuckMonitor(float(reference.gait[2]))]
+    monitors: list[Monitor] = [StuckMonitor(float(reference.gait[2]))]
     if setup.estimator != "ground-truth" or sensors is not None:
         from hiercontrol.estimators.metrics import EstimatorErrorMonitor
 
@@ -203,7 +206,7 @@ def run(setup: RunSetup) -> RunOutcome:
     faults = [parse_fault(t) for t in setup.faults]
     disturbances = [d for d in (Pushes(pushes), Faults(faults)) if d.summary()]
     perturbation = parse_perturbation(setup.perturb) if setup.perturb else None
-    common = dict(seed=setup.seed, rates=rates, sensors=sensors, monitors=monitors,
+    common: dict[str, Any] = dict(seed=setup.seed, rates=rates, sensors=sensors, monitors=monitors,
                   disturbances=disturbances, cmd_vy=setup.cmd_vy,
                   cmd_yaw_rate=setup.cmd_yaw_rate)  # fmt: skip
     course_run = None

@@ -33,7 +33,9 @@ def select(
     return tuple(where(swing, a[:, 1], a[:, 0]) for a in (getattr(params, f) for f in fields))
 
 
-def _numpy_coefficients(params: LawParams, stance: np.ndarray) -> tuple[np.ndarray, ...]:
+def _numpy_coefficients(
+    params: LawParams, stance: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(kp, kd, kp q_offset + tau_ff) per joint. A field that is all zero (eq. 3's offsets,
     fixed PD's feed-forward) is not selected: the same numbers, a third less work per window."""
     has_ff, has_dq = bool(params.tau_ff.any()), bool(params.q_offset.any())
@@ -64,7 +66,7 @@ class PDFamilyLaw(JointLaw):
             kp, kd, tau_ff, dq = select(params, stance)
             return kp, kd, kp * dq + tau_ff
         key = stance.tobytes()
-        if key != self._key or params is not self._sel_params:
+        if key != self._key or params is not self._sel_params or self._sel is None:
             self._sel = _numpy_coefficients(params, stance)
             self._key, self._sel_params = key, params
         return self._sel
@@ -80,7 +82,7 @@ class PDFamilyLaw(JointLaw):
             tau += ref.tau_ff
         return self.clamp(tau)
 
-    def affine(self, ref: Reference, params: LawParams) -> AffineForm:
+    def affine(self, ref: Reference, params: LawParams) -> AffineForm | None:
         kp, kd, const = self._selected(params, ref.stance)
         bias = kp * ref.q + kd * ref.qd + const
         if ref.tau_ff is not None:

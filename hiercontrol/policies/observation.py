@@ -54,7 +54,9 @@ _MIRROR_SIGNS = {
 _JOINT_FIELDS = ("q_ref", "qd_ref", "q_err", "qd_err")
 
 
-def observation_mirror(joint_perm: np.ndarray, joint_sign: np.ndarray) -> tuple[np.ndarray, ...]:
+def observation_mirror(
+    joint_perm: np.ndarray, joint_sign: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """(perm, sign) with ``sign * obs[:, perm]`` the observation of the robot's mirror image.
 
     Joint fields follow the robot's joint mirror (``Robot.joint_mirror``); the stance flags

@@ -39,9 +39,10 @@ def read_metadata(path: str | Path) -> dict:
 
 
 #: metadata fields a deployment reads, and the JSON types they must have
-_META_TYPES = {"robot": str, "law": str, "obs_dim": int, "action_dim": int,
-               "latency_ms": (int, float), "reference": dict, "joint_names": list,
-               "iteration": (int, type(None))}  # fmt: skip
+_META_TYPES: dict[str, type | tuple[type, ...]] = {
+    "robot": str, "law": str, "obs_dim": int, "action_dim": int, "latency_ms": (int, float),
+    "reference": dict, "joint_names": list, "iteration": (int, type(None)),
+}  # fmt: skip
 
 
 def _check_metadata(path, meta: dict) -> None:

@@ -102,7 +102,7 @@ def build_gait_table(
     )
     target[:, stance, :, 2] = foot0[:, 2]
     target[:, ~stance] = _swing_curve(u[~stance], foot0, v, cfg, cfg.h_raise)[0]
-    q = np.empty((v.shape[0], P, 4, 3))
+    q: np.ndarray = np.empty((v.shape[0], P, 4, 3))
     q[:, ~joint] = _ik(kin, target[:, ~joint], v).reshape(v.shape[0], -1, 4, 3)
 
     # Joint-space middle: knots at u = a (end of lift-off), 0.5 (apex) and 1 - b (touch-down).

@@ -27,10 +27,9 @@ class StandReference(ReferenceGenerator):
         feet = nominal_feet(kin, self.config, robot.foot_radius)[None]
         self.q = kin.ik(feet)
         stance = np.ones((1, 4), bool)
+        self.tau_ff: np.ndarray | None = None
         if self.config.gravity_feedforward:
             self.tau_ff = support_torque(kin, self.q, stance, balanced_forces(robot, kin, self.q))
-        else:
-            self.tau_ff = None
 
     @property
     def gait(self) -> tuple[float, float, float]:

@@ -9,6 +9,8 @@ cell and weights (a slice is 116 kB per env).
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from hiercontrol.interfaces import ReferenceGenerator
@@ -112,7 +114,7 @@ class TrotReference(ReferenceGenerator):
         for s in self._stance_patterns:
             s.flags.writeable = False
         # everything the batch-1 path reads, in one attribute
-        self._one = (
+        self._one: tuple[Any, ...] = (  # scalars and tables unpacked per query
             *self._groups[:2],
             *self._group_bits[:2],
             *self._leg_group,

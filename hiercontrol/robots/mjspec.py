@@ -22,8 +22,9 @@ def _strip_meshes(urdf_xml: str) -> str:
     root = ET.fromstring(urdf_xml)
     for link in root.findall("link"):
         inertial = link.find("inertial")
+        mass = None if inertial is None else inertial.find("mass")
         # Placeholder inertias (go1's base: 1e-6 kg, not positive definite) break the compiler.
-        if inertial is not None and float(inertial.find("mass").get("value")) < 1e-4:
+        if inertial is not None and mass is not None and float(mass.attrib["value"]) < 1e-4:
             link.remove(inertial)
         for v in link.findall("visual"):
             link.remove(v)

@@ -98,9 +98,11 @@ class Robot:
     @cached_property
     def foot_radius(self) -> float:
         root = ET.fromstring(self.urdf_xml)
-        link = root.find(f"link[@name='{self.foot_names[0]}']")
-        sphere = link.find("collision/geometry/sphere")
-        return float(sphere.get("radius"))
+        foot = self.foot_names[0]
+        sphere = root.find(f"link[@name='{foot}']/collision/geometry/sphere")
+        if sphere is None:
+            raise ValueError(f"{self.name}: the foot link {foot!r} has no sphere collision")
+        return float(sphere.attrib["radius"])
 
     def pin_q(self, base_pos: np.ndarray, base_quat_wxyz: np.ndarray, q: np.ndarray) -> np.ndarray:
         """Pinocchio configuration (19,) from base pose and canonical joint positions (12,)."""

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import fields
-from typing import Literal
+from typing import Any, Literal, get_args
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
@@ -28,7 +28,7 @@ from hiercontrol.types import Measurement
 FaultKind = Literal[
     "torque_limit", "locked", "free", "encoder_stuck", "encoder_dropout", "imu_dropout"
 ]
-FAULT_KINDS: tuple[str, ...] = FaultKind.__args__
+FAULT_KINDS: tuple[str, ...] = get_args(FaultKind)
 #: Measurement fields an IMU dropout holds: the IMU's own, and the privileged truth the
 #: ground-truth estimator reads in their place (orientation, velocities, gravity).
 _IMU_FIELDS = ("imu_quat", "gyro", "accel", "true_lin_vel", "true_gravity")
@@ -197,7 +197,7 @@ class Faults:
 
     def sense(self, sim, meas: Measurement) -> Measurement:
         t = sim.time
-        out = None
+        out: dict[str, Any] | None = None
         for k, f in enumerate(self.faults):
             if f.kind not in ("encoder_stuck", "encoder_dropout", "imu_dropout"):
                 continue
@@ -209,22 +209,23 @@ class Faults:
                     g.name: None if getattr(meas, g.name) is None else getattr(meas, g.name).copy()
                     for g in fields(Measurement)
                 }
-            j = self.idx[k]
+            j, held = self.idx[k], self.held[k]
             if f.kind == "encoder_dropout":
                 out["q"][:, j] = 0.0
                 out["qd"][:, j] = 0.0
             elif f.kind == "encoder_stuck":
-                if self.held[k] is None:
-                    self.held[k] = {"q": out["q"][:, j].copy()}
-                out["q"][:, j] = self.held[k]["q"]
+                if held is None:
+                    held = self.held[k] = {"q": out["q"][:, j].copy()}
+                out["q"][:, j] = held["q"]
                 out["qd"][:, j] = 0.0
             else:  # imu_dropout
-                if self.held[k] is None:
-                    self.held[k] = {n: out[n].copy() for n in _IMU_FIELDS if out[n] is not None}
+                if held is None:
+                    held = {n: out[n].copy() for n in _IMU_FIELDS if out[n] is not None}
                     if out["qpos"] is not None:
-                        self.held[k]["quat"] = out["qpos"][:, 3:7].copy()
-                        self.held[k]["vel"] = out["qvel"][:, :6].copy()
-                for n, v in self.held[k].items():
+                        held["quat"] = out["qpos"][:, 3:7].copy()
+                        held["vel"] = out["qvel"][:, :6].copy()
+                    self.held[k] = held
+                for n, v in held.items():
                     if n == "quat":
                         out["qpos"][:, 3:7] = v
                     elif n == "vel":

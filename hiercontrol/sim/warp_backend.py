@@ -1,3 +1,5 @@
+# mypy: disable-error-code="valid-type,misc"
+# (Warp kernels: annotations are Warp array types and wp.tid() unpacks per launch dimension)
 """MuJoCo Warp (``mujoco-warp``) twin of :class:`~hiercontrol.sim.batched.BatchedSim`.
 
 The same spec (``robot.mj_spec``, ``prune_for_training``, ``add_terrain``: the training env's)
@@ -55,7 +57,7 @@ try:  # optional dependency: `pip install mujoco-warp`
     wp.config.log_level = getattr(wp, "LOG_WARNING", wp.config.log_level)
     import mujoco_warp as mjw
 except ImportError:  # pragma: no cover - exercised where mujoco-warp is absent
-    mjw = wp = None
+    mjw = wp = None  # type: ignore[assignment]
 
 #: Model fields a host model may change per env that mujoco-warp batches per world
 #: (``array("*", ...)`` in ``mujoco_warp._src.types.Model``): terrain (geom pose, size and
@@ -225,7 +227,7 @@ class WarpSim(BatchedSim):
         static = np.flatnonzero(m.body_weldid[m.geom_bodyid] == 0)  # geoms fixed to the world
         self._static = torch.as_tensor(static, device=self.torch_device)
         self._geom_xpos = wp.to_torch(d.geom_xpos)
-        self._windows: dict[int, tuple] = {}  # S -> staging arrays (and graph)
+        self._windows: dict[int, list] = {}  # S -> staging arrays (and graph)
         self.push_models(np.arange(n))
         self.push_state(torch.as_tensor(self.state))
 

@@ -35,10 +35,18 @@ KINDS: tuple[str, ...] = get_args(TerrainKind)
 BOX_KINDS = ("stairs", "lateral_stairs", "obstacles")  # piecewise flat on rectangles
 
 
-def _cells(value: float, step: float) -> int | None:
+def _whole(value: float, step: float) -> int | None:
     """``value / step`` when it is a whole number (to 1e-6), else None."""
     n = value / step
     return int(round(n)) if abs(n - round(n)) < 1e-6 else None
+
+
+def _cells(value: float, step: float) -> int:
+    """``value / step``, a whole number in a validated config."""
+    n = _whole(value, step)
+    if n is None:
+        raise ValueError(f"{value} is not a whole number of {step}")
+    return n
 
 
 class TerrainConfig(BaseModel):
@@ -85,16 +93,16 @@ class TerrainConfig(BaseModel):
     def _consistent(self) -> TerrainConfig:
         res = self.resolution
         for name in ("length", "margin", "margin_y"):
-            if _cells(getattr(self, name), res) is None:
+            if _whole(getattr(self, name), res) is None:
                 raise ValueError(f"{name}={getattr(self, name)} must be a multiple of resolution")
-        if _cells(self.width / 2, res) is None:
+        if _whole(self.width / 2, res) is None:
             raise ValueError(f"width/2={self.width / 2} must be a multiple of resolution")
         for name in ("length", "width"):
-            if _cells(getattr(self, name), self.uneven_sampling) is None:
+            if _whole(getattr(self, name), self.uneven_sampling) is None:
                 raise ValueError(f"{name} must be a multiple of uneven_sampling")
         if self.uneven_sampling < res:
             raise ValueError("uneven_sampling must be >= resolution")
-        bands = _cells(self.length, self.lateral_stair_length)
+        bands = _whole(self.length, self.lateral_stair_length)
         if bands is None or bands % 2:
             raise ValueError("length must be an even multiple of lateral_stair_length")
         lo, hi = self.obstacle_spacing
@@ -226,10 +234,9 @@ def height_map(
         tile = _stairs(cfg, h)
     elif kind == "lateral_stairs":
         tile = _lateral_stairs(cfg, h)
-    elif kind == "uneven":
-        tile = _uneven(cfg, h, rng)
     else:
-        tile = _obstacles(cfg, h, rng)
+        assert rng is not None  # refused above
+        tile = _uneven(cfg, h, rng) if kind == "uneven" else _obstacles(cfg, h, rng)
     x, _ = _tile_coords(cfg)
     tile = np.where(np.minimum(x, cfg.length - x) <= cfg.start_flat / 2 + _EPS, 0.0, tile)
     cols = np.mod(np.arange(cfg.ncol) - _cells(cfg.margin, cfg.resolution), nl)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import resource
 import time
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -70,6 +71,7 @@ def bench_env(
         env.step(a)
         dt_env = time.perf_counter() - t0
         t_env += dt_env
+        assert env.window.last_window is not None  # every affine window records its own
         start, control = env.window.last_window
         recorded.append((start.copy(), control))
         # each window's baselines right after it: a shared machine's speed drifts over a run
@@ -80,7 +82,7 @@ def bench_env(
 
     t_naive, naive_steps = _naive(env, recorded[:2])
     physics = num_envs * env.rates.policy_decimation * windows
-    out = {
+    out: dict[str, Any] = {
         "num_envs": num_envs,
         "windows": windows,
         "terrain": terrain,

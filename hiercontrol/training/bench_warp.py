@@ -9,6 +9,7 @@ The same training spec, start states and control rows on both; Warp on its devic
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 import torch
@@ -33,6 +34,7 @@ def _bench_physics(robot, name, spec, cfg, num_envs, windows, device, height, se
     """(setup s, physics steps/s, overflowing worlds) of one backend on standing controls."""
     s_sub = 20
     t0 = time.perf_counter()
+    sim: BatchedSim | WarpSim
     if name == "warp":
         sim = WarpSim(robot, num_envs, spec, device=device)
     else:
@@ -46,7 +48,7 @@ def _bench_physics(robot, name, spec, cfg, num_envs, windows, device, height, se
     sim.reset_envs(ids, q, base)
     kp, kd = np.full((num_envs, s_sub, 12), 40.0), np.full((num_envs, s_sub, 12), 1.0)
     ctrl = sim.affine_controls(kp, kd, kp * q[:, None])
-    if name == "warp":  # the device path: torch in, torch out, the state stays on the device
+    if isinstance(sim, WarpSim):  # the device path: torch in, torch out, on the device
         ctrl_t = torch.as_tensor(ctrl, dtype=torch.float32, device=sim.torch_device)
 
         def window():
@@ -62,7 +64,7 @@ def _bench_physics(robot, name, spec, cfg, num_envs, windows, device, height, se
     for _ in range(windows):
         window()
     rate = num_envs * s_sub * windows / (time.perf_counter() - t0)
-    overflow = int((sim.overflow() != 0).sum()) if name == "warp" else 0
+    overflow = int((sim.overflow() != 0).sum()) if isinstance(sim, WarpSim) else 0
     return setup, rate, overflow
 
 
@@ -113,13 +115,15 @@ def bench_warp(
     if windows < 1:
         raise ValueError(f"windows must be >= 1, got {windows}")
     robot = load_robot(robot_name)
-    tkw = {"kinds": ("flat",)} if terrain == "flat" else {}
+    tkw: dict[str, Any] = {"kinds": ("flat",)} if terrain == "flat" else {}
     if collision is not None:
         tkw["collision"] = collision
     cfg = TerrainConfig(**tkw)
     spec = training_spec(robot, cfg)
     h = height if terrain == "mixed" else 0.0
-    out = {"num_envs": num_envs, "windows": windows, "device": device, "terrain": terrain}
+    out: dict[str, Any] = {
+        "num_envs": num_envs, "windows": windows, "device": device, "terrain": terrain
+    }  # fmt: skip
     out["height"] = h
     rates = {}
     for name in ("mujoco", "warp"):
@@ -140,9 +144,9 @@ def bench_warp(
         }
         for name, r in env_rates.items():
             out[f"{name}_env_steps_per_s"] = None if r is None else round(r, 1)
-        ok = None not in env_rates.values()
+        warp, mj = env_rates["warp"], env_rates["mujoco"]
         out["env_ratio_warp_to_mujoco"] = (
-            round(env_rates["warp"] / env_rates["mujoco"], 3) if ok else None
+            round(warp / mj, 3) if warp is not None and mj is not None else None
         )
     out["warp_versions"] = warp_versions(device)
     return out

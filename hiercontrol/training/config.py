@@ -158,6 +158,12 @@ class PPOConfig(_Strict):
     symmetry: SymmetryConfig = SymmetryConfig()
 
 
+GainName = Literal["stance_kp", "stance_kd", "swing_kp", "swing_kd"]
+_TROT_GAINS: dict[GainName, float] = {
+    "stance_kp": 40.0, "stance_kd": 2.2, "swing_kp": 28.0, "swing_kd": 0.7
+}  # fmt: skip
+
+
 class ActorInitConfig(_Strict):
     """The policy's first action: a law that stands and trots, not eq. 3's action 0 (kp 12).
 
@@ -166,14 +172,7 @@ class ActorInitConfig(_Strict):
     (variable impedance: ``gains``, ``feedforward``; fixed PD: ``offsets``).
     """
 
-    gains: dict[Literal["stance_kp", "stance_kd", "swing_kp", "swing_kd"], float] | None = Field(
-        default_factory=lambda: {
-            "stance_kp": 40.0,
-            "stance_kd": 2.2,
-            "swing_kp": 28.0,
-            "swing_kd": 0.7,
-        }  # fmt: skip
-    )
+    gains: dict[GainName, float] | None = Field(default_factory=lambda: dict(_TROT_GAINS))
     last_layer_gain: float = Field(0.01, gt=0, le=1, description="x the output layer's weights")
     std_groups: dict[str, float] = Field(default_factory=lambda: {"gains": 0.4, "feedforward": 0.1})
 

@@ -16,6 +16,8 @@ per episode; the reset rows are uploaded), the command (uploaded when it changes
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import torch
 from rsl_rl.env import VecEnv
@@ -35,8 +37,8 @@ from hiercontrol.training.randomization import PRIVILEGED_MIRROR_SIGN, Randomize
 from hiercontrol.training.rewards import RewardInputs, compute_reward, soft_limits
 from hiercontrol.training.terrain_bank import TerrainBank
 from hiercontrol.training.window import WindowRunner
-from hiercontrol.types import Command, RobotState
-from hiercontrol.xp import device, namespace
+from hiercontrol.types import Command, Reference, RobotState
+from hiercontrol.xp import Array, device, namespace
 
 
 def _host(x) -> np.ndarray:
@@ -70,6 +72,7 @@ class HierEnv(VecEnv):
             prune_for_training(spec)
         add_terrain(spec, cfg.terrain)
         self.num_envs = n = cfg.num_envs
+        self.sim: Any  # BatchedSim, or its Warp twin (device_state, run_torch) on the device path
         if cfg.backend == "warp":
             from hiercontrol.sim.warp_backend import WarpSim
 
@@ -111,7 +114,7 @@ class HierEnv(VecEnv):
         self.ep_return = self._zeros(n)  # sum of rewards this episode
         self.diverged_total = 0
         self._all_ids = self._ids(np.arange(n))
-        self._mirror = {}  # device path: per-env host values the step reads, as tensors
+        self._mirror: dict[str, Array] = {}  # device path: per-env host values the step reads
         self._reset(np.arange(n))
         self._obs = self._observe()
 
@@ -125,6 +128,7 @@ class HierEnv(VecEnv):
         return self.rates.policy_dt
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        a: Array
         if self.on_device:
             a = actions.detach().to(self.device, torch.float32).clamp(-1.0, 1.0)
         else:
@@ -148,13 +152,14 @@ class HierEnv(VecEnv):
         rew, terms = compute_reward(self.cfg.reward, inputs)
         fell = xp.any(res.sensordata[:, :, self.touch] > 0, axis=(1, 2))
         terminated = fell | diverged
-        time_out = self.episode_length_buf >= self.max_episode_length
+        time_out: Array = self.episode_length_buf >= self.max_episode_length
         time_out = time_out if self.on_device else time_out.numpy()
         done = terminated | time_out
         rew = xp.where(diverged, 0.0, rew)
         self.ep_return += rew
 
         h = self._host_step(terms, rew, inputs, diverged, done, fell)
+        seen: tuple[RobotState | None, Reference | None] = (state, ref_now)
         log = h["log"]
         done_ids = np.flatnonzero(h["done"])
         if len(done_ids):
@@ -169,7 +174,7 @@ class HierEnv(VecEnv):
             # scored against the episode's own budget: the first one starts part-way (spread)
             self.curriculum.update(done_ids, ep_len, self.ep_budget[done_ids], v_mean, self.rng)
             self._reset(done_ids)
-            state = ref_now = None  # the reset envs changed: observe afresh
+            seen = (None, None)  # the reset envs changed: observe afresh
         self.diverged_total += h["diverged"]
         log["Env/reward"] = h["reward"]
         log["Env/diverged_total"] = float(self.diverged_total)
@@ -177,7 +182,7 @@ class HierEnv(VecEnv):
         log["Env/forward_velocity"] = h["forward_velocity"]
         for k, v in self.curriculum.stats().items():
             log[f"Curriculum/{k}"] = float(v)
-        self._obs = self._observe(state, ref_now)
+        self._obs = self._observe(*seen)
         self._logs.append(log)
         extras = {"time_outs": torch.as_tensor(time_out & ~terminated), "log": log}
         return (
@@ -279,8 +284,8 @@ class HierEnv(VecEnv):
         """New episode for envs ``ids``: terrain at the curriculum height, randomisation, pose."""
         self.terrain.regenerate(ids, self.curriculum.h[ids], self.rng)
         new = self.randomizer.sample(len(ids), self.rng)
-        for k, v in new.items():
-            self.dr[k][ids] = v
+        for name, v in new.items():
+            self.dr[name][ids] = v
         for k, i in enumerate(ids):
             self.randomizer.apply(self.sim.models[i], new, k)
         dev_ids = self._ids(ids)
@@ -363,7 +368,7 @@ class HierEnv(VecEnv):
             qd_soft=soft[2],
         )
 
-    def _observe(self, state: RobotState | None = None, ref=None) -> TensorDict:
+    def _observe(self, state: RobotState | None = None, ref: Reference | None = None) -> TensorDict:
         if state is None or ref is None:
             state, ref = self._robot_state(), self.reference.query(self.t, self.command())
         dev = self.on_device

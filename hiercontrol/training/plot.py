@@ -7,7 +7,7 @@ import math
 from pathlib import Path
 
 #: (title, y label, [(column, legend label)]) per panel; columns from runner.METRICS
-PANELS = (
+PANELS: tuple[tuple[str, str, list[tuple[str, str | None]]], ...] = (
     ("episode return", "return", [("episode_return", None)]),
     ("episode length", "s", [("episode_length_s", None)]),
     (

@@ -144,7 +144,8 @@ class Randomizer:
         for k in _ACTUATOR_TERMS:
             rng_range = getattr(c, k)
             if c.enabled and rng_range is not None:
-                out[k] = rng.uniform(*rng_range, n)
+                lo, hi = rng_range
+                out[k] = rng.uniform(lo, hi, n)
         return out
 
     def apply(self, model: mujoco.MjModel, values: dict[str, np.ndarray], i: int) -> None:

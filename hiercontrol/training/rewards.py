@@ -44,7 +44,7 @@ class RewardInputs:
     cmd_v_xy: np.ndarray  # (N, 2) m/s
     cmd_yaw_rate: np.ndarray  # (N,) rad/s
     cmd_yaw: np.ndarray  # (N,) rad, integrated from cmd_yaw_rate
-    h_ref: np.ndarray | float  # (N,) or scalar, m
+    h_ref: np.ndarray  # (N,) or () (a float is taken as one), m
     q_ref: np.ndarray  # (N, J) rad
     q: np.ndarray  # (N, J) rad
     tau_sub: np.ndarray  # (N, S, J) Nm

@@ -20,9 +20,11 @@ import signal
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TextIO
 
 import numpy as np
 import torch
+from rsl_rl.models import MLPModel
 from rsl_rl.runners import OnPolicyRunner
 
 from hiercontrol.joint_laws import LAWS
@@ -89,7 +91,7 @@ class HierRunner(OnPolicyRunner):
         self.add_git_repo_to_log(__file__)
         self.done = -1  # the last iteration whose metrics row is written
         self.progress = progress  # a tqdm bar or None
-        self._csv = None
+        self._csv: TextIO | None = None
         self._t_end = self._t_update = self._t_update_end = time.perf_counter()
         self._wall0 = time.perf_counter()
         update = self.alg.update
@@ -156,7 +158,7 @@ class HierRunner(OnPolicyRunner):
         networks and optimisers are identical)."""
         if self.gpu_global_rank != 0:
             return
-        env: HierEnv = self.env  # type: ignore[assignment]
+        env: HierEnv = self.env
         state = self.alg.save()
         state.update(
             iter=self.done,
@@ -176,7 +178,7 @@ class HierRunner(OnPolicyRunner):
 
     def load(self, path, load_cfg=None, strict: bool = True, map_location=None) -> dict | None:
         """Resume: models, optimiser, learning rate, iteration, curriculum and random state."""
-        env: HierEnv = self.env  # type: ignore[assignment]
+        env: HierEnv = self.env
         ckpt = checkpoint.load(path)
         check_fits(ckpt, self.cfg_model, self.alg)
         self.alg.load(ckpt, load_cfg, strict)
@@ -204,11 +206,11 @@ class HierRunner(OnPolicyRunner):
         if resumed and path.exists():
             with path.open() as f:
                 kept = [r for r in csv.DictReader(f) if int(r["iteration"]) <= self.done]
-        self._csv = path.open("w", newline="")
-        self._rows = csv.DictWriter(self._csv, fieldnames=METRICS, extrasaction="ignore")
+        self._csv = out = path.open("w", newline="")
+        self._rows = csv.DictWriter(out, fieldnames=METRICS, extrasaction="ignore")
         self._rows.writeheader()
         self._rows.writerows(kept)
-        self._csv.flush()
+        out.flush()
         self._t_end = time.perf_counter()
 
     def close_metrics(self) -> None:
@@ -218,7 +220,7 @@ class HierRunner(OnPolicyRunner):
 
     def _after_iteration(self, it: int, loss: dict, stats: dict) -> None:
         try:
-            env: HierEnv = self.env  # type: ignore[assignment]
+            env: HierEnv = self.env
             logs = env.drain_logs()
             steps = self.cfg["num_steps_per_env"] * env.num_envs * self.gpu_world_size
             now = time.perf_counter()
@@ -242,7 +244,7 @@ class HierRunner(OnPolicyRunner):
             )  # fmt: skip
 
 
-def init_actor(actor: torch.nn.Module, env: HierEnv, cfg: TrainConfig) -> None:
+def init_actor(actor: MLPModel, env: HierEnv, cfg: TrainConfig) -> None:
     """The first action: output bias at ``actor.gains`` (eq. 3 inverted), small output weights,
     per-group initial std (``ppo.init_std`` where no group is given)."""
     a, law = cfg.actor, env.law

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
+from rsl_rl.models import MLPModel
 from tensordict import TensorDict
 
 from hiercontrol.policies.observation import observation_mirror
@@ -50,8 +51,9 @@ def mirror_maps(env) -> dict[str, SignedPermutation]:
     """The signed permutations of ``env``'s observation groups and action."""
     dev = str(env.device)
     jp, js = env.robot.joint_mirror
-    action = SignedPermutation.of(*env.law.action_mirror(jp, js), device=dev)
-    policy = SignedPermutation.of(*observation_mirror(jp, js), device=dev)
+    a_perm, a_sign = env.law.action_mirror(jp, js)
+    action = SignedPermutation.of(a_perm, a_sign, dev)
+    policy = SignedPermutation.of(*observation_mirror(jp, js), dev)
     signs = np.array([s for _, term in CRITIC_TERMS for s in term])
     priv = SignedPermutation.of(np.arange(len(signs)), signs, dev)
     parts = [policy, priv, action] if env.cfg.critic_pending_action else [policy, priv]
@@ -74,7 +76,7 @@ def prepare(env) -> dict[str, SignedPermutation]:
     return maps
 
 
-def symmetric_normalization(model: torch.nn.Module, env) -> None:
+def symmetric_normalization(model: MLPModel, env) -> None:
     """Feed ``model``'s empirical normaliser each rollout batch with its mirror image, so its
     statistics are symmetric and a mirrored sample is normalised as its original would be
     (rsl-rl updates them from the rollout only)."""
@@ -97,8 +99,9 @@ def augment(
     if obs is not None:
         obs_aug = obs.repeat(2)
         n = obs.batch_size[0]
-        for key in obs.keys():  # prepare() checked that every group has its map
-            obs_aug[key][n:] = maps[key].apply(obs[key])
+        for key, mirror in maps.items():  # prepare() checked that every group has its map
+            if key in obs.keys():
+                obs_aug[key][n:] = mirror.apply(obs[key])
     if actions is not None:
         act_aug = torch.cat([actions, maps["action"].apply(actions)])
     return obs_aug, act_aug

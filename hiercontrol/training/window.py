@@ -4,26 +4,26 @@ parameters. The timing is a :class:`~hiercontrol.rates.Rates`, the model deploym
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
+from typing import Any
 
 import numpy as np
 
 from hiercontrol.interfaces import JointLaw, ReferenceGenerator
 from hiercontrol.rates import Rates
-from hiercontrol.sim.batched import BatchedSim
 from hiercontrol.types import Command, LawParams, Reference
-from hiercontrol.xp import const, device, namespace
+from hiercontrol.xp import Array, const, device, namespace
 
 
 @dataclass
 class WindowResult:
     """What happened in one window, per env and physics substep."""
 
-    tau: np.ndarray  # (N, S, 12) joint torques applied in each substep (clamped)
-    q: np.ndarray  # (N, S, 12) joint positions after each substep
-    qd: np.ndarray  # (N, S, 12)
-    sensordata: np.ndarray  # (N, S, nsensordata), describing the state before each substep
-    diverged: np.ndarray  # (N,) bool: non-finite, runaway or reset by MuJoCo's own checks
-    x_before: np.ndarray  # (N,) base x at the window's start
+    tau: Array  # (N, S, 12) joint torques applied in each substep (clamped)
+    q: Array  # (N, S, 12) joint positions after each substep
+    qd: Array  # (N, S, 12)
+    sensordata: Array  # (N, S, nsensordata), describing the state before each substep
+    diverged: Array  # (N,) bool: non-finite, runaway or reset by MuJoCo's own checks
+    x_before: Array  # (N,) base x at the window's start
 
 
 def _stack_params(old: LawParams, new: LawParams, old_first: np.ndarray) -> LawParams:
@@ -63,7 +63,7 @@ class WindowRunner:
 
     def __init__(
         self,
-        sim: BatchedSim,
+        sim: Any,  # BatchedSim, or its Warp twin WarpSim on the device path
         law: JointLaw,
         reference: ReferenceGenerator,
         rates: Rates,
@@ -92,7 +92,8 @@ class WindowRunner:
         self.max_joint_speed = max_joint_speed
         self.device_path = device_path
         self.params = law.nominal(sim.num_envs)
-        self.fresh = np.ones(sim.num_envs, dtype=bool)  # no previous action in the delay line
+        # no previous action in the delay line
+        self.fresh: Array = np.ones(sim.num_envs, dtype=bool)
         if device_path:
             import torch
 
@@ -109,7 +110,7 @@ class WindowRunner:
         """Episode start: no previous action, the first one acts at once."""
         self.fresh[ids] = True
 
-    def run(self, action: np.ndarray, t: np.ndarray, command: Command) -> WindowResult:
+    def run(self, action: Array, t: Array, command: Command) -> WindowResult:
         sim, s = self.sim, self.n_sim
         n = sim.num_envs
         new = self.law.decode(action)
