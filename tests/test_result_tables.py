@@ -97,3 +97,32 @@ def test_lever_table_update_rewrites_only_its_block(tmp_path):
     proc = subprocess.run([sys.executable, script, str(tmp_path), "--update", str(doc)],
                           capture_output=True, text=True)  # fmt: skip
     assert proc.returncode != 0 and "no <!-- lever-table -->" in proc.stderr
+
+
+def _grid(cells: list[tuple[float, float, int]]) -> dict:
+    return {"cells": [{"cmd_vel": v, "height": h, "success_rate": k / 20, "episodes": 20}
+                      for v, h, k in cells]}  # fmt: skip
+
+
+def test_latency_cross_table_pairs_each_policy_with_its_own_hard_region(tmp_path):
+    hard = [(2.8, h, 0) for h in (0.02, 0.04, 0.06, 0.08, 0.10)]
+    hard += [(v, h, 0) for v in (1.0, 1.6, 2.2) for h in (0.08, 0.10)]
+    for preset, own_k, cross_k in (("a1_vi_lat0", 20, 10), ("a1_pd_lat0", 10, 10)):
+        easy = [(1.0, 0.02, 20)]  # outside the hard region: left out of the comparison
+        own = [(v, h, own_k) for v, h, _ in hard] + easy
+        (tmp_path / f"fig11_{preset}_it750.json").write_text(json.dumps(_grid(own)))
+        (tmp_path / "latency_cross").mkdir(exist_ok=True)
+        fast = [(v, h, cross_k) for v, h, _ in hard[:5]]
+        high = [(v, h, cross_k) for v, h, _ in hard[5:]]
+        for part, cells in (("fast", fast), ("high", high)):
+            path = tmp_path / "latency_cross" / f"{preset}_{part}.json"
+            path.write_text(json.dumps(_grid(cells)))
+    script = str(ROOT / "examples" / "latency_cross.py")
+    proc = subprocess.run([sys.executable, script, "table", "--dir", str(tmp_path)],
+                          capture_output=True, text=True, check=True)  # fmt: skip
+    rows = [line for line in proc.stdout.splitlines() if line.startswith("| variable")
+            or line.startswith("| fixed")]  # fmt: skip
+    vi, pd = rows
+    assert "220/220 = 100%" in vi and "20 ms: 110/220 = 50%" in vi
+    assert "| -50% [" in vi and "110/220 = 50%" in pd and "| +0% [" in pd
+    assert "variable impedance's change minus fixed PD's = -50%" in proc.stdout

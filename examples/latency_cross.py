@@ -1,0 +1,102 @@
+"""Is a law hurt by a latency it was not trained with? The ablation's four 750-iteration
+policies deployed at the other latency (0 <-> 20 ms), on Fig. 11's hard region (>= 2.4 m/s or
+>= 8 cm: 11 cells), through the 1 kHz controller, with the episodes and seeds of their own
+Fig. 11 grid (an episode's seed is seed0 + its index in every cell, so the terrain draws are the
+same ones).
+
+    .venv/bin/python examples/latency_cross.py run [PRESET ...]  # -> ablation_750/latency_cross/
+    .venv/bin/python examples/latency_cross.py table             # the markdown table
+
+The same policy at both latencies separates what the latency does to a law's learned control
+from what it does to the learning: a policy trained at 0 ms and deployed at 20 ms meets the
+delay it never saw. ``table`` sets each policy's hard region at the other latency against the
+same cells of its own grid (``docs/results/ablation_750/fig11_*.json``), with 95 % intervals.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+from _common import LABELS, PRESETS, ROOT, cli, rel, successes, wilson, z_score
+
+GRIDS = ROOT / "docs" / "results" / "ablation_750"
+EPISODES = 20
+#: Fig. 11's hard region as two products of the grid's axes: the 2.8 m/s row, the 8 and 10 cm
+#: columns below it
+PARTS = {"fast": ("2.8", "0.02,0.04,0.06,0.08,0.10"), "high": ("1.0,1.6,2.2", "0.08,0.10")}
+
+
+def other_latency(preset: str) -> int:
+    return 20 if preset.endswith("lat0") else 0
+
+
+def hard(cell: dict) -> bool:
+    return cell["cmd_vel"] >= 2.4 or cell["height"] >= 0.08 - 1e-9
+
+
+def run(presets: list[str], grids: Path) -> None:
+    out = grids / "latency_cross"
+    out.mkdir(parents=True, exist_ok=True)
+    for p in presets:
+        ckpt = ROOT / "trained" / p / "checkpoint.pt"
+        for part, (v, h) in PARTS.items():
+            cmd = (f"eval grid --policy {rel(ckpt)} --latency-ms {other_latency(p)} "
+                   f"--velocities {v} --heights {h} --episodes {EPISODES} --workers 2")  # fmt: skip
+            res = cli(cmd)
+            res["command"] = f"hiercontrol {cmd} --json"
+            (out / f"{p}_{part}.json").write_text(json.dumps(res, indent=1) + "\n")
+            print(f"{p} {part}: {successes(res['cells'])}", flush=True)
+
+
+def _rate(ok: tuple[int, int]) -> str:
+    lo, hi = wilson(ok[0] / ok[1], ok[1])
+    return f"{ok[0]}/{ok[1]} = {ok[0] / ok[1]:.0%} [{lo:.0%}, {hi:.0%}]"
+
+
+def table(grids: Path) -> None:
+    print("| policy (trained at) | hard region at its own latency | at the other latency | "
+          "change [95 %] | z |")  # fmt: skip
+    print("| --- | --- | --- | --- | --- |")
+    change = {}
+    for p in PRESETS:
+        files = [grids / "latency_cross" / f"{p}_{part}.json" for part in PARTS]
+        if not all(f.is_file() for f in files):
+            continue
+        own = json.loads((grids / f"fig11_{p}_it750.json").read_text())["cells"]
+        cross = [c for f in files for c in json.loads(f.read_text())["cells"]]
+        a, b = successes([c for c in own if hard(c)]), successes(cross)
+        assert a[1] == b[1], f"{p}: {a[1]} own episodes against {b[1]} at the other latency"
+        d = b[0] / b[1] - a[0] / a[1]
+        var = sum(x / n * (1 - x / n) / n for x, n in (a, b))
+        change[p] = (d, var)
+        half = 1.96 * math.sqrt(var)
+        zv = z_score(b, a)
+        print(f"| {LABELS[p]} | {_rate(a)} | {other_latency(p)} ms: {_rate(b)} | "
+              f"{d:+.0%} [{d - half:+.0%}, {d + half:+.0%}] | "
+              f"{'-' if zv is None else f'{zv:+.2f}'} |")  # fmt: skip
+    for trained in ("lat0", "lat20"):
+        vi, pd = change.get(f"a1_vi_{trained}"), change.get(f"a1_pd_{trained}")
+        if vi and pd:
+            d, half = vi[0] - pd[0], 1.96 * math.sqrt(vi[1] + pd[1])
+            print(f"\n- trained at {trained[3:]} ms, deployed at the other latency: variable "
+                  f"impedance's change minus fixed PD's = {d:+.0%} [{d - half:+.0%}, "
+                  f"{d + half:+.0%}]")  # fmt: skip
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("what", choices=("run", "table"))
+    ap.add_argument("presets", nargs="*", default=list(PRESETS))
+    ap.add_argument("--dir", type=Path, default=GRIDS, help="the Fig. 11 grids' folder")
+    args = ap.parse_args()
+    bad = set(args.presets) - set(PRESETS)
+    if bad:
+        raise SystemExit(f"unknown presets {sorted(bad)}; one of {', '.join(PRESETS)}")
+    run(args.presets, args.dir) if args.what == "run" else table(args.dir)
+
+
+if __name__ == "__main__":
+    main()
