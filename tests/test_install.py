@@ -59,6 +59,7 @@ def test_pip_install_runs_the_default_policy_outside_the_checkout(tmp_path):
         assert path.is_file() and not path.is_symlink(), rel  # copied at build time
     want = (ROOT / "trained/a1_vi_lat20/checkpoint.pt").read_bytes()
     assert (shipped / "a1_vi_lat20/checkpoint.pt").read_bytes() == want
+    assert (site / "hiercontrol" / "py.typed").is_file()  # PEP 561: the annotations ship
 
     away = tmp_path / "elsewhere"
     away.mkdir()
