@@ -24,6 +24,9 @@ $HC eval grid --policy trained/a1_vi_lat20/checkpoint.pt --velocities 2.2 --heig
 # (750 iterations) writes the JSONs and the CSVs, which the figure scripts read back and plot
 BUDGET=750 bash examples/ablation_equal_budget.sh all 2>runs/ablation_750.err
 $PY examples/ablation_tables.py docs/results/ablation_750 > docs/results/ablation_750/tables.md
+# the same policies at the other latency (rm the folder first to re-run what it holds)
+$PY examples/latency_cross.py run > /dev/null
+$PY examples/latency_cross.py table > docs/results/ablation_750/latency_cross/table.md
 $PY examples/fig12_velocity_tracking.py --episodes 20 --reuse > docs/results/fig12.md 2>runs/fig12.err
 $PY examples/fig11_success_grid.py --episodes 20 --reuse > docs/results/fig11.md 2>runs/fig11.err
 $PY examples/course_results.py --cmd-vels 2.2,1.0 > docs/results/course.md 2>runs/course.err

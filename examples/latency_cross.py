@@ -27,6 +27,7 @@ EPISODES = 20
 #: Fig. 11's hard region as two products of the grid's axes: the 2.8 m/s row, the 8 and 10 cm
 #: columns below it
 PARTS = {"fast": ("2.8", "0.02,0.04,0.06,0.08,0.10"), "high": ("1.0,1.6,2.2", "0.08,0.10")}
+FLAT = (1.0, 2.0, 2.8)  # m/s, flat ground at both latencies
 
 
 def other_latency(preset: str) -> int:
@@ -38,17 +39,30 @@ def hard(cell: dict) -> bool:
 
 
 def run(presets: list[str], grids: Path) -> None:
+    """The grids and flat runs at the other latency; a result already written is kept."""
     out = grids / "latency_cross"
     out.mkdir(parents=True, exist_ok=True)
     for p in presets:
-        ckpt = ROOT / "trained" / p / "checkpoint.pt"
+        ckpt, lat = ROOT / "trained" / p / "checkpoint.pt", other_latency(p)
         for part, (v, h) in PARTS.items():
-            cmd = (f"eval grid --policy {rel(ckpt)} --latency-ms {other_latency(p)} "
-                   f"--velocities {v} --heights {h} --episodes {EPISODES} --workers 2")  # fmt: skip
+            path = out / f"{p}_{part}.json"
+            if path.is_file():
+                continue
+            cmd = (f"eval grid --policy {rel(ckpt)} --latency-ms {lat} --velocities {v} "
+                   f"--heights {h} --episodes {EPISODES} --workers 2")  # fmt: skip
             res = cli(cmd)
             res["command"] = f"hiercontrol {cmd} --json"
-            (out / f"{p}_{part}.json").write_text(json.dumps(res, indent=1) + "\n")
+            path.write_text(json.dumps(res, indent=1) + "\n")
             print(f"{p} {part}: {successes(res['cells'])}", flush=True)
+        path = out / f"{p}_flat.jsonl"
+        if not path.is_file():  # where it fails: flat ground, both latencies, rising speed
+            rows = []
+            for latency in (lat, 20 - lat):
+                for v in FLAT:
+                    cmd = (f"run --policy {rel(ckpt)} --latency-ms {latency} --course flat "
+                           f"--cmd-vel {v} --duration 10 --seed 7 --no-plot")  # fmt: skip
+                    rows.append(json.dumps({"command": f"hiercontrol {cmd} --json", **cli(cmd)}))
+            path.write_text("\n".join(rows) + "\n")
 
 
 def _rate(ok: tuple[int, int]) -> str:
@@ -77,6 +91,7 @@ def table(grids: Path) -> None:
         print(f"| {LABELS[p]} | {_rate(a)} | {other_latency(p)} ms: {_rate(b)} | "
               f"{d:+.0%} [{d - half:+.0%}, {d + half:+.0%}] | "
               f"{'-' if zv is None else f'{zv:+.2f}'} |")  # fmt: skip
+    flat_table(grids)
     for trained in ("lat0", "lat20"):
         vi, pd = change.get(f"a1_vi_{trained}"), change.get(f"a1_pd_{trained}")
         if vi and pd:
@@ -84,6 +99,27 @@ def table(grids: Path) -> None:
             print(f"\n- trained at {trained[3:]} ms, deployed at the other latency: variable "
                   f"impedance's change minus fixed PD's = {d:+.0%} [{d - half:+.0%}, "
                   f"{d + half:+.0%}]")  # fmt: skip
+
+
+def flat_table(grids: Path) -> None:
+    """Each policy on flat ground at its own and the other latency: speed, or when it fell."""
+    rows = {p: grids / "latency_cross" / f"{p}_flat.jsonl" for p in PRESETS}
+    rows = {p: f for p, f in rows.items() if f.is_file()}
+    if not rows:
+        return
+    cols = [f"{v:g} m/s at {lat} ms" for lat in (0, 20) for v in FLAT]
+    print("\n| policy (trained at) | " + " | ".join(cols) + " |")
+    print("| --- |" + " --- |" * len(cols))
+    for p, f in rows.items():
+        runs = [json.loads(line) for line in f.read_text().splitlines()]
+        cell = {(round(r["latency_ms"]), r["cmd_vel"]): r for r in runs}
+        out = []
+        for lat in (0, 20):
+            for v in FLAT:
+                r = cell[(lat, v)]
+                fell = f", fell at {r['sim_time']:.1f} s" if r["fell"] else ""
+                out.append(f"{r['mean_forward_velocity']:.2f}{fell}")
+        print(f"| {LABELS[p]} | " + " | ".join(out) + " |")
 
 
 def main() -> None:

@@ -117,12 +117,15 @@ def test_latency_cross_table_pairs_each_policy_with_its_own_hard_region(tmp_path
         for part, cells in (("fast", fast), ("high", high)):
             path = tmp_path / "latency_cross" / f"{preset}_{part}.json"
             path.write_text(json.dumps(_grid(cells)))
+    flat = [{"latency_ms": lat, "cmd_vel": v, "mean_forward_velocity": v / 2, "fell": lat == 20,
+             "sim_time": 0.5} for lat in (0, 20) for v in (1.0, 2.0, 2.8)]  # fmt: skip
+    flat_path = tmp_path / "latency_cross" / "a1_vi_lat0_flat.jsonl"
+    flat_path.write_text("".join(json.dumps(r) + "\n" for r in flat))
     script = str(ROOT / "examples" / "latency_cross.py")
     proc = subprocess.run([sys.executable, script, "table", "--dir", str(tmp_path)],
                           capture_output=True, text=True, check=True)  # fmt: skip
-    rows = [line for line in proc.stdout.splitlines() if line.startswith("| variable")
-            or line.startswith("| fixed")]  # fmt: skip
-    vi, pd = rows
+    vi, pd = [line for line in proc.stdout.splitlines() if "/220 = " in line]
     assert "220/220 = 100%" in vi and "20 ms: 110/220 = 50%" in vi
     assert "| -50% [" in vi and "110/220 = 50%" in pd and "| +0% [" in pd
     assert "variable impedance's change minus fixed PD's = -50%" in proc.stdout
+    assert "| variable impedance, 0 ms | 0.50 | 1.00 | 1.40 | 0.50, fell at 0.5 s |" in proc.stdout
