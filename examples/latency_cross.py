@@ -5,6 +5,7 @@ Fig. 11 grid (an episode's seed is seed0 + its index in every cell, so the terra
 same ones).
 
     .venv/bin/python examples/latency_cross.py run [PRESET ...]  # -> ablation_750/latency_cross/
+                                                  # (kept while made from the same checkpoint)
     .venv/bin/python examples/latency_cross.py table             # the markdown table
 
 The same policy at both latencies separates what the latency does to a law's learned control
@@ -16,6 +17,7 @@ same cells of its own grid (``docs/results/ablation_750/fig11_*.json``), with 95
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import math
 from pathlib import Path
@@ -38,30 +40,49 @@ def hard(cell: dict) -> bool:
     return cell["cmd_vel"] >= 2.4 or cell["height"] >= 0.08 - 1e-9
 
 
+def digest(path: Path) -> str:
+    """The checkpoint a result was made from (sha256, 16 hex digits)."""
+    return hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+
+
+def _fresh(path: Path, ckpt_digest: str) -> bool:
+    """``path`` exists and every record in it was made from the checkpoint of that digest."""
+    if not path.is_file():
+        return False
+    text = path.read_text()
+    if path.suffix == ".json":
+        rows = [json.loads(text)]
+    else:
+        rows = [json.loads(line) for line in text.splitlines() if line.strip()]
+    return all(r.get("checkpoint_sha256") == ckpt_digest for r in rows)
+
+
 def run(presets: list[str], grids: Path) -> None:
-    """The grids and flat runs at the other latency; a result already written is kept."""
+    """The grids and flat runs at the other latency; a result made from the same checkpoint
+    (its sha256) is kept, one from another checkpoint is made again."""
     out = grids / "latency_cross"
     out.mkdir(parents=True, exist_ok=True)
     for p in presets:
         ckpt, lat = ROOT / "trained" / p / "checkpoint.pt", other_latency(p)
+        sha = digest(ckpt)
         for part, (v, h) in PARTS.items():
             path = out / f"{p}_{part}.json"
-            if path.is_file():
+            if _fresh(path, sha):
                 continue
             cmd = (f"eval grid --policy {rel(ckpt)} --latency-ms {lat} --velocities {v} "
                    f"--heights {h} --episodes {EPISODES} --workers 2")  # fmt: skip
-            res = cli(cmd)
-            res["command"] = f"hiercontrol {cmd} --json"
+            res = {"command": f"hiercontrol {cmd} --json", "checkpoint_sha256": sha, **cli(cmd)}
             path.write_text(json.dumps(res, indent=1) + "\n")
             print(f"{p} {part}: {successes(res['cells'])}", flush=True)
         path = out / f"{p}_flat.jsonl"
-        if not path.is_file():  # where it fails: flat ground, both latencies, rising speed
+        if not _fresh(path, sha):  # where it fails: flat ground, both latencies, rising speed
             rows = []
             for latency in (lat, 20 - lat):
                 for v in FLAT:
                     cmd = (f"run --policy {rel(ckpt)} --latency-ms {latency} --course flat "
                            f"--cmd-vel {v} --duration 10 --seed 7 --no-plot")  # fmt: skip
-                    rows.append(json.dumps({"command": f"hiercontrol {cmd} --json", **cli(cmd)}))
+                    rec = {"command": f"hiercontrol {cmd} --json", "checkpoint_sha256": sha}
+                    rows.append(json.dumps({**rec, **cli(cmd)}))
             path.write_text("\n".join(rows) + "\n")
 
 
@@ -80,9 +101,12 @@ def table(grids: Path) -> None:
         if not all(f.is_file() for f in files):
             continue
         own = json.loads((grids / f"fig11_{p}_it750.json").read_text())["cells"]
+        own = [c for c in own if hard(c)]
         cross = [c for f in files for c in json.loads(f.read_text())["cells"]]
-        a, b = successes([c for c in own if hard(c)]), successes(cross)
-        assert a[1] == b[1], f"{p}: {a[1]} own episodes against {b[1]} at the other latency"
+        cell = lambda c: (round(c["cmd_vel"], 3), round(c["height"], 3), c["episodes"])  # noqa: E731
+        if sorted(map(cell, own)) != sorted(map(cell, cross)):
+            raise SystemExit(f"{p}: the cells at the other latency are not its own grid's")
+        a, b = successes(own), successes(cross)
         d = b[0] / b[1] - a[0] / a[1]
         var = sum(x / n * (1 - x / n) / n for x, n in (a, b))
         change[p] = (d, var)

@@ -18,7 +18,8 @@ PRESET=${PRESET:-a1_vi_lat20}
 [[ -f configs/$PRESET.yaml ]] || { echo "unknown preset $PRESET (configs/)" >&2; exit 2; }
 # the arms and their overrides: examples/levers.tsv (the table's change column reads it too)
 declare -A LEVERS=()
-while IFS=$'\t' read -r arm overrides _; do
+while IFS=$'\t' read -r arm overrides _ || [[ -n $arm ]]; do  # a last line without its newline too
+  arm=${arm%$'\r'} overrides=${overrides%$'\r'}
   [[ -z $arm || $arm == \#* ]] && continue
   [[ $overrides == - ]] && overrides=""
   LEVERS[$arm]=$overrides

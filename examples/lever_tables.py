@@ -101,10 +101,11 @@ def update(doc: Path, lines: list[str], missing: list[str]) -> None:
     block = "\n".join(["<!-- lever-table -->", *lines, "<!-- /lever-table -->", "",
                         f"Arms not run yet: {pending}."])  # fmt: skip
     pat = re.compile(
-        r"<!-- lever-table -->\n.*?<!-- /lever-table -->\n\n(Arms not run yet: [^\n]*)?", re.S
+        r"<!-- lever-table -->\n.*?<!-- /lever-table -->\n\nArms not run yet: [^\n]*", re.S
     )
     if not pat.search(text):
-        raise SystemExit(f"{doc}: no <!-- lever-table --> ... <!-- /lever-table --> block")
+        raise SystemExit(f"{doc}: no <!-- lever-table --> ... <!-- /lever-table --> block, "
+                         "a blank line, then 'Arms not run yet: ...'")  # fmt: skip
     doc.write_text(pat.sub(lambda _: block, text, count=1))
 
 
@@ -114,6 +115,8 @@ def main() -> None:
     ap.add_argument("--preset", default="a1_vi_lat20")
     ap.add_argument("--update", type=Path, help="write the table into this markdown file")
     args = ap.parse_args()
+    if args.update and args.preset != "a1_vi_lat20":
+        raise SystemExit("--update writes the default recipe's table; print the others")
     lines, missing = table(args.out, args.preset)
     if args.update:
         update(args.update, lines, missing)

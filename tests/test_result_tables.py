@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -63,13 +65,15 @@ def test_lever_table_needs_base(tmp_path):
 def test_every_lever_arm_is_a_valid_change_of_the_recipe():
     """Each arm of examples/levers.tsv sets real config keys to valid values and changes the
     recipe (a typo would otherwise surface only when its training starts)."""
+    from hiercontrol.joint_laws import make_law
     from hiercontrol.overrides import override_model
     from hiercontrol.training.config import TrainConfig
 
     lines = (ROOT / "examples" / "levers.tsv").read_text().splitlines()
     rows = [line.split("\t") for line in lines]
     arms = {r[0]: r for r in rows if not r[0].startswith("#")}
-    assert list(arms)[0] == "base" and all(len(r) == 3 and r[2] for r in arms.values())
+    # three fields, none empty (bash's read merges empty tab-separated fields: "-" is none)
+    assert list(arms)[0] == "base" and all(len(r) == 3 and all(r) for r in arms.values())
     vi = TrainConfig.from_yaml(ROOT / "configs" / "a1_vi_lat20.yaml")
     pd = TrainConfig.from_yaml(ROOT / "configs" / "a1_pd_lat20.yaml")
     assert arms["base"][1] == "-"
@@ -79,6 +83,11 @@ def test_every_lever_arm_is_a_valid_change_of_the_recipe():
         base = pd if name == "offsets_std" else vi
         changed = override_model(base, overrides.split())
         assert changed != base, name
+        # a std group the recipe does not name must be one of the arm's law (the config accepts
+        # any name; a misspelt one would fail only when training starts)
+        groups = make_law(changed.env.law, np.full(12, 30.0)).action_groups()
+        for group in set(changed.actor.std_groups) - set(base.actor.std_groups):
+            assert group in groups, f"{name}: {group!r} is no action group of {changed.env.law}"
 
 
 def test_lever_table_update_rewrites_only_its_block(tmp_path):
@@ -129,3 +138,9 @@ def test_latency_cross_table_pairs_each_policy_with_its_own_hard_region(tmp_path
     assert "| -50% [" in vi and "110/220 = 50%" in pd and "| +0% [" in pd
     assert "variable impedance's change minus fixed PD's = -50%" in proc.stdout
     assert "| variable impedance, 0 ms | 0.50 | 1.00 | 1.40 | 0.50, fell at 0.5 s |" in proc.stdout
+    # other cells than the policy's own grid's hard region: refused, not compared
+    path = tmp_path / "latency_cross" / "a1_pd_lat0_high.json"
+    path.write_text(json.dumps(_grid([(v, 0.06, k) for v, h, k in hard[5:]])))
+    proc = subprocess.run([sys.executable, script, "table", "--dir", str(tmp_path)],
+                          capture_output=True, text=True)  # fmt: skip
+    assert proc.returncode != 0 and "a1_pd_lat0: the cells" in proc.stderr

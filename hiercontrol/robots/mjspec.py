@@ -23,6 +23,8 @@ def _strip_meshes(urdf_xml: str) -> str:
     for link in root.findall("link"):
         inertial = link.find("inertial")
         mass = None if inertial is None else inertial.find("mass")
+        if inertial is not None and (mass is None or "value" not in mass.attrib):
+            raise ValueError(f"URDF link {link.get('name')!r}: <inertial> without <mass value=...>")
         # Placeholder inertias (go1's base: 1e-6 kg, not positive definite) break the compiler.
         if inertial is not None and mass is not None and float(mass.attrib["value"]) < 1e-4:
             link.remove(inertial)

@@ -99,9 +99,8 @@ def augment(
     if obs is not None:
         obs_aug = obs.repeat(2)
         n = obs.batch_size[0]
-        for key, mirror in maps.items():  # prepare() checked that every group has its map
-            if key in obs.keys():
-                obs_aug[key][n:] = mirror.apply(obs[key])
+        for key in obs.keys():  # prepare() checked that every group has its map
+            obs_aug[key][n:] = maps[str(key)].apply(obs[key])
     if actions is not None:
         act_aug = torch.cat([actions, maps["action"].apply(actions)])
     return obs_aug, act_aug
