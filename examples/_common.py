@@ -90,6 +90,18 @@ def z_score(a: tuple[int, int], b: tuple[int, int]) -> float | None:
     return (x / n - y / m) / math.sqrt(p * (1 - p) * (1 / n + 1 / m))
 
 
+def rate_difference(a: tuple[int, int], b: tuple[int, int]) -> tuple[float, float]:
+    """a's rate minus b's and the variance of that difference (normal approximation)."""
+    (x, n), (y, m) = a, b
+    pa, pb = x / n, y / m
+    return pa - pb, pa * (1 - pa) / n + pb * (1 - pb) / m
+
+
+def hard_region(cmd_vel: float, height: float) -> bool:
+    """The paper's Fig. 11 region where variable impedance leads: >= 2.4 m/s or >= 8 cm."""
+    return cmd_vel >= 2.4 or height >= 0.08 - 1e-9
+
+
 def wilson(rate: float, n: int, z: float = 1.96) -> tuple[float, float]:
     """The 95 % Wilson score interval of a success rate over n episodes."""
     if n <= 0:

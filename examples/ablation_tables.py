@@ -15,7 +15,7 @@ import math
 import sys
 from pathlib import Path
 
-from _common import successes, wilson, z_score
+from _common import hard_region, rate_difference, successes, wilson, z_score
 
 PRESETS = (("vi", "20"), ("pd", "20"), ("vi", "0"), ("pd", "0"))  # the tables' column order
 NAMES: dict[str, str] = {}  # result name (a1_vi_lat20_it523) -> label, filled from the folder
@@ -54,13 +54,6 @@ def z_test(a: tuple[int, int], b: tuple[int, int]) -> str:
     return f"z = {z:.2f}, two-sided p = {math.erfc(abs(z) / math.sqrt(2)):.3f}"
 
 
-def diff(a: tuple[int, int], b: tuple[int, int]) -> tuple[float, float]:
-    """a's rate minus b's and the variance of that difference (normal approximation)."""
-    (x, n), (y, m) = a, b
-    pa, pb = x / n, y / m
-    return pa - pb, pa * (1 - pa) / n + pb * (1 - pb) / m
-
-
 def grid_table(fig11: dict, names: list, keys: list) -> None:
     head = " | ".join(f"{NAMES[n]} success [95 %]" for n in names)
     print(f"| cmd (m/s) | height (cm) | {head} |")
@@ -76,8 +69,7 @@ def grid_table(fig11: dict, names: list, keys: list) -> None:
 
 
 def law_effect(fig11: dict, names: list, keys: list) -> None:
-    # the paper's Fig. 11 region where variable impedance leads: >= 2.4 m/s or >= 8 cm
-    region = [k for k in keys if k[0] >= 2.4 or k[1] >= 0.08 - 1e-9]
+    region = [k for k in keys if hard_region(*k)]
     pool = {n: pooled(fig11[n], region) for n in names}
     for n in names:
         ok, total = pool[n]
@@ -93,14 +85,14 @@ def law_effect(fig11: dict, names: list, keys: list) -> None:
 
 def latency_effect(fig11: dict, names: list, keys: list) -> None:
     """Success lost to 20 ms latency, per law, over all cells and over the hard region."""
-    region = [k for k in keys if k[0] >= 2.4 or k[1] >= 0.08 - 1e-9]
+    region = [k for k in keys if hard_region(*k)]
     for label, ks in (("all 20 cells", keys), (">= 2.4 m/s or >= 8 cm", region)):
         losses = {}
         for law in ("vi", "pd"):
             a, b = _key(law, "0"), _key(law, "20")
             if a in names and b in names:
                 pa, pb = pooled(fig11[a], ks), pooled(fig11[b], ks)
-                d, var = diff(pa, pb)
+                d, var = rate_difference(pa, pb)
                 losses[law] = (d, var)
                 half = 1.96 * math.sqrt(var)
                 print(f"- {label}: {law.upper()} loses {d:+.0%} [{d - half:+.0%}, {d + half:+.0%}] "

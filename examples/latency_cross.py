@@ -22,7 +22,18 @@ import json
 import math
 from pathlib import Path
 
-from _common import LABELS, PRESETS, ROOT, cli, rel, successes, wilson, z_score
+from _common import (
+    LABELS,
+    PRESETS,
+    ROOT,
+    cli,
+    hard_region,
+    rate_difference,
+    rel,
+    successes,
+    wilson,
+    z_score,
+)
 
 GRIDS = ROOT / "docs" / "results" / "ablation_750"
 EPISODES = 20
@@ -34,10 +45,6 @@ FLAT = (1.0, 2.0, 2.8)  # m/s, flat ground at both latencies
 
 def other_latency(preset: str) -> int:
     return 20 if preset.endswith("lat0") else 0
-
-
-def hard(cell: dict) -> bool:
-    return cell["cmd_vel"] >= 2.4 or cell["height"] >= 0.08 - 1e-9
 
 
 def digest(path: Path) -> str:
@@ -86,6 +93,10 @@ def run(presets: list[str], grids: Path) -> None:
             path.write_text("\n".join(rows) + "\n")
 
 
+def _cell(c: dict) -> tuple[float, float, int]:
+    return round(c["cmd_vel"], 3), round(c["height"], 3), c["episodes"]
+
+
 def _rate(ok: tuple[int, int]) -> str:
     lo, hi = wilson(ok[0] / ok[1], ok[1])
     return f"{ok[0]}/{ok[1]} = {ok[0] / ok[1]:.0%} [{lo:.0%}, {hi:.0%}]"
@@ -101,15 +112,12 @@ def table(grids: Path) -> None:
         if not all(f.is_file() for f in files):
             continue
         own = json.loads((grids / f"fig11_{p}_it750.json").read_text())["cells"]
-        own = [c for c in own if hard(c)]
+        own = [c for c in own if hard_region(c["cmd_vel"], c["height"])]
         cross = [c for f in files for c in json.loads(f.read_text())["cells"]]
-        cell = lambda c: (round(c["cmd_vel"], 3), round(c["height"], 3), c["episodes"])  # noqa: E731
-        if sorted(map(cell, own)) != sorted(map(cell, cross)):
+        if sorted(map(_cell, own)) != sorted(map(_cell, cross)):
             raise SystemExit(f"{p}: the cells at the other latency are not its own grid's")
         a, b = successes(own), successes(cross)
-        d = b[0] / b[1] - a[0] / a[1]
-        var = sum(x / n * (1 - x / n) / n for x, n in (a, b))
-        change[p] = (d, var)
+        d, var = change[p] = rate_difference(b, a)
         half = 1.96 * math.sqrt(var)
         zv = z_score(b, a)
         print(f"| {LABELS[p]} | {_rate(a)} | {other_latency(p)} ms: {_rate(b)} | "

@@ -88,8 +88,8 @@ def table(out: Path, preset: str) -> tuple[list[str], list[str]]:
         ok, n = successes(grid["cells"])
         zv = z_score((ok, n), successes(base_grid["cells"]))
         vs = "" if lv == "base" else f", z = {'-' if zv is None else f'{zv:+.2f}'}"
-        runs_ = [lv, LEVERS[lv], flat[1.0], flat[2.0], flat[2.2], course, *cells]
-        lines.append("| " + " | ".join(runs_) + f" | {ok}/{n}{vs} | {training(rows)} |")
+        row = [lv, LEVERS[lv], flat[1.0], flat[2.0], flat[2.2], course, *cells]
+        lines.append("| " + " | ".join(row) + f" | {ok}/{n}{vs} | {training(rows)} |")
     # offsets_std is the fixed-PD baseline's own arm, not one of the default's
     return lines, [lv for lv in LEVERS if lv not in done and lv != "offsets_std"]
 

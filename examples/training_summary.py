@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import csv
 import json
+import statistics
 import sys
 
 
@@ -22,6 +23,7 @@ def summary(path: str, last: int = 10) -> dict:
         return round(sum(vals) / len(vals), 4) if vals else float("nan")
 
     end = rows[-1]
+    lrs = [float(r["learning_rate"]) for r in rows]
     # wall_seconds restarts at every resume: sum each segment's last value
     wall, prev = 0.0, 0.0
     for r in rows:
@@ -43,6 +45,9 @@ def summary(path: str, last: int = 10) -> dict:
         f"last{last}_curriculum_v_cmd": mean("curriculum_v_cmd"),
         f"last{last}_curriculum_h": mean("curriculum_h"),
         "first_episode_return": float(rows[min(2, len(rows) - 1)]["episode_return"]),
+        "median_learning_rate": float(f"{statistics.median(lrs):.3g}"),
+        # rsl-rl's adaptive schedule clips the rate at 1e-5
+        "learning_rate_floor_share": round(sum(lr <= 1.0001e-5 for lr in lrs) / len(lrs), 3),
     }
 
 

@@ -50,7 +50,7 @@ class MultiRateController:
         self.ref: Reference | None = None
         self.last_obs: np.ndarray | None = None
         self.last_action: np.ndarray | None = None
-        self._tau: np.ndarray | None = None
+        self._tau = np.zeros((0, 12))  # the torques held between control steps
 
     @property
     def step_count(self) -> int:
@@ -71,7 +71,8 @@ class MultiRateController:
         self.params = self.law.nominal(meas.num_envs)
         self._fresh = True
         self._t = np.zeros(meas.num_envs)
-        self.state = self.ref = self.last_obs = self.last_action = self._tau = None
+        self._tau = np.zeros((meas.num_envs, 12))  # step 0 is a control step: replaced at once
+        self.state = self.ref = self.last_obs = self.last_action = None
 
     def step(self, meas: Measurement, command: Command) -> np.ndarray:
         """Torques (N, 12) for this physics step."""
@@ -95,7 +96,6 @@ class MultiRateController:
                 self.params = self._pending.popleft()[1]
             self._tau = self.law.torque(state.q, state.qd, ref, self.params)
         self._step += 1
-        assert self._tau is not None  # step 0 after a reset is a control step
         return self._tau
 
     def _run_policy(

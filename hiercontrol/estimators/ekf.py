@@ -106,12 +106,8 @@ class EKFEstimator(StateEstimator):
             h = m * dt
             b = np.array([0.5 * h * h, h] + [-0.5 * h * h] * 4)
             f = np.eye(6) + h * e
-            qm = (
-                np.asarray(
-                    sum(np.outer(ev + j * dt * e @ ev, ev + j * dt * e @ ev) for j in range(m))
-                )
-                * qv
-            )
+            us = [ev + j * dt * e @ ev for j in range(m)]
+            qm = qv * sum((np.outer(u, u) for u in us), np.zeros((6, 6)))
             g_share = b[:, None] * np.array([0.0, 0.0, -GRAVITY])
             self._steps[m] = (np.concatenate((f, b[:, None]), 1), g_share, f, f.T.copy(), qm)
         # Velocity measurement information (1 / variance) per leg, horizontal and vertical, by

@@ -159,7 +159,6 @@ class HierEnv(VecEnv):
         self.ep_return += rew
 
         h = self._host_step(terms, rew, inputs, diverged, done, fell)
-        seen: tuple[RobotState | None, Reference | None] = (state, ref_now)
         log = h["log"]
         done_ids = np.flatnonzero(h["done"])
         if len(done_ids):
@@ -174,7 +173,6 @@ class HierEnv(VecEnv):
             # scored against the episode's own budget: the first one starts part-way (spread)
             self.curriculum.update(done_ids, ep_len, self.ep_budget[done_ids], v_mean, self.rng)
             self._reset(done_ids)
-            seen = (None, None)  # the reset envs changed: observe afresh
         self.diverged_total += h["diverged"]
         log["Env/reward"] = h["reward"]
         log["Env/diverged_total"] = float(self.diverged_total)
@@ -182,7 +180,8 @@ class HierEnv(VecEnv):
         log["Env/forward_velocity"] = h["forward_velocity"]
         for k, v in self.curriculum.stats().items():
             log[f"Curriculum/{k}"] = float(v)
-        self._obs = self._observe(*seen)
+        # the reset envs changed: observe afresh
+        self._obs = self._observe() if len(done_ids) else self._observe(state, ref_now)
         self._logs.append(log)
         extras = {"time_outs": torch.as_tensor(time_out & ~terminated), "log": log}
         return (
