@@ -59,14 +59,15 @@ class PDFamilyLaw(JointLaw):
         super().__init__(torque_limits)
         self._key: bytes | None = None
         self._sel_params: LawParams | None = None
-        self._sel: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        empty = np.zeros(0)  # never read: _key None makes the first call select
+        self._sel: tuple[np.ndarray, np.ndarray, np.ndarray] = (empty, empty, empty)
 
     def _selected(self, params: LawParams, stance: np.ndarray) -> tuple[np.ndarray, ...]:
         if not isinstance(stance, np.ndarray):  # torch: no cache (its key would sync a GPU)
             kp, kd, tau_ff, dq = select(params, stance)
             return kp, kd, kp * dq + tau_ff
         key = stance.tobytes()
-        if key != self._key or params is not self._sel_params or self._sel is None:
+        if key != self._key or params is not self._sel_params:
             self._sel = _numpy_coefficients(params, stance)
             self._key, self._sel_params = key, params
         return self._sel
