@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hiercontrol.types import Command, LawParams, Measurement, Reference, RobotState
-from hiercontrol.xp import const, namespace
+from hiercontrol.xp import Array, const, namespace
 
 
 class StateEstimator(ABC):
@@ -109,7 +109,7 @@ class JointLaw(ABC):
         """The law as :class:`AffineForm` at this reference sample, or ``None`` if not affine."""
         return None
 
-    def clamp(self, tau: np.ndarray) -> np.ndarray:
+    def clamp(self, tau: Array) -> Array:
         """Clamp to ±torque_limits (two ufuncs: np.clip costs more at batch 1); numpy or torch."""
         if isinstance(tau, np.ndarray):
             return np.minimum(np.maximum(tau, self._neg_limits), self.torque_limits)

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from hiercontrol.xp import is_torch_array
+from hiercontrol.xp import Array, is_torch_array
 
 NUM_JOINTS = 12
 NUM_LEGS = 4
@@ -23,7 +23,7 @@ JOINT_KINDS = ("hip", "thigh", "calf")
 MIRROR_LEG = {"FR": "FL", "FL": "FR", "RR": "RL", "RL": "RR"}
 
 
-def check_shape(owner: str, name: str, value: np.ndarray, shape: tuple[int | None, ...]) -> None:
+def check_shape(owner: str, name: str, value: Array, shape: tuple[int | None, ...]) -> None:
     """Raise ``ValueError`` naming ``owner.name`` when ``value`` does not have ``shape``.
 
     ``None`` in ``shape`` matches any size (used for the env dimension). Torch tensors (the

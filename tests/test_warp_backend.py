@@ -25,6 +25,7 @@ from hiercontrol.sim.warp_backend import (  # noqa: E402
     STAND_HEIGHT,
     STAND_Q,
     WarpSim,
+    as_device_sim,
     training_spec,
 )
 from hiercontrol.terrains.periodic import TerrainConfig  # noqa: E402
@@ -201,6 +202,21 @@ def test_device_path_matches_host_path(sims):
     assert torch.equal(w.device_state(), st[:, -1])
     assert st.data_ptr() == w._windows[S][1].ptr  # a view of Warp's array, not a copy
     w.state[:] = start
+
+
+def test_device_path_refuses_a_host_sim(sims, a1):
+    """The device path's window needs the Warp twin: a C ``BatchedSim`` is refused by type
+    when the window is built, not at its first ``device_state``."""
+    from hiercontrol.joint_laws import make_law
+    from hiercontrol.rates import Rates
+    from hiercontrol.training.window import WindowRunner
+
+    c, w, _ = sims
+    assert as_device_sim(w) is w
+    law, rates = make_law("variable-impedance", a1.torque_limits), Rates(latency_s=0.02)
+    with pytest.raises(TypeError, match="the device path needs a WarpSim, got BatchedSim"):
+        WindowRunner(c, law, None, rates, device_path=True)
+    assert WindowRunner(w, law, None, rates, device_path=True).device_sim is w
 
 
 def test_layout_matches(sims):

@@ -9,7 +9,7 @@ import numpy as np
 
 from hiercontrol.interfaces import AffineForm, JointLaw
 from hiercontrol.types import LawParams, Reference
-from hiercontrol.xp import const, namespace
+from hiercontrol.xp import Array, const, namespace
 
 _LEG_OF_JOINT = np.repeat(np.arange(4), 3)
 
@@ -18,8 +18,8 @@ _FIELDS = ("kp", "kd", "tau_ff", "q_offset")
 
 
 def select(
-    params: LawParams, stance: np.ndarray, fields: tuple[str, ...] = _FIELDS
-) -> tuple[np.ndarray, ...]:
+    params: LawParams, stance: Array, fields: tuple[str, ...] = _FIELDS
+) -> tuple[Array, ...]:
     """Per-joint ``fields`` of ``params`` (default kp, kd, tau_ff, q_offset), each (N, 12),
     picked by the leg's stance flag.
 
@@ -62,7 +62,7 @@ class PDFamilyLaw(JointLaw):
         empty = np.zeros(0)  # never read: _key None makes the first call select
         self._sel: tuple[np.ndarray, np.ndarray, np.ndarray] = (empty, empty, empty)
 
-    def _selected(self, params: LawParams, stance: np.ndarray) -> tuple[np.ndarray, ...]:
+    def _selected(self, params: LawParams, stance: Array) -> tuple[Array, ...]:
         if not isinstance(stance, np.ndarray):  # torch: no cache (its key would sync a GPU)
             kp, kd, tau_ff, dq = select(params, stance)
             return kp, kd, kp * dq + tau_ff

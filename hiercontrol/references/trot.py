@@ -20,7 +20,7 @@ from hiercontrol.references.gait import build_gait_table, check_joint_limits, no
 from hiercontrol.references.ik import LegKinematics
 from hiercontrol.robots.model import Robot
 from hiercontrol.types import Command, Reference
-from hiercontrol.xp import const, is_torch_array
+from hiercontrol.xp import Array, const, is_torch_array
 
 __all__ = ["TrotConfig", "TrotReference", "nominal_feet"]
 
@@ -209,7 +209,7 @@ class TrotReference(ReferenceGenerator):
         return self.config.gait
 
     # -- query -------------------------------------------------------------------------------
-    def query(self, t: np.ndarray, command: Command) -> Reference:
+    def query(self, t: Array, command: Command) -> Reference:
         """Reference at times ``t`` (N,) s for per-env commands (N envs)."""
         v = command.v_xy
         if v.tobytes() != self._key:

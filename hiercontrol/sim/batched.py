@@ -17,7 +17,7 @@ import numpy as np
 from mujoco import rollout
 
 from hiercontrol.robots import Robot
-from hiercontrol.xp import const, namespace
+from hiercontrol.xp import Array, const, namespace
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
@@ -94,7 +94,7 @@ class BatchedSim:
         self.last_sensordata[ids] = sens[:, -1]
         return states, sens
 
-    def affine_controls(self, kp: np.ndarray, kd: np.ndarray, bias: np.ndarray) -> np.ndarray:
+    def affine_controls(self, kp: Array, kd: Array, bias: Array) -> Array:
         """Controls (N, S, 36) for the motor/kp/kd actuators from (N, S, 12) law coefficients
         (numpy, or torch on the Warp device path)."""
         return namespace(kp).concat([bias, kp, kd], axis=-1)
@@ -105,7 +105,7 @@ class BatchedSim:
         out[..., :12] = tau
         return out
 
-    def joint_state(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def joint_state(self, states: Array) -> tuple[Array, Array]:
         """Joint positions and velocities (..., 12) of states (..., nstate); numpy or torch."""
         qpos, qvel = const(self.joint_qpos, states), const(self.joint_qvel, states)
         return states[..., qpos], states[..., qvel]

@@ -171,6 +171,13 @@ if wp is not None:
             sens_out[w, k, i] = sens[w, i]
 
 
+def as_device_sim(sim: BatchedSim) -> WarpSim:
+    """``sim`` as the device path's :class:`WarpSim`; a ``TypeError`` naming its type if not."""
+    if not isinstance(sim, WarpSim):
+        raise TypeError(f"the device path needs a WarpSim, got {type(sim).__name__}")
+    return sim
+
+
 class WarpSim(BatchedSim):
     """``num_envs`` worlds of ``spec`` stepped by mujoco-warp on ``device``.
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from hiercontrol.xp import is_torch_array, namespace
+from hiercontrol.xp import Array, is_torch_array, namespace
 
 EPS = 1e-9  # keeps samples that fall exactly on a step edge on a fixed side
 DEFAULT_FRICTION = (0.6, 0.005, 0.0001)
@@ -38,14 +38,14 @@ def write_heights(model: mujoco.MjModel, name: str, heights: np.ndarray, offset:
 
 
 def surface_height(
-    heights: np.ndarray,
+    heights: Array,
     x0: float,
     y0: float,
     resolution: float,
-    x: np.ndarray,
-    y: np.ndarray,
+    x: Array,
+    y: Array,
     k: tuple = (),
-) -> np.ndarray:
+) -> Array:
     """MuJoCo's surface of grid ``heights`` (..., nrow, ncol) at (x, y), clamped to the grid.
 
     Column 0 is at world x ``x0``, row 0 at ``y0``. ``k``: leading indices into a stack of maps,
@@ -53,6 +53,8 @@ def surface_height(
     and ``k`` are tensors too).
     """
     nrow, ncol = heights.shape[-2:]
+    u: Array
+    v: Array
     if is_torch_array(x):
         u, v = (x - x0) / resolution, (y - y0) / resolution
         c0 = u.floor().long().clamp(0, ncol - 2)

@@ -28,7 +28,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from hiercontrol.terrains.boxes import add_box_pool
 from hiercontrol.terrains.heightfield import EPS as _EPS
 from hiercontrol.terrains.heightfield import floor_geom, ground_friction, surface_height
-from hiercontrol.xp import is_torch_array, namespace
+from hiercontrol.xp import Array, is_torch_array, namespace
 
 TerrainKind = Literal["flat", "stairs", "lateral_stairs", "uneven", "obstacles"]
 KINDS: tuple[str, ...] = get_args(TerrainKind)
@@ -331,9 +331,7 @@ def write_terrain(
         model.geom_rbound[gid] = np.sqrt(sx * sx + sy * sy + max(elev, base) ** 2)
 
 
-def wrap_xy(
-    x: np.ndarray, y: np.ndarray, cfg: TerrainConfig
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def wrap_xy(x: Array, y: Array, cfg: TerrainConfig) -> tuple[Array, Array, Array]:
     """``(x', y', shift)``: x' in [0, length), y' in [-width/2, width/2), shift (N, 2) = new - old.
 
     Whole periods only, so the terrain under a wrapped point is unchanged. numpy or torch.
@@ -347,12 +345,12 @@ def wrap_xy(
 
 
 def terrain_height(
-    heights: np.ndarray,
+    heights: Array,
     cfg: TerrainConfig,
-    x: np.ndarray,
-    y: np.ndarray,
-    index: np.ndarray | None = None,
-) -> np.ndarray:
+    x: Array,
+    y: Array,
+    index: Array | None = None,
+) -> Array:
     """Terrain height at world (x, y) (N,), periodic; MuJoCo's hfield surface inside its area.
 
     ``heights`` is one map (nrow, ncol) for all points, or a stack (M, nrow, ncol): point k

@@ -16,7 +16,7 @@ per episode; the reset rows are uploaded), the command (uploaded when it changes
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -30,6 +30,9 @@ from hiercontrol.robots import load_robot
 from hiercontrol.robots.conventions import quat_to_matrix, quat_to_rpy
 from hiercontrol.robots.mjspec import prune_for_training
 from hiercontrol.sim.batched import BatchedSim
+
+if TYPE_CHECKING:
+    from hiercontrol.sim.warp_backend import WarpSim
 from hiercontrol.terrains.periodic import add_terrain
 from hiercontrol.training.config import EnvConfig
 from hiercontrol.training.curriculum import Curriculum
@@ -72,12 +75,13 @@ class HierEnv(VecEnv):
             prune_for_training(spec)
         add_terrain(spec, cfg.terrain)
         self.num_envs = n = cfg.num_envs
-        self.sim: Any  # BatchedSim, or its Warp twin (device_state, run_torch) on the device path
+        self.sim: BatchedSim  # or its Warp twin, also held as device_sim (the device path)
+        self.device_sim: WarpSim | None = None
         if cfg.backend == "warp":
             from hiercontrol.sim.warp_backend import WarpSim
 
-            self.sim = WarpSim(self.robot, n, spec, cfg.nthread, device=cfg.device)
-            self.device = str(self.sim.torch_device)
+            self.sim = self.device_sim = WarpSim(self.robot, n, spec, cfg.nthread, cfg.device)
+            self.device = str(self.device_sim.torch_device)
         else:
             self.sim = BatchedSim(self.robot, n, spec, cfg.nthread)
         self.on_device = cfg.backend == "warp"
@@ -140,7 +144,7 @@ class HierEnv(VecEnv):
         self.episode_length_buf += 1
         x_before = res.x_before
         diverged = res.diverged
-        now = self.sim.device_state() if self.on_device else self.sim.state
+        now = self._sim_state()
         shift = self.terrain.wrap(now)
         self.distance += xp.where(diverged, 0.0, now[:, 1] + shift - x_before)
         if self.on_device:
@@ -305,9 +309,13 @@ class HierEnv(VecEnv):
         self.window.reset(dev_ids)
         self._upload(ids)
 
+    def _sim_state(self) -> Array:
+        """The worlds' state (N, nstate): the device copy on the device path, else the host's."""
+        return self.device_sim.device_state() if self.device_sim is not None else self.sim.state
+
     def _robot_state(self, s=None) -> RobotState:
         if s is None:
-            s = self.sim.device_state() if self.on_device else self.sim.state
+            s = self._sim_state()
         qpos, qvel = s[:, self.sim.qpos], s[:, self.sim.qvel]
         quat = qpos[:, 3:7]
         rot = quat_to_matrix(quat)

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from hiercontrol.xp import device, is_torch_array, namespace
+from hiercontrol.xp import Array, device, is_torch_array, namespace
 
 
 @dataclass
@@ -35,24 +35,24 @@ class RewardInputs:
     ``h_ref`` may be a scalar. Soft limits are (J,). Shapes are checked on construction.
     """
 
-    v_xy: np.ndarray  # (N, 2) torso planar velocity, heading frame, m/s
-    yaw_rate: np.ndarray  # (N,) rad/s
-    roll: np.ndarray  # (N,) rad
-    pitch: np.ndarray  # (N,) rad
-    yaw: np.ndarray  # (N,) rad
-    height: np.ndarray  # (N,) torso height above the terrain under it, m
-    cmd_v_xy: np.ndarray  # (N, 2) m/s
-    cmd_yaw_rate: np.ndarray  # (N,) rad/s
-    cmd_yaw: np.ndarray  # (N,) rad, integrated from cmd_yaw_rate
-    h_ref: np.ndarray  # (N,) or () (a float is taken as one), m
-    q_ref: np.ndarray  # (N, J) rad
-    q: np.ndarray  # (N, J) rad
-    tau_sub: np.ndarray  # (N, S, J) Nm
-    q_sub: np.ndarray  # (N, S, J) rad
-    qd_sub: np.ndarray  # (N, S, J) rad/s
-    q_soft_lo: np.ndarray  # (J,) rad
-    q_soft_hi: np.ndarray  # (J,) rad
-    qd_soft: np.ndarray  # (J,) rad/s
+    v_xy: Array  # (N, 2) torso planar velocity, heading frame, m/s
+    yaw_rate: Array  # (N,) rad/s
+    roll: Array  # (N,) rad
+    pitch: Array  # (N,) rad
+    yaw: Array  # (N,) rad
+    height: Array  # (N,) torso height above the terrain under it, m
+    cmd_v_xy: Array  # (N, 2) m/s
+    cmd_yaw_rate: Array  # (N,) rad/s
+    cmd_yaw: Array  # (N,) rad, integrated from cmd_yaw_rate
+    h_ref: Array  # (N,) or () (a float is taken as one), m
+    q_ref: Array  # (N, J) rad
+    q: Array  # (N, J) rad
+    tau_sub: Array  # (N, S, J) Nm
+    q_sub: Array  # (N, S, J) rad
+    qd_sub: Array  # (N, S, J) rad/s
+    q_soft_lo: Array  # (J,) rad
+    q_soft_hi: Array  # (J,) rad
+    qd_soft: Array  # (J,) rad/s
 
     def __post_init__(self) -> None:
         if not is_torch_array(self.v_xy):
@@ -84,7 +84,7 @@ class RewardInputs:
 RewardFn = Callable[[RewardInputs, "float | None"], np.ndarray]
 
 
-def wrap_angle(a: np.ndarray) -> np.ndarray:
+def wrap_angle(a: Array) -> Array:
     """Wrap angles to (-pi, pi]."""
     if not is_torch_array(a):
         a = np.asarray(a, dtype=float)
@@ -249,16 +249,14 @@ class RewardConfig(BaseModel):
         return {**{name: getattr(self, name) for name in TABLE3}, **self.extra}
 
 
-def compute_reward(
-    cfg: RewardConfig, inputs: RewardInputs
-) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+def compute_reward(cfg: RewardConfig, inputs: RewardInputs) -> tuple[Array, dict[str, Array]]:
     """Eq. 4: the total reward (N,) and each enabled term's weighted value (N,), before the clip.
 
     Terms with weight 0 are neither computed nor returned. numpy or torch like ``inputs``.
     """
     xp, like = namespace(inputs.v_xy), inputs.v_xy
     total = xp.zeros(inputs.n_env, dtype=like.dtype, device=device(like))
-    parts: dict[str, np.ndarray] = {}
+    parts: dict[str, Array] = {}
     for name, term in cfg.terms().items():
         if term.weight == 0.0:
             continue

@@ -14,7 +14,7 @@ from hiercontrol.terrains.periodic import (
     wrap_xy,
     write_terrain,
 )
-from hiercontrol.xp import is_torch_array
+from hiercontrol.xp import Array, is_torch_array
 
 
 class TerrainBank:
@@ -65,7 +65,7 @@ class TerrainBank:
             model.geom_contype[self._terrain] = model.geom_conaffinity[self._terrain] = on_hfield
             model.geom_pos[self._floor, 2] = self.floor_z if on_hfield else 0.0
 
-    def height(self, ids: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    def height(self, ids: Array, x: Array, y: Array) -> Array:
         """Terrain height (n,) under world points (x, y) of envs ``ids`` (MuJoCo's surface)."""
         if is_torch_array(x):
             return terrain_height(self.device_maps(x), self.cfg, x, y, index=ids)
@@ -85,12 +85,14 @@ class TerrainBank:
             self._redrawn[:] = False
         return self._device_maps
 
-    def wrap(self, state: np.ndarray) -> np.ndarray:
+    def wrap(self, state: Array) -> Array:
         """Move bases outside the period back into it (in place); returns the x shift (N,)
         such that unwrapped x = wrapped x + shift. A torch ``state`` (the device path) is the
         worlds' copy: the wrapped base positions are written into the worlds too."""
         xw, yw, shift = wrap_xy(state[:, 1], state[:, 2], self.cfg)
         state[:, 1], state[:, 2] = xw, yw
         if is_torch_array(state):
-            self.sim.set_base_xy(xw, yw)
+            from hiercontrol.sim.warp_backend import as_device_sim
+
+            as_device_sim(self.sim).set_base_xy(xw, yw)
         return -shift[:, 0]

@@ -4,7 +4,7 @@ parameters. The timing is a :class:`~hiercontrol.rates.Rates`, the model deploym
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -12,6 +12,10 @@ from hiercontrol.interfaces import JointLaw, ReferenceGenerator
 from hiercontrol.rates import Rates
 from hiercontrol.types import Command, LawParams, Reference
 from hiercontrol.xp import Array, const, device, namespace
+
+if TYPE_CHECKING:
+    from hiercontrol.sim.batched import BatchedSim
+    from hiercontrol.sim.warp_backend import WarpSim
 
 
 @dataclass
@@ -63,7 +67,7 @@ class WindowRunner:
 
     def __init__(
         self,
-        sim: Any,  # BatchedSim, or its Warp twin WarpSim on the device path
+        sim: BatchedSim,  # or its Warp twin WarpSim on the device path
         law: JointLaw,
         reference: ReferenceGenerator,
         rates: Rates,
@@ -91,20 +95,25 @@ class WindowRunner:
         self.old_first = np.arange(n_sim) < lag
         self.max_joint_speed = max_joint_speed
         self.device_path = device_path
+        self.device_sim: WarpSim | None = None
         self.params = law.nominal(sim.num_envs)
         # no previous action in the delay line
         self.fresh: Array = np.ones(sim.num_envs, dtype=bool)
         if device_path:
             import torch
 
-            dev = dict(device=sim.torch_device)
+            from hiercontrol.sim.warp_backend import as_device_sim
+
+            self.device_sim = as_device_sim(sim)
+            dev = self.device_sim.torch_device
             self.params = LawParams.trusted(**{
-                f.name: torch.as_tensor(getattr(self.params, f.name), dtype=torch.float32, **dev)
+                f.name: torch.as_tensor(getattr(self.params, f.name), dtype=torch.float32,
+                                        device=dev)
                 for f in fields(LawParams)
             })  # fmt: skip
-            self.fresh = torch.ones(sim.num_envs, dtype=torch.bool, **dev)
+            self.fresh = torch.ones(sim.num_envs, dtype=torch.bool, device=dev)
         self.force_generic = False  # tests compare both paths
-        self.last_window: tuple[np.ndarray, np.ndarray] | None = None
+        self.last_window: tuple[Array, Array] | None = None
 
     def reset(self, ids: np.ndarray) -> None:
         """Episode start: no previous action, the first one acts at once."""
@@ -127,13 +136,14 @@ class WindowRunner:
             yaw=np.repeat(command.yaw, s),
         )
         ref = self.reference.query(t_sub, cmd)
-        start = sim.device_state() if self.device_path else sim.state.copy()
+        dsim = self.device_sim
+        start = dsim.device_state() if dsim is not None else sim.state.copy()
         affine = None if self.force_generic else self.law.affine(ref, params)
         if affine is not None:
             kp, kd, bias = (xp.reshape(a, (n, s, 12)) for a in (affine.kp, affine.kd, affine.bias))
             control = sim.affine_controls(kp, kd, bias)
             self.last_window = (start, control)  # for the benchmark's raw-rollout baseline
-            states, sens = sim.run_torch(control) if self.device_path else sim.run(control)
+            states, sens = dsim.run_torch(control) if dsim is not None else sim.run(control)
             q, qd = sim.joint_state(states)
             q0, qd0 = sim.joint_state(start)
             q_before = xp.concat([q0[:, None], q[:, :-1]], axis=1)
