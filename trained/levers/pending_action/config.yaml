@@ -1,5 +1,5 @@
 # hiercontrol: 0.1.0
-# commit: 413243d1d2b818136d0040c642eafce8d977c900
+# commit: 2adb89737ddab1bff3795603b6dd237fc686695a
 # mujoco: 4.0.1
 # pin: 4.1.0
 # example-robot-data: 6.0.0
@@ -169,7 +169,7 @@ actor:
     gains: 0.4
     feedforward: 0.1
 runner:
-  iterations: 350
+  iterations: 127
   num_steps_per_env: 24
   save_interval: 25
   hidden_dims:
