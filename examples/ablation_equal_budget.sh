@@ -8,7 +8,7 @@
 # commit 44b439c (git); vi_lat0's budget is 525 iterations (its stop signal went astray:
 # 24 576 samples, 0.4 %, more than the others; its COMMAND.md).
 # BUDGET=750: every preset's trained/a1_<preset>/checkpoint.pt (the three arms continued to
-# the default's 750 iterations, 9.23 M samples, 2.13 simulated days).
+# the default's 750 iterations, 9.23 M samples, 2.14 simulated days).
 # SEED=S (BUDGET=750 only): trained/seeds/a1_<preset>_sS/checkpoint.pt instead, from
 # examples/ablation_seed.sh; outputs to docs/results/ablation_750_seedS/.
 # A checkpoint at another iteration than its budget is refused.

@@ -1,6 +1,6 @@
 #!/bin/bash
 # A further seed of the equal-budget ablation (examples/ablation_equal_budget.sh): PRESET trained
-# from scratch with seed SEED to the same 750 iterations (9.23 M samples, 2.13 simulated days),
+# from scratch with seed SEED to the same 750 iterations (9.23 M samples, 2.14 simulated days),
 # one update thread as the shipped seed-0 runs, in the background, resumable; when it reaches the
 # budget its checkpoint, metrics.csv and config.yaml are copied to trained/seeds/a1_PRESET_sSEED/:
 #   bash examples/ablation_seed.sh PRESET SEED    # vi_lat20|pd_lat20|vi_lat0|pd_lat0
