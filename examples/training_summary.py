@@ -25,11 +25,12 @@ def summary(path: str, last: int = 10) -> dict:
     end = rows[-1]
     lrs = [float(r["learning_rate"]) for r in rows]
     # wall_seconds restarts at every resume: sum each segment's last value
-    wall, prev = 0.0, 0.0
+    wall, prev, resumed = 0.0, 0.0, []
     for r in rows:
         w = float(r["wall_seconds"])
         if w < prev:
             wall += prev
+            resumed.append(int(r["iteration"]))
         prev = w
     wall += prev
     return {
@@ -38,6 +39,8 @@ def summary(path: str, last: int = 10) -> dict:
         "simulated_days": round(float(end["sim_seconds"]) / 86400, 3),
         "wall_hours_total": round(wall / 3600, 3),
         "wall_hours_last_segment": round(float(end["wall_seconds"]) / 3600, 3),
+        # a resume starts every env's episode afresh (env state is not checkpointed)
+        "resumed_at": resumed,
         f"last{last}_episode_return": mean("episode_return"),
         f"last{last}_episode_length_s": mean("episode_length_s"),
         f"last{last}_mean_forward_velocity": mean("mean_forward_velocity"),
