@@ -34,7 +34,7 @@ class ReferenceGenerator(ABC):
         """(period T s, stance ratio mu, torso height h_torso_ref m): observed by the policy."""
 
     @abstractmethod
-    def query(self, t: np.ndarray, command: Command) -> Reference:
+    def query(self, t: Array, command: Command) -> Reference:
         """Reference at times ``t`` (N,) seconds for commands ``command`` (N envs)."""
 
 
@@ -69,7 +69,7 @@ class JointLaw(ABC):
         self._neg_limits = -torque_limits
 
     @abstractmethod
-    def decode(self, action: np.ndarray) -> LawParams:
+    def decode(self, action: Array) -> LawParams:
         """Map a policy action (N, action_dim) in [-1, 1] to law parameters."""
 
     def nominal(self, num_envs: int) -> LawParams:

@@ -91,6 +91,6 @@ class PDFamilyLaw(JointLaw):
         return AffineForm(kp=kp, kd=kd, bias=bias)
 
 
-def both_phases(x: np.ndarray) -> np.ndarray:
+def both_phases(x: Array) -> Array:
     """(N, 12) -> (N, 2, 12): the same values for stance and swing; numpy or torch."""
     return namespace(x).stack([x, x], axis=1)

@@ -7,7 +7,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from hiercontrol.joint_laws.pd_family import PDFamilyLaw
 from hiercontrol.types import LawParams, check_shape
-from hiercontrol.xp import namespace
+from hiercontrol.xp import Array, namespace
 
 
 class ImpedanceScaling(BaseModel):
@@ -22,7 +22,7 @@ class ImpedanceScaling(BaseModel):
     tau0: float = Field(15.0, ge=0, description="Nm")
 
 
-def scale_action(action: np.ndarray, s: ImpedanceScaling) -> tuple[np.ndarray, ...]:
+def scale_action(action: Array, s: ImpedanceScaling) -> tuple[Array, ...]:
     """Eq. 3: a 72-D action (N, 72) in [-1, 1] to (kp, kd, tau_ff), each (N, 2, 12).
 
     Layout: kp^, kd^, tau^ for stance (3 x 12), then the same for swing. Values outside

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from hiercontrol.types import Command, Reference, RobotState
-from hiercontrol.xp import device, namespace
+from hiercontrol.xp import Array, device, namespace
 
 #: (name, size) in the order the policy sees them (Table 1).
 OBS_LAYOUT: tuple[tuple[str, int], ...] = (
@@ -82,7 +82,7 @@ def build_observation(
     period: float,
     stance_ratio: float,
     h_torso_ref: float,
-) -> np.ndarray:
+) -> Array:
     """Table 1 observation (N, 67), numpy or torch like ``state`` (the Warp device path).
 
     Velocities are in the body frame. Δyaw = yaw_cmd - yaw enters as (sin, cos).

@@ -10,7 +10,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from hiercontrol.xp import const, namespace
+from hiercontrol.xp import Array, const, namespace
 
 
 def quat_wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
@@ -42,7 +42,7 @@ def _quat_matrix_basis() -> np.ndarray:
 _QUAT_BASIS = _quat_matrix_basis()
 
 
-def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+def quat_to_matrix(q: Array) -> Array:
     """Rotation matrices (N, 3, 3) world-from-body from unit quaternions (N, 4) (w, x, y, z)."""
     if q.shape[0] == 1 and isinstance(
         q, np.ndarray
@@ -66,7 +66,7 @@ def rotate_inverse(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     return np.matmul(v[:, None, :], quat_to_matrix(q))[:, 0]
 
 
-def quat_to_rpy(q: np.ndarray) -> np.ndarray:
+def quat_to_rpy(q: Array) -> Array:
     """Roll, pitch, yaw (N, 3) (ZYX convention) from quaternions (N, 4) (w, x, y, z)."""
     xp = namespace(q)
     w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]

@@ -30,9 +30,6 @@ from hiercontrol.robots import load_robot
 from hiercontrol.robots.conventions import quat_to_matrix, quat_to_rpy
 from hiercontrol.robots.mjspec import prune_for_training
 from hiercontrol.sim.batched import BatchedSim
-
-if TYPE_CHECKING:
-    from hiercontrol.sim.warp_backend import WarpSim
 from hiercontrol.terrains.periodic import add_terrain
 from hiercontrol.training.config import EnvConfig
 from hiercontrol.training.curriculum import Curriculum
@@ -42,6 +39,9 @@ from hiercontrol.training.terrain_bank import TerrainBank
 from hiercontrol.training.window import WindowRunner
 from hiercontrol.types import Command, Reference, RobotState
 from hiercontrol.xp import Array, device, namespace
+
+if TYPE_CHECKING:
+    from hiercontrol.sim.warp_backend import WarpSim
 
 
 def _host(x) -> np.ndarray:
@@ -84,7 +84,6 @@ class HierEnv(VecEnv):
             self.device = str(self.device_sim.torch_device)
         else:
             self.sim = BatchedSim(self.robot, n, spec, cfg.nthread)
-        self.on_device = cfg.backend == "warp"
         self.law = make_law(cfg.law, self.robot.torque_limits)
         self.num_actions = self.law.action_dim
         self.reference = TrotReference(self.robot, cfg.reference)
@@ -308,6 +307,11 @@ class HierEnv(VecEnv):
         self.sim.reset_envs(ids, q, base)
         self.window.reset(dev_ids)
         self._upload(ids)
+
+    @property
+    def on_device(self) -> bool:
+        """Whether the step runs on the Warp device (torch tensors throughout)."""
+        return self.device_sim is not None
 
     def _sim_state(self) -> Array:
         """The worlds' state (N, nstate): the device copy on the device path, else the host's."""

@@ -81,7 +81,7 @@ class RewardInputs:
 
 
 # A term: (inputs, scale or None) -> (N,) values.
-RewardFn = Callable[[RewardInputs, "float | None"], np.ndarray]
+RewardFn = Callable[[RewardInputs, "float | None"], Array]
 
 
 def wrap_angle(a: Array) -> Array:
@@ -91,51 +91,51 @@ def wrap_angle(a: Array) -> Array:
     return np.pi - namespace(a).remainder(np.pi - a, 2.0 * np.pi)
 
 
-def r_lin(x: RewardInputs, scale: float | None) -> np.ndarray:
+def r_lin(x: RewardInputs, scale: float | None) -> Array:
     """exp(-||v_xy,cmd - v_xy||^2 / scale)."""
     xp = namespace(x.v_xy)
     return xp.exp(-xp.sum((x.cmd_v_xy - x.v_xy) ** 2, axis=1) / scale)
 
 
-def r_rot(x: RewardInputs, scale: float | None) -> np.ndarray:
+def r_rot(x: RewardInputs, scale: float | None) -> Array:
     """exp(-(w_z,cmd - w_z)^2 / scale)."""
     return namespace(x.v_xy).exp(-((x.cmd_yaw_rate - x.yaw_rate) ** 2) / scale)
 
 
-def r_yaw(x: RewardInputs, scale: float | None) -> np.ndarray:
+def r_yaw(x: RewardInputs, scale: float | None) -> Array:
     """exp(-wrap(yaw_cmd - yaw)^2 / scale), the difference wrapped to (-pi, pi]."""
     return namespace(x.v_xy).exp(-(wrap_angle(x.cmd_yaw - x.yaw) ** 2) / scale)
 
 
-def r_ori(x: RewardInputs, scale: float | None) -> np.ndarray:
+def r_ori(x: RewardInputs, scale: float | None) -> Array:
     """exp(-(roll^2 + pitch^2) / scale)."""
     return namespace(x.v_xy).exp(-(x.roll**2 + x.pitch**2) / scale)
 
 
-def r_h(x: RewardInputs, scale: float | None) -> np.ndarray:
+def r_h(x: RewardInputs, scale: float | None) -> Array:
     """exp(-(h_ref - h)^2 / scale), h the torso height above the terrain under it."""
     return namespace(x.v_xy).exp(-((x.h_ref - x.height) ** 2) / scale)
 
 
-def r_jpos(x: RewardInputs, scale: float | None) -> np.ndarray:
+def r_jpos(x: RewardInputs, scale: float | None) -> Array:
     """exp(-sum_i (q_ref,i - q_i)^2 / scale)."""
     xp = namespace(x.v_xy)
     return xp.exp(-xp.sum((x.q_ref - x.q) ** 2, axis=1) / scale)
 
 
-def r_torq(x: RewardInputs, scale: float | None = None) -> np.ndarray:
+def r_torq(x: RewardInputs, scale: float | None = None) -> Array:
     """sum_i sum_j tau_i,sub(j)^2 / N_sim: squared torque summed over joints, mean over substeps."""
     return namespace(x.v_xy).sum(x.tau_sub**2, axis=(1, 2)) / x.tau_sub.shape[1]
 
 
-def r_jerk(x: RewardInputs, scale: float | None = None) -> np.ndarray:
+def r_jerk(x: RewardInputs, scale: float | None = None) -> Array:
     """1 if any joint is strictly outside its soft position limits in any substep, else 0."""
     xp = namespace(x.v_xy)
     out = (x.q_sub > x.q_soft_hi) | (x.q_sub < x.q_soft_lo)
     return xp.astype(xp.any(out, axis=(1, 2)), x.v_xy.dtype)
 
 
-def r_vjerk(x: RewardInputs, scale: float | None = None) -> np.ndarray:
+def r_vjerk(x: RewardInputs, scale: float | None = None) -> Array:
     """1 if any |qd| is strictly above its soft velocity limit in any substep, else 0."""
     xp = namespace(x.v_xy)
     return xp.astype(xp.any(xp.abs(x.qd_sub) > x.qd_soft, axis=(1, 2)), x.v_xy.dtype)

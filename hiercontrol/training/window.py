@@ -94,7 +94,6 @@ class WindowRunner:
         self.n_sim = n_sim
         self.old_first = np.arange(n_sim) < lag
         self.max_joint_speed = max_joint_speed
-        self.device_path = device_path
         self.device_sim: WarpSim | None = None
         self.params = law.nominal(sim.num_envs)
         # no previous action in the delay line
@@ -114,6 +113,11 @@ class WindowRunner:
             self.fresh = torch.ones(sim.num_envs, dtype=torch.bool, device=dev)
         self.force_generic = False  # tests compare both paths
         self.last_window: tuple[Array, Array] | None = None
+
+    @property
+    def device_path(self) -> bool:
+        """Whether the window runs on the device (torch tensors, ``WarpSim.run_torch``)."""
+        return self.device_sim is not None
 
     def reset(self, ids: np.ndarray) -> None:
         """Episode start: no previous action, the first one acts at once."""
