@@ -261,6 +261,21 @@ def test_env_device_path_tracks_the_c_env():
             assert abs(we["log"][k] - v) < 1e-3 * max(1.0, abs(v)), k
 
 
+def test_env_device_path_wraps_the_worlds_bases():
+    """A base that leaves the terrain's period is moved back by whole periods in the worlds
+    themselves (``device_state`` is a copy), as the C env moves it in its host state."""
+    from hiercontrol.training.config import EnvConfig
+    from hiercontrol.training.env import HierEnv
+
+    env = HierEnv(EnvConfig(num_envs=2, backend="warp", device="cpu"), seed=0)
+    length = env.cfg.terrain.length
+    x = env.device_sim.device_state()[:, 1]
+    env.device_sim.set_base_xy(x + length, env.device_sim.device_state()[:, 2])
+    env.step(torch.zeros(2, env.num_actions))
+    x_after = env.device_sim.device_state()[:, 1]
+    assert torch.all((x_after >= 0) & (x_after < length)), x_after
+
+
 @pytest.mark.slow
 def test_env_device_path_resets_and_trains(tmp_path):
     """Two PPO iterations end to end on the Warp backend; a reset mid-run (every env forced to

@@ -145,6 +145,8 @@ class HierEnv(VecEnv):
         diverged = res.diverged
         now = self._sim_state()
         shift = self.terrain.wrap(now)
+        if self.device_sim is not None:  # `now` is a copy: the worlds take the wrapped bases
+            self.device_sim.set_base_xy(now[:, 1], now[:, 2])
         self.distance += xp.where(diverged, 0.0, now[:, 1] + shift - x_before)
         if self.on_device:
             self._mirror["sensors"] = res.sensordata[:, -1].clone()

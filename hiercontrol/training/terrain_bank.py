@@ -87,12 +87,8 @@ class TerrainBank:
 
     def wrap(self, state: Array) -> Array:
         """Move bases outside the period back into it (in place); returns the x shift (N,)
-        such that unwrapped x = wrapped x + shift. A torch ``state`` (the device path) is the
-        worlds' copy: the wrapped base positions are written into the worlds too."""
+        such that unwrapped x = wrapped x + shift. numpy or torch (the device path, whose
+        caller writes the wrapped bases back into the worlds)."""
         xw, yw, shift = wrap_xy(state[:, 1], state[:, 2], self.cfg)
         state[:, 1], state[:, 2] = xw, yw
-        if is_torch_array(state):
-            from hiercontrol.sim.warp_backend import as_device_sim
-
-            as_device_sim(self.sim).set_base_xy(xw, yw)
         return -shift[:, 0]
