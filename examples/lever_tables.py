@@ -10,8 +10,9 @@ height at the end (mean of the last 10 iterations) and the simulated days until 
 mean command first reached 1.0 m/s. Seed 0 and one run per arm: a difference inside the
 intervals is not evidence either way. ``--preset`` reads the arms run on another preset
 (``PRESET=... bash examples/lever_ab.sh``, named PRESET-LEVER). ``--update docs/training.md``
-writes the table between that file's ``<!-- lever-table -->`` markers, and the arms without
-results on the line after them, instead of printing it.
+writes the table between that file's ``<!-- lever-table -->`` markers (another preset's:
+``<!-- lever-table PRESET -->``, e.g. in docs/results.md), and the arms without results on the
+line after them, instead of printing it.
 """
 
 from __future__ import annotations
@@ -34,6 +35,12 @@ def levers() -> dict[str, str]:
 
 LEVERS = levers()
 DAY = 86400.0
+# the arms each preset's table expects: the default's levers; the fixed-PD baseline's own care
+# (the ablation issue: its initial std on the offsets and its learning rate)
+EXPECTED = {
+    "a1_vi_lat20": [lv for lv in LEVERS if lv != "offsets_std"],
+    "a1_pd_lat20": ["base", "offsets_std", "adaptive_lr"],
+}
 
 
 def runs(out: Path, lever: str) -> tuple[list[dict], dict, list[dict]]:
@@ -90,21 +97,21 @@ def table(out: Path, preset: str) -> tuple[list[str], list[str]]:
         vs = "" if lv == "base" else f", z = {'-' if zv is None else f'{zv:+.2f}'}"
         row = [lv, LEVERS[lv], flat[1.0], flat[2.0], flat[2.2], course, *cells]
         lines.append("| " + " | ".join(row) + f" | {ok}/{n}{vs} | {training(rows)} |")
-    # offsets_std is the fixed-PD baseline's own arm, not one of the default's
-    return lines, [lv for lv in LEVERS if lv not in done and lv != "offsets_std"]
+    return lines, [lv for lv in EXPECTED.get(preset, ["base"]) if lv not in done]
 
 
-def update(doc: Path, lines: list[str], missing: list[str]) -> None:
-    """Replace the table between ``doc``'s lever-table markers and the line after them."""
+def update(doc: Path, lines: list[str], missing: list[str], preset: str) -> None:
+    """Replace the table between ``doc``'s lever-table markers of ``preset`` and the line after."""
     text = doc.read_text()
+    tag = "lever-table" if preset == "a1_vi_lat20" else f"lever-table {preset}"
     pending = ", ".join(f"`{lv}`" for lv in missing) if missing else "none"
-    block = "\n".join(["<!-- lever-table -->", *lines, "<!-- /lever-table -->", "",
+    block = "\n".join([f"<!-- {tag} -->", *lines, "<!-- /lever-table -->", "",
                         f"Arms not run yet: {pending}."])  # fmt: skip
     pat = re.compile(
-        r"<!-- lever-table -->\n.*?<!-- /lever-table -->\n\nArms not run yet: [^\n]*", re.S
+        rf"<!-- {re.escape(tag)} -->\n.*?<!-- /lever-table -->\n\nArms not run yet: [^\n]*", re.S
     )
     if not pat.search(text):
-        raise SystemExit(f"{doc}: no <!-- lever-table --> ... <!-- /lever-table --> block, "
+        raise SystemExit(f"{doc}: no <!-- {tag} --> ... <!-- /lever-table --> block, "
                          "a blank line, then 'Arms not run yet: ...'")  # fmt: skip
     doc.write_text(pat.sub(lambda _: block, text, count=1))
 
@@ -115,11 +122,9 @@ def main() -> None:
     ap.add_argument("--preset", default="a1_vi_lat20")
     ap.add_argument("--update", type=Path, help="write the table into this markdown file")
     args = ap.parse_args()
-    if args.update and args.preset != "a1_vi_lat20":
-        raise SystemExit("--update writes the default recipe's table; print the others")
     lines, missing = table(args.out, args.preset)
     if args.update:
-        update(args.update, lines, missing)
+        update(args.update, lines, missing, args.preset)
     else:
         print("\n".join(lines))
 

@@ -108,6 +108,22 @@ def test_lever_table_update_rewrites_only_its_block(tmp_path):
     assert proc.returncode != 0 and "no <!-- lever-table -->" in proc.stderr
 
 
+def test_lever_table_update_of_another_preset_writes_its_own_block(tmp_path):
+    _lever(tmp_path, "base", 20, [1.0], fall=False)
+    _lever(tmp_path, "a1_pd_lat20-base", 5, [0.5], fall=False)
+    doc = tmp_path / "results.md"
+    vi = "<!-- lever-table -->\n| vi |\n<!-- /lever-table -->\n\nArms not run yet: `x`.\n"
+    pd = "<!-- lever-table a1_pd_lat20 -->\n| pd |\n<!-- /lever-table -->\n\n"
+    pd += "Arms not run yet: `y`.\n"
+    doc.write_text(vi + "\n" + pd)
+    script = str(ROOT / "examples" / "lever_tables.py")
+    cmd = [sys.executable, script, str(tmp_path), "--preset", "a1_pd_lat20", "--update", str(doc)]
+    subprocess.run(cmd, check=True)
+    text = doc.read_text()
+    assert text.startswith(vi) and "| pd |" not in text and "5/20 |" in text
+    assert text.endswith("Arms not run yet: `offsets_std`, `adaptive_lr`.\n")
+
+
 def _grid(cells: list[tuple[float, float, int]]) -> dict:
     return {"cells": [{"cmd_vel": v, "height": h, "success_rate": k / 20, "episodes": 20}
                       for v, h, k in cells]}  # fmt: skip
