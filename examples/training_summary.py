@@ -47,6 +47,9 @@ def summary(path: str, last: int = 10) -> dict:
         f"last{last}_episode_forward_velocity": mean("episode_forward_velocity"),
         f"last{last}_curriculum_v_cmd": mean("curriculum_v_cmd"),
         f"last{last}_curriculum_h": mean("curriculum_h"),
+        # one iteration's two parts; they depend on what else the machine ran
+        "median_collect_s": round(statistics.median(float(r["collect_s"]) for r in rows), 2),
+        "median_update_s": round(statistics.median(float(r["update_s"]) for r in rows), 2),
         "first_episode_return": float(rows[min(2, len(rows) - 1)]["episode_return"]),
         "median_learning_rate": float(f"{statistics.median(lrs):.3g}"),
         # rsl-rl's adaptive schedule clips the rate at 1e-5

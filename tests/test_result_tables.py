@@ -160,3 +160,24 @@ def test_latency_cross_table_pairs_each_policy_with_its_own_hard_region(tmp_path
     proc = subprocess.run([sys.executable, script, "table", "--dir", str(tmp_path)],
                           capture_output=True, text=True)  # fmt: skip
     assert proc.returncode != 0 and "a1_pd_lat0: the cells" in proc.stderr
+
+
+def test_training_summary_sums_resumed_segments(tmp_path):
+    """wall_seconds restarts at a resume: the summary sums the segments and names where."""
+    cols = ["iteration", "env_steps", "sim_seconds", "wall_seconds", "collect_s", "update_s",
+            "learning_rate", "episode_return", "episode_length_s", "mean_forward_velocity",
+            "episode_forward_velocity", "curriculum_v_cmd", "curriculum_h"]  # fmt: skip
+    walls = [10.0, 20.0, 30.0, 12.0, 24.0]  # resumed before iteration 3
+    path = tmp_path / "metrics.csv"
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(cols)
+        for i, wall in enumerate(walls):
+            w.writerow([i, 100 * (i + 1), 43200.0 * (i + 1), wall, 5 + i, 2.0, 3e-4, 1, 1, 1, 1,
+                        0.5, 0.02])  # fmt: skip
+    proc = subprocess.run([sys.executable, str(ROOT / "examples" / "training_summary.py"),
+                           str(path)], capture_output=True, text=True, check=True)  # fmt: skip
+    out = json.loads(proc.stdout)
+    assert out["resumed_at"] == [3] and out["wall_hours_total"] == round(54.0 / 3600, 3)
+    assert out["iterations"] == 5 and out["simulated_days"] == 2.5
+    assert out["median_collect_s"] == 7.0 and out["median_update_s"] == 2.0
