@@ -1,11 +1,15 @@
 """Markdown tables of docs/results.md's equal-budget ablation (examples/ablation_equal_budget.sh).
 
 .venv/bin/python examples/ablation_tables.py [docs/results/ablation_523 | ablation_750]
+.venv/bin/python examples/ablation_tables.py DIR DIR_SEED1 ...   (seeds pooled: ablation_750_seed1)
 
 Prints each preset's Fig. 11 grid with 95 % Wilson intervals, the pooled success where the paper
 says variable impedance leads (>= 2.4 m/s or >= 8 cm) with a two-proportion z test per latency,
 the latency effect (success at 0 ms minus at 20 ms, per law, and the difference of the two with
-its normal-approximation interval), Fig. 12 and the flat and course runs.
+its normal-approximation interval), Fig. 12 and the flat and course runs. Several folders (one
+per training seed, the same evaluation) are pooled: each cell is recomputed from all seeds'
+episodes, and the hard region's success is also given per seed, since the intervals count
+episodes, not seeds, and so leave out the seed-to-seed spread.
 """
 
 from __future__ import annotations
@@ -41,6 +45,24 @@ def cells(path: Path) -> dict:
     return {(c["cmd_vel"], c["height"]): c for c in json.loads(path.read_text())["cells"]}
 
 
+def pooled_cells(paths: list[Path]) -> dict:
+    """The cells of one preset's grids over several seeds (the same evaluation spec), recomputed
+    from their pooled episodes by the evaluation's own statistics."""
+    if len(paths) == 1:
+        return cells(paths[0])
+    from hiercontrol.evaluation.grid import Episode, GridSpec, cell_stats
+
+    docs = [json.loads(p.read_text()) for p in paths]
+    specs = [{k: v for k, v in d["spec"].items() if k != "policy"} for d in docs]
+    if any(s != specs[0] for s in specs[1:]):
+        raise SystemExit(f"{[str(p) for p in paths]}: not the same evaluation (their specs differ)")
+    spec = GridSpec(**docs[0]["spec"])
+    eps = [Episode(**e) for d in docs for e in d["episode_results"]]
+    keys = sorted({(e.cmd_vel, e.height) for e in eps})
+    return {(v, h): cell_stats([e for e in eps if (e.cmd_vel, e.height) == (v, h)], v, h, spec)
+            for v, h in keys}  # fmt: skip
+
+
 def pooled(grid: dict, keys: list) -> tuple[int, int]:
     """(successes, episodes) over the cells ``keys``."""
     return successes([grid[k] for k in keys])
@@ -68,14 +90,20 @@ def grid_table(fig11: dict, names: list, keys: list) -> None:
     print()
 
 
-def law_effect(fig11: dict, names: list, keys: list) -> None:
+def law_effect(fig11: dict, names: list, keys: list, seeds: dict | None = None) -> None:
+    """The hard region's pooled success per preset (and per seed: ``seeds[name]`` holds each
+    seed's cells) and VI against PD at each latency."""
     region = [k for k in keys if hard_region(*k)]
     pool = {n: pooled(fig11[n], region) for n in names}
     for n in names:
         ok, total = pool[n]
         lo, hi = wilson(ok / total, total)
+        each = ""
+        if seeds and len(seeds[n]) > 1:
+            rates = [pooled(g, region) for g in seeds[n]]
+            each = "; per seed " + ", ".join(f"{a / b:.0%}" for a, b in rates)
         print(f"- {NAMES[n]}: >= 2.4 m/s or >= 8 cm ({len(region)} cells): {ok}/{total} = "
-              f"{ok / total:.0%} [{lo:.0%}, {hi:.0%}]")  # fmt: skip
+              f"{ok / total:.0%} [{lo:.0%}, {hi:.0%}]{each}")  # fmt: skip
     for lat in ("20", "0"):
         vi, pd = _key("vi", lat), _key("pd", lat)
         if vi in pool and pd in pool:
@@ -106,14 +134,19 @@ def latency_effect(fig11: dict, names: list, keys: list) -> None:
 
 
 def main() -> None:
-    out = Path(sys.argv[1] if len(sys.argv) > 1 else "docs/results/ablation_523")
-    names = discover(out)
-    fig11 = {n: cells(out / f"fig11_{n}.json") for n in names}
+    dirs = [Path(a) for a in sys.argv[1:]] or [Path("docs/results/ablation_523")]
+    names = discover(dirs[0])
+    for d in dirs[1:]:
+        missing = [n for n in names if not (d / f"fig11_{n}.json").is_file()]
+        if missing:
+            raise SystemExit(f"{d}: no {', '.join(missing)} (every seed needs every preset)")
+    fig11 = {n: pooled_cells([d / f"fig11_{n}.json" for d in dirs]) for n in names}
+    seeds = {n: [cells(d / f"fig11_{n}.json") for d in dirs] for n in names}
     keys = sorted(fig11[names[0]], key=lambda k: (k[1], k[0]))
     grid_table(fig11, names, keys)
-    law_effect(fig11, names, keys)
+    law_effect(fig11, names, keys, seeds)
     latency_effect(fig11, names, keys)
-    fig12 = {n: cells(out / f"fig12_{n}.json") for n in names}
+    fig12 = {n: pooled_cells([d / f"fig12_{n}.json" for d in dirs]) for n in names}
     print("| cmd (m/s) | " + " | ".join(f"{NAMES[n]} achieved (no fall)" for n in names) + " |")
     print("| --- |" + " --- |" * len(names))
     for k in sorted(fig12[names[0]]):
@@ -124,15 +157,17 @@ def main() -> None:
     print("| run | " + " | ".join(NAMES[n] for n in names) + " |")
     print("| --- |" + " --- |" * len(names))
     for what in ("flat", "course"):
-        runs = {n: [json.loads(x) for x in (out / f"{what}_{n}.jsonl").read_text().splitlines()]
-                for n in names}  # fmt: skip
-        for i, r in enumerate(runs[names[0]]):
-            row = []
-            for n in names:
-                d = runs[n][i]
-                end = f"fell at {d['sim_time']:.1f} s" if d["fell"] else "no fall"
-                row.append(f"{d['mean_forward_velocity']:.2f} m/s, {end}")
-            print(f"| {what} {r['cmd_vel']} m/s | " + " | ".join(row) + " |")
+        for out in dirs:  # one row per seed: single runs are not pooled
+            runs = {n: [json.loads(x) for x in (out / f"{what}_{n}.jsonl").read_text().splitlines()]
+                    for n in names}  # fmt: skip
+            tag = f" ({out.name})" if len(dirs) > 1 else ""
+            for i, r in enumerate(runs[names[0]]):
+                row = []
+                for n in names:
+                    d = runs[n][i]
+                    end = f"fell at {d['sim_time']:.1f} s" if d["fell"] else "no fall"
+                    row.append(f"{d['mean_forward_velocity']:.2f} m/s, {end}")
+                print(f"| {what} {r['cmd_vel']} m/s{tag} | " + " | ".join(row) + " |")
 
 
 if __name__ == "__main__":

@@ -181,3 +181,50 @@ def test_training_summary_sums_resumed_segments(tmp_path):
     assert out["resumed_at"] == [3] and out["wall_hours_total"] == round(54.0 / 3600, 3)
     assert out["iterations"] == 5 and out["simulated_days"] == 2.5
     assert out["median_collect_s"] == 7.0 and out["median_update_s"] == 2.0
+
+
+def _ablation_seed(out: Path, ok_of: dict[str, int], spec_episodes: int = 4) -> None:
+    """One seed's ablation folder: the four presets on one hard cell (2.8 m/s, 8 cm) and one
+    easy one, ``ok_of[preset]`` successes of ``spec_episodes`` in the hard cell."""
+    from dataclasses import asdict
+
+    from hiercontrol.evaluation.grid import Episode, GridSpec, cell_stats
+
+    out.mkdir()
+    for preset, ok in ok_of.items():
+        name = f"a1_{preset}_it750"
+        spec = GridSpec(velocities=(1.0, 2.8), heights=(0.02, 0.08), episodes=spec_episodes)
+        n = range(spec_episodes)
+        grid = [(v, h, e) for v in spec.velocities for h in spec.heights for e in n]
+        eps = [Episode(v, h, 10000 + e, success=(e < ok if v == 2.8 else True), velocity=v,
+                       fell=False, sim_time=10.0) for v, h, e in grid]  # fmt: skip
+        cells = [cell_stats([e for e in eps if (e.cmd_vel, e.height) == (v, h)], v, h, spec)
+                 for v in spec.velocities for h in spec.heights]  # fmt: skip
+        doc = {"spec": spec.model_dump(mode="json"), "cells": cells,
+               "episode_results": [asdict(e) for e in eps]}  # fmt: skip
+        for fig in ("fig11", "fig12"):
+            (out / f"{fig}_{name}.json").write_text(json.dumps(doc))
+        for what in ("flat", "course"):
+            run = {"cmd_vel": 2.2, "mean_forward_velocity": 2.0, "fell": False, "sim_time": 10.0}
+            (out / f"{what}_{name}.jsonl").write_text(json.dumps(run) + "\n")
+
+
+def test_ablation_tables_pool_the_seeds_from_their_episodes(tmp_path):
+    presets = ("vi_lat20", "pd_lat20", "vi_lat0", "pd_lat0")
+    _ablation_seed(tmp_path / "s0", dict(zip(presets, (4, 0, 4, 2), strict=True)))
+    _ablation_seed(tmp_path / "s1", dict(zip(presets, (2, 0, 4, 2), strict=True)))
+    script = str(ROOT / "examples" / "ablation_tables.py")
+    proc = subprocess.run([sys.executable, script, str(tmp_path / "s0"), str(tmp_path / "s1")],
+                          capture_output=True, text=True, check=True)  # fmt: skip
+    lines = proc.stdout.splitlines()
+    # 2.8 m/s, 8 cm over both seeds' 8 episodes: VI 20 ms 6 of 8
+    cell = next(r for r in lines if r.startswith("| 2.8 | 8 |"))
+    assert cell.split(" | ")[2].startswith("75% [")
+    # the hard region: 2.8 m/s on 2 and 8 cm (ok of 4 each) and 1.0 m/s on 8 cm (4 of 4)
+    vi = next(r for r in lines if r.startswith("- VI 20 ms: >= 2.4"))
+    assert "(3 cells): 20/24 = 83%" in vi and vi.endswith("per seed 100%, 67%")
+    assert sum("flat 2.2 m/s (s" in r for r in lines) == 2  # single runs are listed per seed
+    (tmp_path / "s1" / "fig11_a1_pd_lat0_it750.json").unlink()
+    proc = subprocess.run([sys.executable, script, str(tmp_path / "s0"), str(tmp_path / "s1")],
+                          capture_output=True, text=True)  # fmt: skip
+    assert proc.returncode != 0 and "every seed needs every preset" in proc.stderr
