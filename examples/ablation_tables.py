@@ -7,9 +7,9 @@ Prints each preset's Fig. 11 grid with 95 % Wilson intervals, the pooled success
 says variable impedance leads (>= 2.4 m/s or >= 8 cm) with a two-proportion z test per latency,
 the latency effect (success at 0 ms minus at 20 ms, per law, and the difference of the two with
 its normal-approximation interval), Fig. 12 and the flat and course runs. Several folders (one
-per training seed, the same evaluation) are pooled: each cell is recomputed from all seeds'
-episodes, and the hard region's success is also given per seed, since the intervals count
-episodes, not seeds, and so leave out the seed-to-seed spread.
+per training seed, the same evaluation) are pooled: each cell over all seeds' episodes, and the
+hard region's success is also given per seed, since the intervals count episodes, not seeds,
+and so leave out the seed-to-seed spread.
 """
 
 from __future__ import annotations
@@ -46,21 +46,32 @@ def cells(path: Path) -> dict:
 
 
 def pooled_cells(paths: list[Path]) -> dict:
-    """The cells of one preset's grids over several seeds (the same evaluation spec), recomputed
-    from their pooled episodes by the evaluation's own statistics."""
+    """The cells of one preset's grids over several seeds (the same evaluation spec): the rates
+    from the pooled episode counts, the velocity's mean and (population) std from each seed's
+    moments over its non-diverged episodes, as the evaluation computes them for one seed."""
     if len(paths) == 1:
         return cells(paths[0])
-    from hiercontrol.evaluation.grid import Episode, GridSpec, cell_stats
-
     docs = [json.loads(p.read_text()) for p in paths]
     specs = [{k: v for k, v in d["spec"].items() if k != "policy"} for d in docs]
     if any(s != specs[0] for s in specs[1:]):
         raise SystemExit(f"{[str(p) for p in paths]}: not the same evaluation (their specs differ)")
-    spec = GridSpec(**docs[0]["spec"])
-    eps = [Episode(**e) for d in docs for e in d["episode_results"]]
-    keys = sorted({(e.cmd_vel, e.height) for e in eps})
-    return {(v, h): cell_stats([e for e in eps if (e.cmd_vel, e.height) == (v, h)], v, h, spec)
-            for v, h in keys}  # fmt: skip
+    grids = [{(c["cmd_vel"], c["height"]): c for c in d["cells"]} for d in docs]
+    out = {}
+    for k in grids[0]:
+        cs = [g[k] for g in grids]
+        n = sum(c["episodes"] for c in cs)
+        cell = {"cmd_vel": k[0], "height": k[1], "episodes": n}
+        for rate in ("success_rate", "no_fall_rate", "diverged_rate"):
+            cell[rate] = sum(round(c[rate] * c["episodes"]) for c in cs) / n
+        m = [(c["episodes"] * (1 - c["diverged_rate"]), c["mean_velocity"], c["std_velocity"])
+             for c in cs if c["mean_velocity"] is not None]  # fmt: skip
+        w = sum(x[0] for x in m)
+        mean = sum(x[0] * x[1] for x in m) / w if w else None
+        sq = sum(x[0] * (x[2] ** 2 + x[1] ** 2) for x in m) / w if w else None
+        cell["mean_velocity"] = mean
+        cell["std_velocity"] = None if mean is None else math.sqrt(max(sq - mean**2, 0.0))
+        out[k] = cell
+    return out
 
 
 def pooled(grid: dict, keys: list) -> tuple[int, int]:

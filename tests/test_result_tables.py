@@ -183,11 +183,11 @@ def test_training_summary_sums_resumed_segments(tmp_path):
     assert out["median_collect_s"] == 7.0 and out["median_update_s"] == 2.0
 
 
-def _ablation_seed(out: Path, ok_of: dict[str, int], spec_episodes: int = 4) -> None:
+def _ablation_seed(
+    out: Path, ok_of: dict[str, int], dv: float = 0.0, spec_episodes: int = 4
+) -> None:
     """One seed's ablation folder: the four presets on one hard cell (2.8 m/s, 8 cm) and one
     easy one, ``ok_of[preset]`` successes of ``spec_episodes`` in the hard cell."""
-    from dataclasses import asdict
-
     from hiercontrol.evaluation.grid import Episode, GridSpec, cell_stats
 
     out.mkdir()
@@ -196,12 +196,11 @@ def _ablation_seed(out: Path, ok_of: dict[str, int], spec_episodes: int = 4) -> 
         spec = GridSpec(velocities=(1.0, 2.8), heights=(0.02, 0.08), episodes=spec_episodes)
         n = range(spec_episodes)
         grid = [(v, h, e) for v in spec.velocities for h in spec.heights for e in n]
-        eps = [Episode(v, h, 10000 + e, success=(e < ok if v == 2.8 else True), velocity=v,
+        eps = [Episode(v, h, 10000 + e, success=(e < ok if v == 2.8 else True), velocity=v + dv,
                        fell=False, sim_time=10.0) for v, h, e in grid]  # fmt: skip
         cells = [cell_stats([e for e in eps if (e.cmd_vel, e.height) == (v, h)], v, h, spec)
                  for v in spec.velocities for h in spec.heights]  # fmt: skip
-        doc = {"spec": spec.model_dump(mode="json"), "cells": cells,
-               "episode_results": [asdict(e) for e in eps]}  # fmt: skip
+        doc = {"spec": spec.model_dump(mode="json"), "cells": cells}  # as `--json` writes it
         for fig in ("fig11", "fig12"):
             (out / f"{fig}_{name}.json").write_text(json.dumps(doc))
         for what in ("flat", "course"):
@@ -212,7 +211,7 @@ def _ablation_seed(out: Path, ok_of: dict[str, int], spec_episodes: int = 4) -> 
 def test_ablation_tables_pool_the_seeds_from_their_episodes(tmp_path):
     presets = ("vi_lat20", "pd_lat20", "vi_lat0", "pd_lat0")
     _ablation_seed(tmp_path / "s0", dict(zip(presets, (4, 0, 4, 2), strict=True)))
-    _ablation_seed(tmp_path / "s1", dict(zip(presets, (2, 0, 4, 2), strict=True)))
+    _ablation_seed(tmp_path / "s1", dict(zip(presets, (2, 0, 4, 2), strict=True)), dv=-0.2)
     script = str(ROOT / "examples" / "ablation_tables.py")
     proc = subprocess.run([sys.executable, script, str(tmp_path / "s0"), str(tmp_path / "s1")],
                           capture_output=True, text=True, check=True)  # fmt: skip
@@ -224,6 +223,8 @@ def test_ablation_tables_pool_the_seeds_from_their_episodes(tmp_path):
     vi = next(r for r in lines if r.startswith("- VI 20 ms: >= 2.4"))
     assert "(3 cells): 20/24 = 83%" in vi and vi.endswith("per seed 100%, 67%")
     assert sum("flat 2.2 m/s (s" in r for r in lines) == 2  # single runs are listed per seed
+    # Fig. 12 over both seeds' 8 episodes per cell: 4 at 1.0 m/s, 4 at 0.8: 0.90 +- 0.10
+    assert any(r.startswith("| 1.0 | 0.90 ± 0.10 (100%) |") for r in lines)
     (tmp_path / "s1" / "fig11_a1_pd_lat0_it750.json").unlink()
     proc = subprocess.run([sys.executable, script, str(tmp_path / "s0"), str(tmp_path / "s1")],
                           capture_output=True, text=True)  # fmt: skip
