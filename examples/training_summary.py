@@ -5,10 +5,10 @@
 
 from __future__ import annotations
 
+import argparse
 import csv
 import json
 import statistics
-import sys
 
 
 def summary(path: str, last: int = 10) -> dict:
@@ -58,6 +58,8 @@ def summary(path: str, last: int = 10) -> dict:
 
 
 if __name__ == "__main__":
-    print(
-        json.dumps(summary(sys.argv[1] if len(sys.argv) > 1 else "trained/a1_vi_lat20/metrics.csv"))
-    )
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("metrics", nargs="?", default="trained/a1_vi_lat20/metrics.csv")
+    parser.add_argument("--last", type=int, default=10, help="rows the last-N means cover")
+    args = parser.parse_args()
+    print(json.dumps(summary(args.metrics, args.last)))
