@@ -1,5 +1,5 @@
 # hiercontrol: 0.1.0
-# commit: b9b643edeb69ff550ee0e7fc800abe39eedc93ea
+# commit: 4cd979b14fcb9dde93c8a02f0179addae562b5a9
 # mujoco: 4.0.1
 # pin: 4.1.0
 # example-robot-data: 6.0.0
@@ -169,7 +169,7 @@ actor:
     gains: 0.4
     feedforward: 0.1
 runner:
-  iterations: 126
+  iterations: 62
   num_steps_per_env: 24
   save_interval: 25
   hidden_dims:
