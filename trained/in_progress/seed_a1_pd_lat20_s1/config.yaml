@@ -169,7 +169,7 @@ actor:
     gains: 0.4
     feedforward: 0.1
 runner:
-  iterations: 751
+  iterations: 264
   num_steps_per_env: 24
   save_interval: 25
   hidden_dims:
