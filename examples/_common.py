@@ -74,9 +74,9 @@ def velocity(cell: dict) -> str:
     return f"{cell['mean_velocity']:.2f} ± {cell['std_velocity']:.2f}"
 
 
-def successes(cells: list[dict]) -> tuple[int, int]:
-    """(successes, episodes) pooled over grid cells."""
-    return (sum(round(c["success_rate"] * c["episodes"]) for c in cells),
+def successes(cells: list[dict], rate: str = "success_rate") -> tuple[int, int]:
+    """(successes, episodes) pooled over grid cells (``rate``: another of a cell's rates)."""
+    return (sum(round(c[rate] * c["episodes"]) for c in cells),
             sum(c["episodes"] for c in cells))  # fmt: skip
 
 

@@ -59,10 +59,10 @@ def pooled_cells(paths: list[Path]) -> dict:
     out = {}
     for k in grids[0]:
         cs = [g[k] for g in grids]
-        n = sum(c["episodes"] for c in cs)
-        cell = {"cmd_vel": k[0], "height": k[1], "episodes": n}
+        cell = {"cmd_vel": k[0], "height": k[1], "episodes": successes(cs)[1]}
         for rate in ("success_rate", "no_fall_rate", "diverged_rate"):
-            cell[rate] = sum(round(c[rate] * c["episodes"]) for c in cs) / n
+            ok, n = successes(cs, rate)
+            cell[rate] = ok / n
         m = [(c["episodes"] * (1 - c["diverged_rate"]), c["mean_velocity"], c["std_velocity"])
              for c in cs if c["mean_velocity"] is not None]  # fmt: skip
         w = sum(x[0] for x in m)

@@ -208,7 +208,7 @@ def _ablation_seed(
             (out / f"{what}_{name}.jsonl").write_text(json.dumps(run) + "\n")
 
 
-def test_ablation_tables_pool_the_seeds_from_their_episodes(tmp_path):
+def test_ablation_tables_pool_the_seeds_from_their_cells(tmp_path):
     presets = ("vi_lat20", "pd_lat20", "vi_lat0", "pd_lat0")
     _ablation_seed(tmp_path / "s0", dict(zip(presets, (4, 0, 4, 2), strict=True)))
     _ablation_seed(tmp_path / "s1", dict(zip(presets, (2, 0, 4, 2), strict=True)), dv=-0.2)
