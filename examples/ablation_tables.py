@@ -2,6 +2,7 @@
 
 .venv/bin/python examples/ablation_tables.py [docs/results/ablation_523 | ablation_750]
 .venv/bin/python examples/ablation_tables.py DIR DIR_SEED1 ...   (seeds pooled: ablation_750_seed1)
+.venv/bin/python examples/ablation_tables.py DIR DIR_SEED1 --presets vi_lat20,pd_lat20  (only these)
 
 Prints each preset's Fig. 11 grid with 95 % Wilson intervals, the pooled success where the paper
 says variable impedance leads (>= 2.4 m/s or >= 8 cm) with a two-proportion z test per latency,
@@ -14,9 +15,9 @@ and so leave out the seed-to-seed spread.
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
-import sys
 from pathlib import Path
 
 from _common import hard_region, rate_difference, successes, wilson, z_score
@@ -25,9 +26,12 @@ PRESETS = (("vi", "20"), ("pd", "20"), ("vi", "0"), ("pd", "0"))  # the tables' 
 NAMES: dict[str, str] = {}  # result name (a1_vi_lat20_it523) -> label, filled from the folder
 
 
-def discover(out: Path) -> list[str]:
-    """The presets with a Fig. 11 result in ``out``, one budget each (``_it<iterations>``)."""
+def discover(out: Path, only: set[str] | None = None) -> list[str]:
+    """The presets with a Fig. 11 result in ``out``, one budget each (``_it<iterations>``);
+    ``only``: these presets (``vi_lat20``, ...) and no others."""
     for law, lat in PRESETS:
+        if only is not None and f"{law}_lat{lat}" not in only:
+            continue
         found = sorted(out.glob(f"fig11_a1_{law}_lat{lat}_it*.json"))
         if len(found) > 1:
             raise SystemExit(f"{out}: more than one budget for {law} {lat} ms: {found}")
@@ -145,12 +149,26 @@ def latency_effect(fig11: dict, names: list, keys: list) -> None:
 
 
 def main() -> None:
-    dirs = [Path(a) for a in sys.argv[1:]] or [Path("docs/results/ablation_523")]
-    names = discover(dirs[0])
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("dirs", nargs="*", type=Path, default=[Path("docs/results/ablation_523")],
+                    help="one results folder per training seed (pooled)")  # fmt: skip
+    ap.add_argument("--presets", help="comma-separated, e.g. vi_lat20,pd_lat20 (default: all)")
+    args = ap.parse_args()
+    dirs = args.dirs
+    only = None
+    if args.presets:
+        only = set(args.presets.split(","))
+        allowed = {f"{law}_lat{lat}" for law, lat in PRESETS}
+        if not only <= allowed:
+            ap.error(f"--presets: {', '.join(sorted(only - allowed))} not in {sorted(allowed)}")
+    names = discover(dirs[0], only)
+    if not names:
+        raise SystemExit(f"{dirs[0]}: no Fig. 11 result of {args.presets or 'any preset'}")
     for d in dirs[1:]:
         missing = [n for n in names if not (d / f"fig11_{n}.json").is_file()]
         if missing:
-            raise SystemExit(f"{d}: no {', '.join(missing)} (every seed needs every preset)")
+            raise SystemExit(f"{d}: no {', '.join(missing)} (every seed needs every preset; "
+                             "--presets picks fewer)")  # fmt: skip
     fig11 = {n: pooled_cells([d / f"fig11_{n}.json" for d in dirs]) for n in names}
     seeds = {n: [cells(d / f"fig11_{n}.json") for d in dirs] for n in names}
     keys = sorted(fig11[names[0]], key=lambda k: (k[1], k[0]))

@@ -229,3 +229,17 @@ def test_ablation_tables_pool_the_seeds_from_their_cells(tmp_path):
     proc = subprocess.run([sys.executable, script, str(tmp_path / "s0"), str(tmp_path / "s1")],
                           capture_output=True, text=True)  # fmt: skip
     assert proc.returncode != 0 and "every seed needs every preset" in proc.stderr
+    # --presets pools those present in every seed; the 0 ms law effect has no PD column then
+    proc = subprocess.run([sys.executable, script, str(tmp_path / "s0"), str(tmp_path / "s1"),
+                           "--presets", "vi_lat20,pd_lat20,vi_lat0"],
+                          capture_output=True, text=True, check=True)  # fmt: skip
+    lines = proc.stdout.splitlines()
+    assert lines[0] == ("| cmd (m/s) | height (cm) | VI 20 ms success [95 %] | "
+                        "PD 20 ms success [95 %] | VI 0 ms success [95 %] |")  # fmt: skip
+    assert any(r.startswith("- VI against PD at 20 ms") for r in lines)
+    assert not any(r.startswith("- VI against PD at 0 ms") for r in lines)
+    assert any(r.startswith("- all 20 cells: VI loses") for r in lines)
+    assert not any("PD's loss minus VI's" in r for r in lines)
+    proc = subprocess.run([sys.executable, script, str(tmp_path / "s0"), "--presets", "vi_lat5"],
+                          capture_output=True, text=True)  # fmt: skip
+    assert proc.returncode != 0 and "--presets: vi_lat5 not in" in proc.stderr
