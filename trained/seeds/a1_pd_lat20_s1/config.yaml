@@ -1,5 +1,5 @@
 # hiercontrol: 0.1.0
-# commit: 4cd979b14fcb9dde93c8a02f0179addae562b5a9
+# commit: 2b71e7d748cf9ba33f5e14e593231a72e851eb02
 # mujoco: 4.0.1
 # pin: 4.1.0
 # example-robot-data: 6.0.0
@@ -169,7 +169,7 @@ actor:
     gains: 0.4
     feedforward: 0.1
 runner:
-  iterations: 264
+  iterations: 184
   num_steps_per_env: 24
   save_interval: 25
   hidden_dims:
