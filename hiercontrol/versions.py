@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import os
 import platform
 import subprocess
 from importlib import metadata
@@ -12,16 +13,27 @@ PACKAGES = ("mujoco", "pin", "example-robot-data", "rsl-rl-lib", "torch", "numpy
             "array-api-compat", "mujoco-warp")  # fmt: skip
 
 
-def _cpu() -> str:
-    """The CPU model: float results of chaotic runs (the course at speed) can differ between CPUs,
-    since numpy and torch pick their kernels by instruction set."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return f"{line.split(':', 1)[1].strip()} ({platform.machine()})"
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
+def _cpu(cpuinfo: str | None = None) -> str:
+    """The CPU model, its widest vector instruction set and any forced OpenBLAS kernel: float
+    results of chaotic runs (the course at speed) differ between AVX2 and AVX-512 machines, since
+    numpy's OpenBLAS picks its kernels by instruction set (docs/results.md, "What moved")."""
+    if cpuinfo is None:
+        try:
+            cpuinfo = Path("/proc/cpuinfo").read_text()
+        except OSError:
+            cpuinfo = ""
+    model, flags = platform.processor() or platform.machine(), set[str]()
+    for line in cpuinfo.splitlines():
+        key, _, value = line.partition(":")
+        if key.strip() == "model name":
+            model = value.strip()
+        elif key.strip() in ("flags", "Features") and not flags:
+            flags = set(value.split())
+    isa = next((f for f in ("avx512f", "avx2", "avx", "asimd") if f in flags), None)
+    tags = [platform.machine()] + ([isa] if isa else [])
+    if os.environ.get("OPENBLAS_CORETYPE"):
+        tags.append(f"OPENBLAS_CORETYPE={os.environ['OPENBLAS_CORETYPE']}")
+    return f"{model} ({', '.join(tags)})"
 
 
 def _version(dist: str) -> str | None:
