@@ -1,0 +1,113 @@
+"""The ablation's course floor as a rate: every trained seed of the four presets on the course at
+2.2 m/s (`hiercontrol run`, the main job) from ten perturbed starts (``--seed`` 0-9: each a
+different initial joint perturbation and draw of the random ground; 0 is ``make run``'s).
+
+    .venv/bin/python examples/course_rate.py run [PRESET ...]  # -> docs/results/course_rate/
+    .venv/bin/python examples/course_rate.py table             # the markdown table
+
+One run of a single episode is chaotic (docs/results.md, the headline as a rate), so the floor
+"the course at 2.2 m/s, >= 1.8 m/s, no fall" is read here as how often a policy meets it. A
+preset's file holds one JSON line per (training seed, start); a line made from another checkpoint
+(its sha256) is made again.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+from pathlib import Path
+
+from _common import LABELS, PRESETS, ROOT, cli, rel, wilson
+
+OUT = ROOT / "docs" / "results" / "course_rate"
+STARTS = range(10)
+FLOOR = 1.8  # m/s: the default's floor of the ablation issue, no fall
+
+
+def checkpoints(preset: str) -> dict[int, Path]:
+    """{training seed: checkpoint}: seed 0 in trained/, further seeds in trained/seeds/."""
+    out = {0: ROOT / "trained" / preset / "checkpoint.pt"}
+    for p in sorted((ROOT / "trained" / "seeds").glob(f"{preset}_s*/checkpoint.pt")):
+        out[int(p.parent.name.rsplit("_s", 1)[1])] = p
+    return {s: p for s, p in out.items() if p.is_file()}
+
+
+def _read(path: Path) -> list[dict]:
+    if not path.is_file():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def run(presets: list[str]) -> None:
+    OUT.mkdir(parents=True, exist_ok=True)
+    for p in presets:
+        path = OUT / f"{p}.jsonl"
+        kept = {(r["train_seed"], r["seed"], r["checkpoint_sha256"]): r for r in _read(path)}
+        rows = []
+        for train_seed, ckpt in checkpoints(p).items():
+            sha = hashlib.sha256(ckpt.read_bytes()).hexdigest()[:16]
+            for s in STARTS:
+                rec = kept.get((train_seed, s, sha))
+                if rec is None:
+                    cmd = f"run --policy {rel(ckpt)} --seed {s} --no-plot"
+                    rec = {"command": f"hiercontrol {cmd} --json", "train_seed": train_seed,
+                           "checkpoint_sha256": sha, **cli(cmd)}  # fmt: skip
+                    print(f"{p} s{train_seed} start {s}: {outcome(rec)}", flush=True)
+                rows.append(rec)
+                # written after each run so that a stopped session keeps what it made
+                path.write_text("".join(json.dumps(r) + "\n" for r in rows))
+
+
+def met(rec: dict) -> bool:
+    return not rec["fell"] and not rec["stuck"] and rec["mean_forward_velocity"] >= FLOOR
+
+
+def where(rec: dict) -> str:
+    """The segment a run ended in: the first it entered and did not pass."""
+    for seg in rec["segments"]:
+        if seg["t_enter"] is not None and not seg["passed"]:
+            return seg["kind"]
+    return "after the last segment"
+
+
+def outcome(rec: dict) -> str:
+    v = f"{rec['mean_forward_velocity']:.2f} m/s"
+    if rec["fell"]:
+        return f"{v}, fell at {rec['sim_time']:.1f} s ({where(rec)})"
+    if rec["stuck"]:
+        return f"{v}, stuck ({where(rec)})"
+    return f"{v}, no fall"
+
+
+def table() -> None:
+    print(f"| policy | training seed | meets the floor (>= {FLOOR} m/s, no fall) | "
+          "ended in (falls and stalls) |")  # fmt: skip
+    print("| --- | --- | --- | --- |")
+    for p in PRESETS:
+        rows = _read(OUT / f"{p}.jsonl")
+        seeds = sorted({r["train_seed"] for r in rows})
+        for s in [*seeds, "both"] if len(seeds) > 1 else seeds:
+            sub = [r for r in rows if s == "both" or r["train_seed"] == s]
+            k, n = sum(map(met, sub)), len(sub)
+            lo, hi = wilson(k / n, n)
+            ends: dict[str, int] = {}
+            for r in sub:
+                if r["fell"] or r["stuck"]:
+                    key = f"{where(r)} ({'fell' if r['fell'] else 'stuck'})"
+                    ends[key] = ends.get(key, 0) + 1
+            ended = ", ".join(f"{key} {c}" for key, c in sorted(ends.items(), key=lambda i: -i[1]))
+            print(f"| {LABELS[p]} | {s} | {k}/{n} = {k / n:.0%} [{lo:.0%}, {hi:.0%}] | "
+                  f"{ended or '-'} |")  # fmt: skip
+    recs = [r for p in PRESETS for r in _read(OUT / f"{p}.jsonl")]
+    cpus = {str(r["versions"].get("cpu")) for r in recs}
+    print(f"\nmachines: {', '.join(sorted(cpus))}")
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    sub.add_parser("run").add_argument("presets", nargs="*", default=list(PRESETS))
+    sub.add_parser("table")
+    args = ap.parse_args()
+    run(args.presets) if args.cmd == "run" else table()
