@@ -64,11 +64,15 @@ def met(rec: dict) -> bool:
 
 
 def where(rec: dict) -> str:
-    """The segment a run ended in: the first it entered and did not pass."""
-    for seg in rec["segments"]:
+    """Where a run ended: the first segment it entered and did not pass, else the flat gap
+    after the last one it passed."""
+    segs = rec["segments"]
+    for i, seg in enumerate(segs):
         if seg["t_enter"] is not None and not seg["passed"]:
             return seg["kind"]
-    return "after the last segment"
+        if seg["t_enter"] is None:
+            return f"gap after {segs[i - 1]['kind']}" if i else "run-up"
+    return "finish stretch"
 
 
 def outcome(rec: dict) -> str:
