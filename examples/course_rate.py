@@ -39,10 +39,10 @@ def _read(path: Path) -> list[dict]:
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 
 
-def run(presets: list[str]) -> None:
-    OUT.mkdir(parents=True, exist_ok=True)
+def run(presets: list[str], out: Path = OUT) -> None:
+    out.mkdir(parents=True, exist_ok=True)
     for p in presets:
-        path = OUT / f"{p}.jsonl"
+        path = out / f"{p}.jsonl"
         kept = {(r["train_seed"], r["seed"], r["checkpoint_sha256"]): r for r in _read(path)}
         rows = []
         for train_seed, ckpt in checkpoints(p).items():
@@ -84,13 +84,15 @@ def outcome(rec: dict) -> str:
     return f"{v}, no fall"
 
 
-def table() -> None:
+def table(out: Path = OUT) -> None:
     print(f"| policy | training seed | meets the floor (>= {FLOOR} m/s, no fall) | "
           "ended in (falls and stalls) |")  # fmt: skip
     print("| --- | --- | --- | --- |")
     for p in PRESETS:
-        rows = _read(OUT / f"{p}.jsonl")
+        rows = _read(out / f"{p}.jsonl")
         seeds = sorted({r["train_seed"] for r in rows})
+        if not rows:
+            continue
         for s in [*seeds, "both"] if len(seeds) > 1 else seeds:
             sub = [r for r in rows if s == "both" or r["train_seed"] == s]
             k, n = sum(map(met, sub)), len(sub)
@@ -103,7 +105,7 @@ def table() -> None:
             ended = ", ".join(f"{key} {c}" for key, c in sorted(ends.items(), key=lambda i: -i[1]))
             print(f"| {LABELS[p]} | {s} | {k}/{n} = {k / n:.0%} [{lo:.0%}, {hi:.0%}] | "
                   f"{ended or '-'} |")  # fmt: skip
-    recs = [r for p in PRESETS for r in _read(OUT / f"{p}.jsonl")]
+    recs = [r for p in PRESETS for r in _read(out / f"{p}.jsonl")]
     cpus = {str(r["versions"].get("cpu")) for r in recs}
     print(f"\nmachines: {', '.join(sorted(cpus))}")
 
@@ -113,5 +115,6 @@ if __name__ == "__main__":
     sub = ap.add_subparsers(dest="cmd", required=True)
     sub.add_parser("run").add_argument("presets", nargs="*", default=list(PRESETS))
     sub.add_parser("table")
+    ap.add_argument("--out", type=Path, default=OUT, help="the folder of the JSON lines")
     args = ap.parse_args()
-    run(args.presets) if args.cmd == "run" else table()
+    run(args.presets, args.out) if args.cmd == "run" else table(args.out)

@@ -243,3 +243,39 @@ def test_ablation_tables_pool_the_seeds_from_their_cells(tmp_path):
     proc = subprocess.run([sys.executable, script, str(tmp_path / "s0"), "--presets", "vi_lat5"],
                           capture_output=True, text=True)  # fmt: skip
     assert proc.returncode != 0 and "--presets: vi_lat5 not in" in proc.stderr
+
+
+def _course(
+    train_seed: int,
+    seed: int,
+    v: float,
+    fell: bool = False,
+    stuck: bool = False,
+    entered: int = 8,
+    passed: int = 8,
+) -> dict:
+    segs = [{"kind": k, "t_enter": 1.0 * i if i < entered else None, "passed": i < passed}
+            for i, k in enumerate(("stairs", "obstacles", "lateral_stairs", "uneven", "seesaw",
+                                   "seesaw", "floating_blocks", "slippery"))]  # fmt: skip
+    return {"train_seed": train_seed, "seed": seed, "checkpoint_sha256": "0" * 16,
+            "mean_forward_velocity": v, "fell": fell, "stuck": stuck, "sim_time": 4.0,
+            "segments": segs, "versions": {"cpu": "x86_64 (avx2)"}}  # fmt: skip
+
+
+def test_course_rate_table_counts_the_floor_and_places_each_end(tmp_path):
+    rows = [_course(0, 0, 2.1), _course(0, 1, 1.79),  # too slow: no fall, but under 1.8
+            _course(0, 2, 1.9, fell=True, entered=2, passed=1),  # fell on the obstacles
+            _course(1, 0, 2.0), _course(1, 1, 0.3, stuck=True, entered=2, passed=1),
+            _course(1, 2, 1.9, fell=True, entered=7, passed=7)]  # fmt: skip
+    (tmp_path / "a1_vi_lat20.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    script = str(ROOT / "examples" / "course_rate.py")
+    proc = subprocess.run([sys.executable, script, "--out", str(tmp_path), "table"],
+                          capture_output=True, text=True, check=True)  # fmt: skip
+    lines = proc.stdout.splitlines()
+    s0, s1, both = (r for r in lines if r.startswith("| variable impedance, 20 ms |"))
+    assert "| 0 | 1/3 = 33% [" in s0 and s0.endswith("| obstacles (fell) 1 |")
+    assert "| 1 | 1/3 = 33% [" in s1
+    assert "gap after floating_blocks (fell) 1" in s1 and "obstacles (stuck) 1" in s1
+    assert "| both | 2/6 = 33% [" in both and "obstacles (fell) 1" in both
+    assert not any("fixed PD" in r for r in lines)  # presets without runs are left out
+    assert lines[-1] == "machines: x86_64 (avx2)"
