@@ -1,5 +1,5 @@
 # hiercontrol: 0.1.0
-# commit: 2b71e7d748cf9ba33f5e14e593231a72e851eb02
+# commit: 251020e0f0baad66039881325927f80b350be308
 # mujoco: 4.0.1
 # pin: 4.1.0
 # example-robot-data: 6.0.0
@@ -9,7 +9,7 @@
 # pydantic: 2.14.4
 # array-api-compat: 1.16.0
 # mujoco-warp: 4.0.0
-# cpu: AMD EPYC (x86_64)
+# cpu: AMD EPYC (x86_64, avx512f)
 name: a1_pd_lat0
 seed: 1
 env:
@@ -169,7 +169,7 @@ actor:
     gains: 0.4
     feedforward: 0.1
 runner:
-  iterations: 751
+  iterations: 657
   num_steps_per_env: 24
   save_interval: 25
   hidden_dims:
