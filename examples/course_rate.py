@@ -2,13 +2,17 @@
 2.2 m/s (`hiercontrol run`, the main job) from ten perturbed starts (``--seed`` 0-9: each a
 different initial joint perturbation and draw of the random ground; 0 is ``make run``'s).
 
-    .venv/bin/python examples/course_rate.py run [PRESET ...]  # -> docs/results/course_rate/
-    .venv/bin/python examples/course_rate.py table             # the markdown table
+    .venv/bin/python examples/course_rate.py run [PRESET ...]    # -> docs/results/course_rate/
+    .venv/bin/python examples/course_rate.py probe [PRESET ...]  # the obstacles alone
+    .venv/bin/python examples/course_rate.py table               # the markdown tables
 
 One run of a single episode is chaotic (docs/results.md, the headline as a rate), so the floor
 "the course at 2.2 m/s, >= 1.8 m/s, no fall" is read here as how often a policy meets it. A
 preset's file holds one JSON line per (training seed, start); a line made from another checkpoint
-(its sha256) is made again.
+(its sha256) is made again. ``probe`` runs where most runs end, the obstacles, alone
+(examples/courses/obstacles.yaml: eight bars after a 4 m run-up) at commands around 2.2 m/s, from
+the same ten starts, into ``obstacles_PRESET.jsonl`` (default: the 20 ms variable-impedance
+preset).
 """
 
 from __future__ import annotations
@@ -23,6 +27,8 @@ from _common import LABELS, PRESETS, ROOT, cli, rel, wilson
 OUT = ROOT / "docs" / "results" / "course_rate"
 STARTS = range(10)
 FLOOR = 1.8  # m/s: the default's floor of the ablation issue, no fall
+OBSTACLES = ROOT / "examples" / "courses" / "obstacles.yaml"
+PROBE_VELS = (1.6, 2.0, 2.2, 2.4, 2.8)  # m/s
 
 
 def checkpoints(preset: str) -> dict[int, Path]:
@@ -39,21 +45,27 @@ def _read(path: Path) -> list[dict]:
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 
 
-def run(presets: list[str], out: Path = OUT) -> None:
+def _key(r: dict) -> tuple:
+    return r["train_seed"], round(r["cmd_vel"], 3), r["seed"], r["checkpoint_sha256"]
+
+
+def run(presets: list[str], out: Path = OUT, probe: bool = False) -> None:
     out.mkdir(parents=True, exist_ok=True)
     for p in presets:
-        path = out / f"{p}.jsonl"
-        kept = {(r["train_seed"], r["seed"], r["checkpoint_sha256"]): r for r in _read(path)}
+        path = out / (f"obstacles_{p}.jsonl" if probe else f"{p}.jsonl")
+        kept = {_key(r): r for r in _read(path)}
         rows = []
         for train_seed, ckpt in checkpoints(p).items():
             sha = hashlib.sha256(ckpt.read_bytes()).hexdigest()[:16]
-            for s in STARTS:
-                rec = kept.get((train_seed, s, sha))
+            for v, s in [(v, s) for v in (PROBE_VELS if probe else (2.2,)) for s in STARTS]:
+                rec = kept.get((train_seed, v, s, sha))
                 if rec is None:
-                    cmd = f"run --policy {rel(ckpt)} --seed {s} --no-plot"
+                    cmd = f"run --policy {rel(ckpt)} --seed {s} --cmd-vel {v} --no-plot"
+                    if probe:
+                        cmd += f" --course-config {rel(OBSTACLES)}"
                     rec = {"command": f"hiercontrol {cmd} --json", "train_seed": train_seed,
                            "checkpoint_sha256": sha, **cli(cmd)}  # fmt: skip
-                    print(f"{p} s{train_seed} start {s}: {outcome(rec)}", flush=True)
+                    print(f"{p} s{train_seed} {v} m/s start {s}: {outcome(rec)}", flush=True)
                 rows.append(rec)
                 # written after each run so that a stopped session keeps what it made
                 path.write_text("".join(json.dumps(r) + "\n" for r in rows))
@@ -105,16 +117,46 @@ def table(out: Path = OUT) -> None:
             ended = ", ".join(f"{key} {c}" for key, c in sorted(ends.items(), key=lambda i: -i[1]))
             print(f"| {LABELS[p]} | {s} | {k}/{n} = {k / n:.0%} [{lo:.0%}, {hi:.0%}] | "
                   f"{ended or '-'} |")  # fmt: skip
-    recs = [r for p in PRESETS for r in _read(out / f"{p}.jsonl")]
+    probe_table(out)
+    recs = [r for f in sorted(out.glob("*.jsonl")) for r in _read(f)]
     cpus = {str(r["versions"].get("cpu")) for r in recs}
     print(f"\nmachines: {', '.join(sorted(cpus))}")
+
+
+def probe_table(out: Path) -> None:
+    """How often each policy crosses the eight bars, per command."""
+    files = {p: out / f"obstacles_{p}.jsonl" for p in PRESETS}
+    files = {p: f for p, f in files.items() if f.is_file()}
+    if not files:
+        return
+    print(
+        "\nThe obstacles alone (examples/courses/obstacles.yaml): crossed (no fall, not stuck, "
+        "at the finish) of the starts; the mean velocity of those that crossed\n"
+    )
+    print(f"| policy | training seed | {' | '.join(f'{v} m/s' for v in PROBE_VELS)} |")
+    print(f"| --- | --- |{' --- |' * len(PROBE_VELS)}")
+    for p, f in files.items():
+        rows = _read(f)
+        for s in sorted({r["train_seed"] for r in rows}):
+            cells = []
+            for v in PROBE_VELS:
+                sub = [r for r in rows if r["train_seed"] == s and round(r["cmd_vel"], 3) == v]
+                ok = [r for r in sub if r["finished"] and not r["fell"] and not r["stuck"]]
+                mean = sum(r["mean_forward_velocity"] for r in ok) / len(ok) if ok else None
+                cell = f"{len(ok)}/{len(sub)}" + (f", {mean:.2f} m/s" if ok else "")
+                cells.append(cell if sub else "-")
+            print(f"| {LABELS[p]} | {s} | {' | '.join(cells)} |")
 
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
     sub.add_parser("run").add_argument("presets", nargs="*", default=list(PRESETS))
+    sub.add_parser("probe").add_argument("presets", nargs="*", default=["a1_vi_lat20"])
     sub.add_parser("table")
     ap.add_argument("--out", type=Path, default=OUT, help="the folder of the JSON lines")
     args = ap.parse_args()
-    run(args.presets, args.out) if args.cmd == "run" else table(args.out)
+    if args.cmd == "table":
+        table(args.out)
+    else:
+        run(args.presets, args.out, probe=args.cmd == "probe")

@@ -279,3 +279,15 @@ def test_course_rate_table_counts_the_floor_and_places_each_end(tmp_path):
     assert "| both | 2/6 = 33% [" in both and "obstacles (fell) 1" in both
     assert not any("fixed PD" in r for r in lines)  # presets without runs are left out
     assert lines[-1] == "machines: x86_64 (avx2)"
+    # the obstacles alone: crossed = at the finish without a fall, per command
+    probe = [{**_course(0, s, v, fell=s == 1), "cmd_vel": v, "finished": s != 1}
+             for v in (1.6, 2.2) for s in (0, 1)]  # fmt: skip
+    (tmp_path / "obstacles_a1_vi_lat20.jsonl").write_text(
+        "".join(json.dumps(r) + "\n" for r in probe)
+    )
+    proc = subprocess.run([sys.executable, script, "--out", str(tmp_path), "table"],
+                          capture_output=True, text=True, check=True)  # fmt: skip
+    row = next(
+        r for r in proc.stdout.splitlines() if r.startswith("| variable impedance, 20 ms | 0 | 1/2")
+    )
+    assert row == "| variable impedance, 20 ms | 0 | 1/2, 1.60 m/s | - | 1/2, 2.20 m/s | - | - |"
