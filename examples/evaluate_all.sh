@@ -24,6 +24,7 @@ $HC eval grid --policy trained/a1_vi_lat20/checkpoint.pt --velocities 2.2 --heig
 # (750 iterations) writes the JSONs and the CSVs, which the figure scripts read back and plot
 BUDGET=750 bash examples/ablation_equal_budget.sh all 2>runs/ablation_750.err
 $PY examples/ablation_tables.py docs/results/ablation_750 > docs/results/ablation_750/tables.md
+$PY examples/ablation_tables.py docs/results/ablation_750 docs/results/ablation_750_seed1 > docs/results/ablation_750_seed1/pooled_tables.md
 # the same policies at the other latency (rm the folder first to re-run what it holds)
 $PY examples/latency_cross.py run > /dev/null
 $PY examples/latency_cross.py table > docs/results/ablation_750/latency_cross/table.md
