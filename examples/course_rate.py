@@ -10,9 +10,9 @@ One run of a single episode is chaotic (docs/results.md, the headline as a rate)
 "the course at 2.2 m/s, >= 1.8 m/s, no fall" is read here as how often a policy meets it. A
 preset's file holds one JSON line per (training seed, start); a line made from another checkpoint
 (its sha256) is made again. ``probe`` runs where most runs end, the obstacles, alone
-(examples/courses/obstacles.yaml: eight bars after a 4 m run-up) at commands around 2.2 m/s, from
-the same ten starts, into ``obstacles_PRESET.jsonl`` (default: the 20 ms variable-impedance
-preset).
+(examples/courses/obstacles.yaml: eight bars after a 4 m run-up) at commands around 2.2 m/s and at
+2.2 m/s with the bars 0.8 and 1.3 m apart, from the same ten starts, into
+``obstacles_PRESET.jsonl`` (default: the 20 ms variable-impedance preset).
 """
 
 from __future__ import annotations
@@ -29,6 +29,9 @@ STARTS = range(10)
 FLOOR = 1.8  # m/s: the default's floor of the ablation issue, no fall
 OBSTACLES = ROOT / "examples" / "courses" / "obstacles.yaml"
 PROBE_VELS = (1.6, 2.0, 2.2, 2.4, 2.8)  # m/s
+#: (command m/s, bar start to bar start m): the commands at the course's 1 m, then 2.2 m/s with
+#: the bars closer and farther apart (10 and 6 bars in the same 8 m)
+PROBE = tuple((v, 1.0) for v in PROBE_VELS) + ((2.2, 0.8), (2.2, 1.3))
 
 
 def checkpoints(preset: str) -> dict[int, Path]:
@@ -46,7 +49,8 @@ def _read(path: Path) -> list[dict]:
 
 
 def _key(r: dict) -> tuple:
-    return r["train_seed"], round(r["cmd_vel"], 3), r["seed"], r["checkpoint_sha256"]
+    sp = r.get("obstacle_spacing", 1.0)
+    return r["train_seed"], round(r["cmd_vel"], 3), sp, r["seed"], r["checkpoint_sha256"]
 
 
 def run(presets: list[str], out: Path = OUT, probe: bool = False) -> None:
@@ -57,14 +61,18 @@ def run(presets: list[str], out: Path = OUT, probe: bool = False) -> None:
         rows = []
         for train_seed, ckpt in checkpoints(p).items():
             sha = hashlib.sha256(ckpt.read_bytes()).hexdigest()[:16]
-            for v, s in [(v, s) for v in (PROBE_VELS if probe else (2.2,)) for s in STARTS]:
-                rec = kept.get((train_seed, v, s, sha))
+            for (v, sp), s in [(c, s) for c in (PROBE if probe else ((2.2, 1.0),)) for s in STARTS]:
+                rec = kept.get((train_seed, v, sp, s, sha))
                 if rec is None:
                     cmd = f"run --policy {rel(ckpt)} --seed {s} --cmd-vel {v} --no-plot"
                     if probe:
                         cmd += f" --course-config {rel(OBSTACLES)}"
+                    if sp != 1.0:
+                        cmd += f" course.segments.0.obstacle_spacing={sp}"
                     rec = {"command": f"hiercontrol {cmd} --json", "train_seed": train_seed,
                            "checkpoint_sha256": sha, **cli(cmd)}  # fmt: skip
+                    if sp != 1.0:
+                        rec["obstacle_spacing"] = sp
                     print(f"{p} s{train_seed} {v} m/s start {s}: {outcome(rec)}", flush=True)
                 rows.append(rec)
                 # written after each run so that a stopped session keeps what it made
@@ -124,7 +132,7 @@ def table(out: Path = OUT) -> None:
 
 
 def probe_table(out: Path) -> None:
-    """How often each policy crosses the eight bars, per command."""
+    """How often each policy crosses the bars, per command and spacing."""
     files = {p: out / f"obstacles_{p}.jsonl" for p in PRESETS}
     files = {p: f for p, f in files.items() if f.is_file()}
     if not files:
@@ -133,14 +141,15 @@ def probe_table(out: Path) -> None:
         "\nThe obstacles alone (examples/courses/obstacles.yaml): crossed (no fall, not stuck, "
         "at the finish) of the starts; the mean velocity of those that crossed\n"
     )
-    print(f"| policy | training seed | {' | '.join(f'{v} m/s' for v in PROBE_VELS)} |")
-    print(f"| --- | --- |{' --- |' * len(PROBE_VELS)}")
+    head = [f"{v} m/s" + ("" if sp == 1.0 else f", {sp} m apart") for v, sp in PROBE]
+    print(f"| policy | training seed | {' | '.join(head)} |")
+    print(f"| --- | --- |{' --- |' * len(PROBE)}")
     for p, f in files.items():
         rows = _read(f)
         for s in sorted({r["train_seed"] for r in rows}):
             cells = []
-            for v in PROBE_VELS:
-                sub = [r for r in rows if r["train_seed"] == s and round(r["cmd_vel"], 3) == v]
+            for v, sp in PROBE:
+                sub = [r for r in rows if _key(r)[:3] == (s, v, sp)]
                 ok = [r for r in sub if r["finished"] and not r["fell"] and not r["stuck"]]
                 mean = sum(r["mean_forward_velocity"] for r in ok) / len(ok) if ok else None
                 cell = f"{len(ok)}/{len(sub)}" + (f", {mean:.2f} m/s" if ok else "")

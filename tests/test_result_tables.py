@@ -282,6 +282,8 @@ def test_course_rate_table_counts_the_floor_and_places_each_end(tmp_path):
     # the obstacles alone: crossed = at the finish without a fall, per command
     probe = [{**_course(0, s, v, fell=s == 1), "cmd_vel": v, "finished": s != 1}
              for v in (1.6, 2.2) for s in (0, 1)]  # fmt: skip
+    # 2.2 m/s with the bars 0.8 m apart: its own column, not pooled into the 1 m one
+    probe.append({**_course(0, 0, 2.1), "cmd_vel": 2.2, "finished": True, "obstacle_spacing": 0.8})
     (tmp_path / "obstacles_a1_vi_lat20.jsonl").write_text(
         "".join(json.dumps(r) + "\n" for r in probe)
     )
@@ -290,4 +292,5 @@ def test_course_rate_table_counts_the_floor_and_places_each_end(tmp_path):
     row = next(
         r for r in proc.stdout.splitlines() if r.startswith("| variable impedance, 20 ms | 0 | 1/2")
     )
-    assert row == "| variable impedance, 20 ms | 0 | 1/2, 1.60 m/s | - | 1/2, 2.20 m/s | - | - |"
+    cells = "1/2, 1.60 m/s | - | 1/2, 2.20 m/s | - | - | 1/1, 2.10 m/s | -"
+    assert row == f"| variable impedance, 20 ms | 0 | {cells} |"
