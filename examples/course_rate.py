@@ -3,13 +3,14 @@
 different initial joint perturbation and draw of the random ground; 0 is ``make run``'s).
 
     .venv/bin/python examples/course_rate.py run [PRESET ...]    # -> docs/results/course_rate/
+    .venv/bin/python examples/course_rate.py run --starts 10-29 a1_vi_lat20  # more starts
     .venv/bin/python examples/course_rate.py probe [PRESET ...]  # the obstacles alone
     .venv/bin/python examples/course_rate.py table               # the markdown tables
 
 One run of a single episode is chaotic (docs/results.md, the headline as a rate), so the floor
 "the course at 2.2 m/s, >= 1.8 m/s, no fall" is read here as how often a policy meets it. A
-preset's file holds one JSON line per (training seed, start); a line made from another checkpoint
-(its sha256) is made again. ``probe`` runs where most runs end, the obstacles, alone
+preset's file holds one JSON line per (training seed, start); a start that is run again is made
+again where its line came from another checkpoint (its sha256). ``probe`` runs where most runs end, the obstacles, alone
 (examples/courses/obstacles.yaml: eight bars after a 4 m run-up) at commands around 2.2 m/s and at
 2.2 m/s with the bars 0.8 and 1.3 m apart, from the same ten starts, into
 ``obstacles_PRESET.jsonl`` (default: the 20 ms variable-impedance preset).
@@ -53,15 +54,16 @@ def _key(r: dict) -> tuple:
     return r["train_seed"], round(r["cmd_vel"], 3), sp, r["seed"], r["checkpoint_sha256"]
 
 
-def run(presets: list[str], out: Path = OUT, probe: bool = False) -> None:
+def run(presets: list[str], out: Path = OUT, probe: bool = False, starts: range = STARTS) -> None:
+    """Each preset's runs for ``starts``, added to those its file holds (a made run is kept)."""
     out.mkdir(parents=True, exist_ok=True)
     for p in presets:
         path = out / (f"obstacles_{p}.jsonl" if probe else f"{p}.jsonl")
         kept = {_key(r): r for r in _read(path)}
-        rows = []
+        rows = [r for r in kept.values() if r["seed"] not in starts]
         for train_seed, ckpt in checkpoints(p).items():
             sha = hashlib.sha256(ckpt.read_bytes()).hexdigest()[:16]
-            for (v, sp), s in [(c, s) for c in (PROBE if probe else ((2.2, 1.0),)) for s in STARTS]:
+            for (v, sp), s in [(c, s) for c in (PROBE if probe else ((2.2, 1.0),)) for s in starts]:
                 rec = kept.get((train_seed, v, sp, s, sha))
                 if rec is None:
                     cmd = f"run --policy {rel(ckpt)} --seed {s} --cmd-vel {v} --no-plot"
@@ -160,7 +162,9 @@ def probe_table(out: Path) -> None:
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
-    sub.add_parser("run").add_argument("presets", nargs="*", default=list(PRESETS))
+    ap_run = sub.add_parser("run")
+    ap_run.add_argument("presets", nargs="*", default=list(PRESETS))
+    ap_run.add_argument("--starts", default="0-9", help="first-last --seed, e.g. 10-29")
     sub.add_parser("probe").add_argument("presets", nargs="*", default=["a1_vi_lat20"])
     sub.add_parser("table")
     ap.add_argument("--out", type=Path, default=OUT, help="the folder of the JSON lines")
@@ -168,4 +172,5 @@ if __name__ == "__main__":
     if args.cmd == "table":
         table(args.out)
     else:
-        run(args.presets, args.out, probe=args.cmd == "probe")
+        a, _, b = getattr(args, "starts", "0-9").partition("-")
+        run(args.presets, args.out, args.cmd == "probe", range(int(a), int(b or a) + 1))
