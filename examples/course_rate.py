@@ -10,10 +10,10 @@ different initial joint perturbation and draw of the random ground; 0 is ``make 
 One run of a single episode is chaotic (docs/results.md, the headline as a rate), so the floor
 "the course at 2.2 m/s, >= 1.8 m/s, no fall" is read here as how often a policy meets it. A
 preset's file holds one JSON line per (training seed, start); a start that is run again is made
-again where its line came from another checkpoint (its sha256). ``probe`` runs where most runs end, the obstacles, alone
-(examples/courses/obstacles.yaml: eight bars after a 4 m run-up) at commands around 2.2 m/s and at
-2.2 m/s with the bars 0.8 and 1.3 m apart, from the same ten starts, into
-``obstacles_PRESET.jsonl`` (default: the 20 ms variable-impedance preset).
+again where its line came from another checkpoint (its sha256). ``probe`` runs where most runs
+end, the obstacles, alone (examples/courses/obstacles.yaml: eight bars after a 4 m run-up) at
+commands around 2.2 m/s and at 2.2 m/s with the bars 0.8 and 1.3 m apart, from the same ten
+starts, into ``obstacles_PRESET.jsonl`` (default: the 20 ms variable-impedance preset).
 """
 
 from __future__ import annotations
