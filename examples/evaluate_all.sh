@@ -36,6 +36,7 @@ for c in a1_vi_lat20 a1_vi_lat0 a1_pd_lat20 a1_pd_lat0; do echo "$c $($PY exampl
 $PY examples/estimator_accuracy.py > docs/results/estimator_accuracy.txt 2>/dev/null
 bash examples/course_seeds.sh > docs/results/course_seeds.jsonl 2>/dev/null
 $PY examples/course_rate.py run > /dev/null
+$PY examples/course_rate.py run --starts 10-29 a1_vi_lat20 > /dev/null
 $PY examples/course_rate.py probe > /dev/null
 $PY examples/course_rate.py table > docs/results/course_rate/table.md
 $PY examples/core_results.py > docs/results/core.md 2>runs/core.err
