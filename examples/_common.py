@@ -109,3 +109,9 @@ def wilson(rate: float, n: int, z: float = 1.96) -> tuple[float, float]:
     centre = (rate + z * z / (2 * n)) / (1 + z * z / n)
     half = z / (1 + z * z / n) * (rate * (1 - rate) / n + z * z / (4 * n * n)) ** 0.5
     return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def rate_text(ok: int, n: int) -> str:
+    """``ok/n = rate [95 % Wilson interval]``, e.g. ``3/30 = 10% [3%, 26%]``."""
+    lo, hi = wilson(ok / n, n)
+    return f"{ok}/{n} = {ok / n:.0%} [{lo:.0%}, {hi:.0%}]"

@@ -20,7 +20,7 @@ import json
 import math
 from pathlib import Path
 
-from _common import hard_region, rate_difference, successes, wilson, z_score
+from _common import hard_region, rate_difference, rate_text, successes, wilson, z_score
 
 PRESETS = (("vi", "20"), ("pd", "20"), ("vi", "0"), ("pd", "0"))  # the tables' column order
 NAMES: dict[str, str] = {}  # result name (a1_vi_lat20_it523) -> label, filled from the folder
@@ -112,13 +112,12 @@ def law_effect(fig11: dict, names: list, keys: list, seeds: dict | None = None) 
     pool = {n: pooled(fig11[n], region) for n in names}
     for n in names:
         ok, total = pool[n]
-        lo, hi = wilson(ok / total, total)
         each = ""
         if seeds and len(seeds[n]) > 1:
             rates = [pooled(g, region) for g in seeds[n]]
             each = "; per seed " + ", ".join(f"{a / b:.0%}" for a, b in rates)
-        print(f"- {NAMES[n]}: >= 2.4 m/s or >= 8 cm ({len(region)} cells): {ok}/{total} = "
-              f"{ok / total:.0%} [{lo:.0%}, {hi:.0%}]{each}")  # fmt: skip
+        print(f"- {NAMES[n]}: >= 2.4 m/s or >= 8 cm ({len(region)} cells): "
+              f"{rate_text(ok, total)}{each}")  # fmt: skip
     for lat in ("20", "0"):
         vi, pd = _key("vi", lat), _key("pd", lat)
         if vi in pool and pd in pool:

@@ -21,9 +21,10 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+from collections import Counter
 from pathlib import Path
 
-from _common import LABELS, PRESETS, ROOT, cli, rel, wilson
+from _common import LABELS, PRESETS, ROOT, cli, rate_text, rel
 
 OUT = ROOT / "docs" / "results" / "course_rate"
 STARTS = range(10)
@@ -117,15 +118,10 @@ def table(out: Path = OUT) -> None:
             continue
         for s in [*seeds, "both"] if len(seeds) > 1 else seeds:
             sub = [r for r in rows if s == "both" or r["train_seed"] == s]
-            k, n = sum(map(met, sub)), len(sub)
-            lo, hi = wilson(k / n, n)
-            ends: dict[str, int] = {}
-            for r in sub:
-                if r["fell"] or r["stuck"]:
-                    key = f"{where(r)} ({'fell' if r['fell'] else 'stuck'})"
-                    ends[key] = ends.get(key, 0) + 1
-            ended = ", ".join(f"{key} {c}" for key, c in sorted(ends.items(), key=lambda i: -i[1]))
-            print(f"| {LABELS[p]} | {s} | {k}/{n} = {k / n:.0%} [{lo:.0%}, {hi:.0%}] | "
+            ends = Counter(f"{where(r)} ({'fell' if r['fell'] else 'stuck'})"
+                           for r in sub if r["fell"] or r["stuck"])  # fmt: skip
+            ended = ", ".join(f"{key} {c}" for key, c in ends.most_common())
+            print(f"| {LABELS[p]} | {s} | {rate_text(sum(map(met, sub)), len(sub))} | "
                   f"{ended or '-'} |")  # fmt: skip
     probe_table(out)
     recs = [r for f in sorted(out.glob("*.jsonl")) for r in _read(f)]

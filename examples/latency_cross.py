@@ -29,9 +29,9 @@ from _common import (
     cli,
     hard_region,
     rate_difference,
+    rate_text,
     rel,
     successes,
-    wilson,
     z_score,
 )
 
@@ -97,11 +97,6 @@ def _cell(c: dict) -> tuple[float, float, int]:
     return round(c["cmd_vel"], 3), round(c["height"], 3), c["episodes"]
 
 
-def _rate(ok: tuple[int, int]) -> str:
-    lo, hi = wilson(ok[0] / ok[1], ok[1])
-    return f"{ok[0]}/{ok[1]} = {ok[0] / ok[1]:.0%} [{lo:.0%}, {hi:.0%}]"
-
-
 def table(grids: Path) -> None:
     print("| policy (trained at) | hard region at its own latency | at the other latency | "
           "change [95 %] | z |")  # fmt: skip
@@ -120,7 +115,7 @@ def table(grids: Path) -> None:
         d, var = change[p] = rate_difference(b, a)
         half = 1.96 * math.sqrt(var)
         zv = z_score(b, a)
-        print(f"| {LABELS[p]} | {_rate(a)} | {other_latency(p)} ms: {_rate(b)} | "
+        print(f"| {LABELS[p]} | {rate_text(*a)} | {other_latency(p)} ms: {rate_text(*b)} | "
               f"{d:+.0%} [{d - half:+.0%}, {d + half:+.0%}] | "
               f"{'-' if zv is None else f'{zv:+.2f}'} |")  # fmt: skip
     flat_table(grids)
