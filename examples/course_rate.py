@@ -9,8 +9,8 @@ different initial joint perturbation and draw of the random ground; 0 is ``make 
 
 One run of a single episode is chaotic (docs/results.md, the headline as a rate), so the floor
 "the course at 2.2 m/s, >= 1.8 m/s, no fall" is read here as how often a policy meets it. A
-preset's file holds one JSON line per (training seed, start); a start that is run again is made
-again where its line came from another checkpoint (its sha256). ``probe`` runs where most runs
+preset's file holds one JSON line per (training seed, start); a line made from another checkpoint
+(its sha256) is dropped, and made again when its start is run. ``probe`` runs where most runs
 end, the obstacles, alone (examples/courses/obstacles.yaml: eight bars after a 4 m run-up) at
 commands around 2.2 m/s and at 2.2 m/s with the bars 0.8 and 1.3 m apart, from the same ten
 starts, into ``obstacles_PRESET.jsonl`` (default: the 20 ms variable-impedance preset).
@@ -56,14 +56,20 @@ def _key(r: dict) -> tuple:
 
 
 def run(presets: list[str], out: Path = OUT, probe: bool = False, starts: range = STARTS) -> None:
-    """Each preset's runs for ``starts``, added to those its file holds (a made run is kept)."""
+    """Each preset's runs for ``starts``, added to those its file holds that were made from the
+    current checkpoints (a made run is kept)."""
     out.mkdir(parents=True, exist_ok=True)
     for p in presets:
         path = out / (f"obstacles_{p}.jsonl" if probe else f"{p}.jsonl")
-        kept = {_key(r): r for r in _read(path)}
+        shas = {
+            s: hashlib.sha256(c.read_bytes()).hexdigest()[:16] for s, c in checkpoints(p).items()
+        }
+        kept = {
+            _key(r): r for r in _read(path) if shas.get(r["train_seed"]) == r["checkpoint_sha256"]
+        }
         rows = [r for r in kept.values() if r["seed"] not in starts]
         for train_seed, ckpt in checkpoints(p).items():
-            sha = hashlib.sha256(ckpt.read_bytes()).hexdigest()[:16]
+            sha = shas[train_seed]
             for (v, sp), s in [(c, s) for c in (PROBE if probe else ((2.2, 1.0),)) for s in starts]:
                 rec = kept.get((train_seed, v, sp, s, sha))
                 if rec is None:
@@ -79,6 +85,7 @@ def run(presets: list[str], out: Path = OUT, probe: bool = False, starts: range 
                     print(f"{p} s{train_seed} {v} m/s start {s}: {outcome(rec)}", flush=True)
                 rows.append(rec)
                 # written after each run so that a stopped session keeps what it made
+                rows.sort(key=lambda r: _key(r)[:4])
                 path.write_text("".join(json.dumps(r) + "\n" for r in rows))
 
 
