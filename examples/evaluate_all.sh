@@ -22,6 +22,7 @@ $HC bench env --num-envs 1024 --windows 5 --terrain flat --json > docs/results/b
 $HC bench env --num-envs 1024 --windows 5 --terrain mixed --height 0.05 --json > docs/results/bench_env_mixed.json 2>/dev/null
 $PY examples/prune_replay.py > docs/results/prune_replay.json 2>/dev/null
 $HC run --estimator ekf --json --no-plot > docs/results/course_default_ekf.json 2>/dev/null
+$HC run --cmd-vel 1.0 --json --no-plot > docs/results/course_default_v1.json 2>/dev/null
 $HC eval grid --policy $DEF/checkpoint.pt --velocities 2.2 --heights 0.06 --episodes 50 --workers 2 --json > docs/results/cell50_default.json 2>/dev/null
 # Fig. 11 and 12 of the four presets at 20 episodes per cell: the ablation at the shipped budget
 # (750 iterations) writes the JSONs and the CSVs, which the figure scripts read back and plot

@@ -27,9 +27,13 @@ def test_assets_resolve_through_importlib_resources():
         assets.preset("nosuch")
 
 
+#: the shipped default policy's folder in the checkout (the recipe's training seed 1)
+DEFAULT = Path("trained/seeds/a1_vi_lat20_s1")
+
+
 def test_in_the_checkout_the_assets_are_the_repo_files():
-    # one copy: hiercontrol/assets links to trained/a1_vi_lat20 and configs
-    assert assets.default_policy() == (ROOT / "trained/a1_vi_lat20/checkpoint.pt").resolve()
+    # one copy: hiercontrol/assets links to the default's folder and to configs
+    assert assets.default_policy() == (ROOT / DEFAULT / "checkpoint.pt").resolve()
     assert assets.preset("a1_vi_lat20") == (ROOT / "configs/a1_vi_lat20.yaml").resolve()
 
 
@@ -43,7 +47,7 @@ def _source_copy(dst: Path) -> Path:
     ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
     shutil.copytree(ROOT / "hiercontrol", src / "hiercontrol", symlinks=True, ignore=ignore)
     shutil.copytree(ROOT / "configs", src / "configs")
-    shutil.copytree(ROOT / "trained" / "a1_vi_lat20", src / "trained" / "a1_vi_lat20")
+    shutil.copytree(ROOT / DEFAULT, src / DEFAULT)
     return src
 
 
@@ -57,7 +61,7 @@ def test_pip_install_runs_the_default_policy_outside_the_checkout(tmp_path):
     for rel in ("a1_vi_lat20/checkpoint.pt", "a1_vi_lat20/policy.onnx", "configs/a1_vi_lat20.yaml"):
         path = shipped / rel
         assert path.is_file() and not path.is_symlink(), rel  # copied at build time
-    want = (ROOT / "trained/a1_vi_lat20/checkpoint.pt").read_bytes()
+    want = (ROOT / DEFAULT / "checkpoint.pt").read_bytes()
     assert (shipped / "a1_vi_lat20/checkpoint.pt").read_bytes() == want
     assert (site / "hiercontrol" / "py.typed").is_file()  # PEP 561: the annotations ship
 

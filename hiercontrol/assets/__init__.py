@@ -1,6 +1,7 @@
 """Files shipped inside the package: the default policy and the training presets.
 
-In the source tree ``a1_vi_lat20`` and ``configs`` are symbolic links to ``trained/a1_vi_lat20``
+In the source tree ``a1_vi_lat20`` and ``configs`` are symbolic links to
+``trained/seeds/a1_vi_lat20_s1`` (the ``a1_vi_lat20`` preset's training seed 1, docs/results.md)
 and ``configs``, so there is one copy of each file; ``pip install .`` (a wheel) copies whatever
 they point to at build time (``[tool.setuptools.package-data]`` in pyproject.toml). Reach them
 through :func:`default_policy` and :func:`preset`, which use :mod:`importlib.resources`.

@@ -128,12 +128,13 @@ def portable_path(path: str | Path) -> str:
     """How the metadata names a file: never an absolute path of this machine. The packaged
     default policy is ``hiercontrol.assets:<file>``; a file under the working directory is
     relative to it; any other file is its name alone (the SHA-256 identifies it)."""
-    from hiercontrol.assets import default_policy
+    from hiercontrol.assets import POLICY_DIR, default_policy
 
     p = Path(path).resolve()
     for kind in ("checkpoint.pt", "policy.onnx"):
         if p == default_policy(kind):
-            return f"hiercontrol.assets:{default_policy(kind).parent.name}/{kind}"
+            # the package's name for it: in the checkout the folder is a link to another name
+            return f"hiercontrol.assets:{POLICY_DIR}/{kind}"
     try:
         return p.relative_to(Path.cwd().resolve()).as_posix()
     except ValueError:
