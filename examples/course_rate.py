@@ -6,6 +6,7 @@ different initial joint perturbation and draw of the random ground; 0 is ``make 
     .venv/bin/python examples/course_rate.py run --starts 10-29 a1_vi_lat20  # more starts
     .venv/bin/python examples/course_rate.py probe [PRESET ...]  # the obstacles alone
     .venv/bin/python examples/course_rate.py table               # the markdown tables
+    .venv/bin/python examples/course_rate.py run --policy NAME=CKPT --out DIR  # any checkpoint
 
 One run of a single episode is chaotic (docs/results.md, the headline as a rate), so the floor
 "the course at 2.2 m/s, >= 1.8 m/s, no fall" is read here as how often a policy meets it. A
@@ -14,6 +15,8 @@ preset's file holds one JSON line per (training seed, start); a line made from a
 end, the obstacles, alone (examples/courses/obstacles.yaml: eight bars after a 4 m run-up) at
 commands around 2.2 m/s and at 2.2 m/s with the bars 0.8 and 1.3 m apart, from the same ten
 starts, into ``obstacles_PRESET.jsonl`` (default: the 20 ms variable-impedance preset).
+``--policy NAME=CKPT`` (repeatable) runs a checkpoint outside trained/ under NAME instead, its
+training seed read from the checkpoint's config.
 """
 
 from __future__ import annotations
@@ -36,8 +39,17 @@ PROBE_VELS = (1.6, 2.0, 2.2, 2.4, 2.8)  # m/s
 PROBE = tuple((v, 1.0) for v in PROBE_VELS) + ((2.2, 0.8), (2.2, 1.3))
 
 
+#: NAME -> checkpoint given with --policy, run and tabled like a preset
+EXTRA: dict[str, Path] = {}
+
+
 def checkpoints(preset: str) -> dict[int, Path]:
     """{training seed: checkpoint}: seed 0 in trained/, further seeds in trained/seeds/."""
+    if preset in EXTRA:
+        import torch
+
+        ck = torch.load(EXTRA[preset], map_location="cpu", weights_only=False)
+        return {int(ck["config"]["seed"]): EXTRA[preset]}
     out = {0: ROOT / "trained" / preset / "checkpoint.pt"}
     for p in sorted((ROOT / "trained" / "seeds").glob(f"{preset}_s*/checkpoint.pt")):
         out[int(p.parent.name.rsplit("_s", 1)[1])] = p
@@ -118,7 +130,7 @@ def table(out: Path = OUT) -> None:
     print(f"| policy | training seed | meets the floor (>= {FLOOR} m/s, no fall) | "
           "ended in (falls and stalls) |")  # fmt: skip
     print("| --- | --- | --- | --- |")
-    for p in PRESETS:
+    for p in _names(out):
         rows = _read(out / f"{p}.jsonl")
         seeds = sorted({r["train_seed"] for r in rows})
         if not rows:
@@ -128,7 +140,7 @@ def table(out: Path = OUT) -> None:
             ends = Counter(f"{where(r)} ({'fell' if r['fell'] else 'stuck'})"
                            for r in sub if r["fell"] or r["stuck"])  # fmt: skip
             ended = ", ".join(f"{key} {c}" for key, c in ends.most_common())
-            print(f"| {LABELS[p]} | {s} | {rate_text(sum(map(met, sub)), len(sub))} | "
+            print(f"| {LABELS.get(p, p)} | {s} | {rate_text(sum(map(met, sub)), len(sub))} | "
                   f"{ended or '-'} |")  # fmt: skip
     probe_table(out)
     recs = [r for f in sorted(out.glob("*.jsonl")) for r in _read(f)]
@@ -136,9 +148,17 @@ def table(out: Path = OUT) -> None:
     print(f"\nmachines: {', '.join(sorted(cpus))}")
 
 
+def _names(out: Path, prefix: str = "") -> list[str]:
+    """The presets (in their order), then any other policy with a file in ``out``."""
+    stems = {f.stem[len(prefix) :] for f in out.glob(f"{prefix}*.jsonl")}
+    if not prefix:
+        stems = {st for st in stems if not st.startswith("obstacles_")}
+    return [p for p in PRESETS if p in stems] + sorted(stems - set(PRESETS))
+
+
 def probe_table(out: Path) -> None:
     """How often each policy crosses the bars, per command and spacing."""
-    files = {p: out / f"obstacles_{p}.jsonl" for p in PRESETS}
+    files = {p: out / f"obstacles_{p}.jsonl" for p in _names(out, "obstacles_")}
     files = {p: f for p, f in files.items() if f.is_file()}
     if not files:
         return
@@ -159,21 +179,32 @@ def probe_table(out: Path) -> None:
                 mean = sum(r["mean_forward_velocity"] for r in ok) / len(ok) if ok else None
                 cell = f"{len(ok)}/{len(sub)}" + (f", {mean:.2f} m/s" if ok else "")
                 cells.append(cell if sub else "-")
-            print(f"| {LABELS[p]} | {s} | {' | '.join(cells)} |")
+            print(f"| {LABELS.get(p, p)} | {s} | {' | '.join(cells)} |")
 
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
     ap_run = sub.add_parser("run")
-    ap_run.add_argument("presets", nargs="*", default=list(PRESETS))
+    ap_run.add_argument("presets", nargs="*", default=None)
     ap_run.add_argument("--starts", default="0-9", help="first-last --seed, e.g. 10-29")
-    sub.add_parser("probe").add_argument("presets", nargs="*", default=["a1_vi_lat20"])
+    ap_probe = sub.add_parser("probe")
+    ap_probe.add_argument("presets", nargs="*", default=None)
+    for a in (ap_run, ap_probe):
+        a.add_argument("--policy", action="append", default=[], metavar="NAME=CKPT",
+                       help="a checkpoint to run under NAME (instead of the presets)")  # fmt: skip
     sub.add_parser("table")
     ap.add_argument("--out", type=Path, default=OUT, help="the folder of the JSON lines")
     args = ap.parse_args()
     if args.cmd == "table":
         table(args.out)
     else:
+        for item in args.policy:
+            name, eq, ck = item.partition("=")
+            if not eq or not name or not Path(ck).is_file():
+                ap.error(f"--policy {item!r}: want NAME=CKPT with an existing checkpoint file")
+            EXTRA[name] = Path(ck)
+        default = list(PRESETS) if args.cmd == "run" else ["a1_vi_lat20"]
+        presets = args.presets or (list(EXTRA) if EXTRA else default)
         a, _, b = getattr(args, "starts", "0-9").partition("-")
-        run(args.presets, args.out, args.cmd == "probe", range(int(a), int(b or a) + 1))
+        run(presets, args.out, args.cmd == "probe", range(int(a), int(b or a) + 1))

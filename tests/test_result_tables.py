@@ -294,3 +294,21 @@ def test_course_rate_table_counts_the_floor_and_places_each_end(tmp_path):
     )
     cells = "1/2, 1.60 m/s | - | 1/2, 2.20 m/s | - | - | 1/1, 2.10 m/s | -"
     assert row == f"| variable impedance, 20 ms | 0 | {cells} |"
+
+
+def test_course_rate_tables_a_named_checkpoint_after_the_presets(tmp_path):
+    # a --policy NAME=CKPT run writes NAME.jsonl and obstacles_NAME.jsonl; the tables add it
+    for name in ("a1_vi_lat20", "ft-paper"):
+        rows = [_course(1, 0, 2.0), _course(1, 1, 1.7)]
+        (tmp_path / f"{name}.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+        probe = [{**_course(1, 0, 2.2), "cmd_vel": 2.2, "finished": True}]
+        (tmp_path / f"obstacles_{name}.jsonl").write_text(json.dumps(probe[0]) + "\n")
+    script = str(ROOT / "examples" / "course_rate.py")
+    out = subprocess.run([sys.executable, script, "--out", str(tmp_path), "table"],
+                         capture_output=True, text=True, check=True).stdout  # fmt: skip
+    rows = [r for r in out.splitlines() if r.startswith("| ") and "| 1 |" in r]
+    assert [r.split(" | ")[0] for r in rows] == ["| variable impedance, 20 ms", "| ft-paper"] * 2
+    assert rows[1].startswith("| ft-paper | 1 | 1/2 = 50% [")
+    bad = subprocess.run([sys.executable, script, "run", "--policy", "x=/no/such.pt"],
+                         capture_output=True, text=True)  # fmt: skip
+    assert bad.returncode == 2 and "want NAME=CKPT" in bad.stderr
