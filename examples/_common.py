@@ -1,4 +1,5 @@
-"""Shared by the figure scripts: the shipped policies and a JSON call into the CLI."""
+"""Shared by the figure scripts: the four seed-0 preset policies in trained/ and a JSON call into
+the CLI."""
 
 from __future__ import annotations
 

@@ -1,5 +1,6 @@
-"""The course of Sec. 3.2 (the main job) for each shipped policy at the paper's 2.2 m/s command,
-and at slower commands; prints markdown tables and draws Fig. 7 for the default policy.
+"""The course of Sec. 3.2 (the main job) for each of the four seed-0 preset policies in trained/ at
+the paper's 2.2 m/s command, and at slower commands; prints markdown tables and draws their Fig. 7
+plots (the default's is ``hiercontrol run --plot``, in evaluate_all.sh).
 
 Each row is ``hiercontrol run --policy trained/NAME/checkpoint.pt --cmd-vel V ...``.
 

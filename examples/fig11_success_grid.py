@@ -1,5 +1,5 @@
 """Fig. 11: success rate over command velocity x terrain height on random uneven ground, for the
-four shipped policies (variable impedance / fixed PD, 0 / 20 ms latency).
+four seed-0 preset policies in trained/ (variable impedance / fixed PD, 0 / 20 ms latency).
 
 Each policy's grid is ``hiercontrol eval grid --policy trained/NAME/checkpoint.pt ...``; the
 CSVs go to docs/results/fig11_NAME.csv and the heatmaps to docs/img/fig11_success.png.

@@ -1,5 +1,5 @@
 """Fig. 12: achieved against command velocity on 6 cm random uneven ground (mean and spread over
-episodes), for the four shipped policies.
+episodes), for the four seed-0 preset policies in trained/.
 
 Each curve is ``hiercontrol eval velocity --policy trained/NAME/checkpoint.pt ...``; CSVs go to
 docs/results/fig12_NAME.csv and the plot to docs/img/fig12_tracking.png.

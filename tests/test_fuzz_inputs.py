@@ -467,8 +467,8 @@ def test_train_resume_corrupt(name, bad_checkpoints, in_tmp, capsys):
 
 @pytest.fixture(scope="session")
 def onnx_files(tmp_path_factory) -> dict[str, Path]:
-    """One valid export of the shipped checkpoint, then copies with corrupt bytes or edited
-    metadata."""
+    """One valid export of a shipped checkpoint (the 20 ms preset's seed 0), then copies with
+    corrupt bytes or edited metadata."""
     import onnx
 
     d = tmp_path_factory.mktemp("onnx")
