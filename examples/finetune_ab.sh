@@ -34,8 +34,8 @@ if [[ $what == train ]]; then
 elif [[ $what == eval ]]; then
   out=docs/results/finetune_ab ck=trained/finetune/$arm/checkpoint.pt
   mkdir -p "$out"
-  $PY examples/course_rate.py run --starts 0-29 --policy "ft-$arm=$ck" --out $out
-  $PY examples/course_rate.py probe --policy "ft-$arm=$ck" --out $out
+  $PY examples/course_rate.py --out $out run --starts 0-29 --policy "ft-$arm=$ck"
+  $PY examples/course_rate.py --out $out probe --policy "ft-$arm=$ck"
   for v in 1.0 2.0 2.2 3.0; do
     $HC run --policy "$ck" --course flat --cmd-vel $v --duration 10 --seed 7 --json --no-plot
   done > "$out/flat_ft-$arm.jsonl"
