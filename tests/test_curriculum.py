@@ -128,6 +128,23 @@ def test_update_moves_by_step_plus_noise():
     assert 0 < np.sum(cur.h == 0.0) < 200  # some went below 0 and were clipped
 
 
+def test_survival_h_score_ignores_velocity():
+    ids = np.arange(4)
+    # full length but far behind the command: eq. 5 says -1, survival says +1 for h only
+    lens, v_mean = np.array([1000, 1000, 700, 100]), np.array([0.0, 2.0, 0.0, 2.0])
+    cur = {k: Curriculum(4, CurriculumConfig(sigma=0.0, v_init=1.0, h_init=0.05, v_noise=0.0,
+                                             h_noise=0.0, h_score=k), rng=0)
+           for k in ("paper", "survival")}  # fmt: skip
+    p = {k: c.update(ids, lens, 1000, v_mean) for k, c in cur.items()}
+    np.testing.assert_array_equal(p["paper"], [-1, 1, -1, -1])
+    np.testing.assert_array_equal(p["survival"], p["paper"])  # the returned score stays eq. 5's
+    np.testing.assert_allclose(cur["paper"].h, [0.04, 0.06, 0.04, 0.04])
+    np.testing.assert_allclose(cur["survival"].h, [0.06, 0.06, 0.05, 0.04])
+    np.testing.assert_allclose(cur["survival"].v_cmd, cur["paper"].v_cmd)
+    with pytest.raises(ValidationError, match="h_score"):
+        CurriculumConfig(h_score="length")
+
+
 def test_update_clips_at_caps_and_zero():
     cur = Curriculum(100, CurriculumConfig(), rng=0)
     ids = np.arange(100)

@@ -9,13 +9,18 @@ Choices (SPEC section 1): sigma 0.64, global v_max 3.0 m/s and h_max 0.10 m; eve
 ``v_init`` 0.5 m/s and ``h_init`` 0 m, clipped to its own maxima; v-bar is the episode's mean
 forward velocity (computed by the env). A disabled curriculum gives every env the global maxima
 and keeps ``v_init``/``h_init`` fixed.
+
+``h_score`` "survival" (a lever, off by default: docs/training.md) moves h by the episode length
+alone (+1 past ``len_success``, -1 short of ``len_fail``), so an env that survives its terrain
+but trails its command keeps the terrain hard while its command comes down; the paper's eq. 6
+moves both by eq. 5's score, which ties the terrain to the command.
 """
 
 from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
@@ -40,6 +45,9 @@ class CurriculumConfig(BaseModel):
     len_fail: float = Field(0.5, ge=0.0, le=1.0, description="p=-1 if length < this * max")
     v_margin_success: float = Field(0.2, ge=0.0, description="p=1 needs v-bar > v_cmd - this")
     v_margin_fail: float = Field(0.5, ge=0.0, description="p=-1 if v-bar < v_cmd - this")
+    h_score: Literal["paper", "survival"] = Field(
+        "paper", description="what moves h: eq. 5's score (paper) or the episode length alone"
+    )
 
     @model_validator(mode="after")
     def _consistent(self) -> CurriculumConfig:
@@ -112,6 +120,16 @@ def episode_score(
     return np.where(success, 1, np.where(fail, -1, 0)).astype(np.int64)
 
 
+def survival_score(
+    ep_len: np.ndarray, max_len: np.ndarray | float, cfg: CurriculumConfig
+) -> np.ndarray:
+    """Eq. 5 without its velocity terms: 1 if length > 0.9 max, -1 if length < 0.5 max, else 0."""
+    ep_len = np.asarray(ep_len, dtype=float)
+    max_len = np.asarray(max_len, dtype=float)
+    ok, short = ep_len > cfg.len_success * max_len, ep_len < cfg.len_fail * max_len
+    return np.where(ok, 1, np.where(short, -1, 0)).astype(np.int64)
+
+
 _ARRAYS = {"v_cmd": float, "h": float, "v_max_j": float, "h_max_j": float}
 _FLAGS = ("reached_v", "reached_h")
 
@@ -176,8 +194,11 @@ class Curriculum:
         if not self.cfg.enabled or ids.size == 0:
             return p
         c, rng = self.cfg, rng if rng is not None else self.rng
+        p_h = p
+        if c.h_score == "survival":
+            p_h = np.broadcast_to(survival_score(ep_len, max_len, c), p.shape)
         dv = rng.uniform(-c.v_noise, c.v_noise, ids.size) + c.v_step * p
-        dh = rng.uniform(-c.h_noise, c.h_noise, ids.size) + c.h_step * p
+        dh = rng.uniform(-c.h_noise, c.h_noise, ids.size) + c.h_step * p_h
         # max(min(x, cap), 0) as in eq. 6: the cap wins, then the floor.
         self.v_cmd[ids] = np.maximum(np.minimum(self.v_cmd[ids] + dv, self.v_max_j[ids]), 0.0)
         self.h[ids] = np.maximum(np.minimum(self.h[ids] + dh, self.h_max_j[ids]), 0.0)
