@@ -149,10 +149,12 @@ def table(out: Path = OUT) -> None:
 
 
 def _names(out: Path, prefix: str = "") -> list[str]:
-    """The presets (in their order), then any other policy with a file in ``out``."""
-    stems = {f.stem[len(prefix) :] for f in out.glob(f"{prefix}*.jsonl")}
-    if not prefix:
-        stems = {st for st in stems if not st.startswith("obstacles_")}
+    """The presets (in their order), then any other policy with a file of runs in ``out`` (other
+    JSON lines there, e.g. flat runs, have no ``train_seed``)."""
+    files = [
+        f for f in out.glob(f"{prefix}*.jsonl") if prefix or not f.stem.startswith("obstacles_")
+    ]
+    stems = {f.stem[len(prefix) :] for f in files if "train_seed" in (_read(f) or [{}])[0]}
     return [p for p in PRESETS if p in stems] + sorted(stems - set(PRESETS))
 
 

@@ -303,6 +303,7 @@ def test_course_rate_tables_a_named_checkpoint_after_the_presets(tmp_path):
         (tmp_path / f"{name}.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
         probe = [{**_course(1, 0, 2.2), "cmd_vel": 2.2, "finished": True}]
         (tmp_path / f"obstacles_{name}.jsonl").write_text(json.dumps(probe[0]) + "\n")
+    (tmp_path / "flat_ft-paper.jsonl").write_text('{"cmd_vel": 1.0}\n')  # other runs: not a policy
     script = str(ROOT / "examples" / "course_rate.py")
     out = subprocess.run([sys.executable, script, "--out", str(tmp_path), "table"],
                          capture_output=True, text=True, check=True).stdout  # fmt: skip
