@@ -143,7 +143,10 @@ def table(out: Path = OUT) -> None:
             print(f"| {LABELS.get(p, p)} | {s} | {rate_text(sum(map(met, sub)), len(sub))} | "
                   f"{ended or '-'} |")  # fmt: skip
     probe_table(out)
-    recs = [r for f in sorted(out.glob("*.jsonl")) for r in _read(f)]
+    names = [f"{n}.jsonl" for n in _names(out)] + [
+        f"obstacles_{n}.jsonl" for n in _names(out, "obstacles_")
+    ]
+    recs = [r for n in names for r in _read(out / n)]
     cpus = {str(r["versions"].get("cpu")) for r in recs}
     print(f"\nmachines: {', '.join(sorted(cpus))}")
 
