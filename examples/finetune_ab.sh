@@ -8,6 +8,9 @@
 #   bash examples/finetune_ab.sh train ARM   # runs/ft/ARM (resumes its own checkpoint if stopped),
 #                                            # then its checkpoint, metrics, config -> trained/finetune/ARM
 #   bash examples/finetune_ab.sh eval ARM    # -> docs/results/finetune_ab/
+#   bash examples/finetune_ab.sh eval base   # the start's flat runs and grid cells (its course
+#                                            # and probe rows: docs/results/course_rate/, seed 1)
+#   .venv/bin/python examples/finetune_tables.py   # the A/B table of docs/training.md
 #   .venv/bin/python examples/course_rate.py --out docs/results/finetune_ab table
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -18,7 +21,8 @@ START=trained/seeds/a1_vi_lat20_s1/checkpoint.pt
 LAST=1000  # the checkpoint's iteration at the end
 what=${1:?train or eval}
 arm=${2:?paper or survival}
-[[ $arm == paper || $arm == survival ]] || { echo "unknown arm $arm: paper or survival" >&2; exit 2; }
+[[ $arm == paper || $arm == survival || ($arm == base && $what == eval) ]] ||
+  { echo "unknown arm $arm: paper or survival (or base, for eval)" >&2; exit 2; }
 run=runs/ft/$arm
 if [[ $what == train ]]; then
   resume=$START
@@ -33,9 +37,12 @@ if [[ $what == train ]]; then
   cp "$run"/{checkpoint.pt,metrics.csv,config.yaml} trained/finetune/$arm/
 elif [[ $what == eval ]]; then
   out=docs/results/finetune_ab ck=trained/finetune/$arm/checkpoint.pt
+  [[ $arm == base ]] && ck=$START
   mkdir -p "$out"
-  $PY examples/course_rate.py --out $out run --starts 0-29 --policy "ft-$arm=$ck"
-  $PY examples/course_rate.py --out $out probe --policy "ft-$arm=$ck"
+  if [[ $arm != base ]]; then
+    $PY examples/course_rate.py --out $out run --starts 0-29 --policy "ft-$arm=$ck"
+    $PY examples/course_rate.py --out $out probe --policy "ft-$arm=$ck"
+  fi
   for v in 1.0 2.0 2.2 3.0; do
     $HC run --policy "$ck" --course flat --cmd-vel $v --duration 10 --seed 7 --json --no-plot
   done > "$out/flat_ft-$arm.jsonl"

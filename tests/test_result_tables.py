@@ -313,3 +313,37 @@ def test_course_rate_tables_a_named_checkpoint_after_the_presets(tmp_path):
     bad = subprocess.run([sys.executable, script, "run", "--policy", "x=/no/such.pt"],
                          capture_output=True, text=True)  # fmt: skip
     assert bad.returncode == 2 and "want NAME=CKPT" in bad.stderr
+
+
+def test_finetune_table_rows_and_z_against_the_paper_arm(tmp_path, monkeypatch):
+    import torch
+
+    monkeypatch.syspath_prepend(str(ROOT / "examples"))
+    import finetune_tables as ft
+
+    arms = {}
+    for arm, ok in (("paper", 15), ("survival", 19)):
+        arms[arm] = tmp_path / f"{arm}.pt"
+        cur = {"v_cmd": [1.0, 2.0, 2.5, 0.5], "h": [0.04, 0.02, 0.04, 0.10]}
+        torch.save({"curriculum": cur}, arms[arm])
+        runs = [_course(1, s, 2.0 if s < 2 else 1.0) for s in range(3)]  # 2 of 3 meet the floor
+        (tmp_path / f"ft-{arm}.jsonl").write_text("".join(json.dumps(r) + "\n" for r in runs))
+        probe = [{**_course(1, s, 2.1), "cmd_vel": v, "finished": s == 0}
+                 for v in (2.2, 2.4) for s in range(2)]  # fmt: skip
+        (tmp_path / f"obstacles_ft-{arm}.jsonl").write_text(
+            "".join(json.dumps(r) + "\n" for r in probe)
+        )
+        flat = [{"cmd_vel": v, "mean_forward_velocity": v - 0.01, "fell": v == 3.0}
+                for v in (1.0, 2.0, 2.2, 3.0)]  # fmt: skip
+        (tmp_path / f"flat_ft-{arm}.jsonl").write_text("".join(json.dumps(r) + "\n" for r in flat))
+        cells = [{"cmd_vel": v, "height": h, "success_rate": (ok // 4 + (i < ok % 4)) / 20,
+                  "episodes": 20} for i, (v, h) in enumerate(ft.CELLS)]  # fmt: skip
+        (tmp_path / f"grid_ft-{arm}.json").write_text(json.dumps({"cells": cells}))
+    lines = ft.table(tmp_path, arms)
+    paper, survival = lines[2:]
+    assert paper.startswith("| paper | 2/3 = 67% [") and "| 1/2 / 1/2 |" in paper
+    assert "| 1.99 / 2.19 / 2.99 (fell) |" in paper
+    assert "| 15/80 |" in paper and "| 19/80, z = +" in survival
+    z = ft.z_score((19, 80), (15, 80))
+    assert f"z = {z:+.2f}" in survival
+    assert paper.endswith("| 1.50 m/s, 5.0 cm; >= 2 m/s: 2 envs at 3.0 cm |")
