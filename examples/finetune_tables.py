@@ -8,7 +8,8 @@ Through the 1 kHz controller with 20 ms latency: the course floor over thirty pe
 (crossed of ten starts), flat ground at 2.0 / 2.2 / 3.0 m/s, four grid cells (success of 20
 episodes) pooled with a two-proportion z against the ``paper`` arm (the control: the same
 training, the paper's curriculum); and from the checkpoint, the curriculum at the end (mean
-command and height over the envs, and the mean height of the envs commanded >= 2 m/s). The
+command and height over the envs, and the mean height of the envs commanded >= 2 m/s; a second
+table says how many of those Algorithm 1 caps below the global height maximum). The
 start's course and probe rows are those of ``docs/results/course_rate/`` for training seed 1
 (the same checkpoint). One run per arm: a difference inside the intervals is no evidence.
 """
@@ -85,6 +86,33 @@ def table(out: Path = OUT, arms: dict[str, Path] = ARMS) -> list[str]:
         z = z_score(pooled[arm], pooled["paper"]) if "paper" in pooled and arm != "paper" else None
         row.insert(-1, f"{ok}/{n}" + (f", z = {z:+.2f}" if z is not None else ""))
         lines.append(f"| {' | '.join(row)} |")
+    lines += ["", *fast_envs({a: arms[a] for a in rows})]
+    return lines
+
+
+def fast_envs(arms: dict[str, Path]) -> list[str]:
+    """Where the curriculum's fast envs (command >= 2 m/s) are at the end, and how many of them
+    Algorithm 1 caps below the global height maximum."""
+    import numpy as np
+    import torch
+
+    lines = ["| arm | envs at >= 2 m/s | their height | with a height cap below the maximum | "
+             "their mean cap | height of those with the full cap | envs at 1-2 m/s: height |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]  # fmt: skip
+    for arm, ckpt in arms.items():
+        cur = torch.load(ckpt, map_location="cpu", weights_only=False)["curriculum"]
+        v, h, cap = (np.asarray(cur[k]) for k in ("v_cmd", "h", "h_max_j"))
+        fast, full = v >= 2.0, cap >= cap.max()
+        mid = (v >= 1.0) & (v < 2.0)
+        cm = [100 * x.mean() for x in (h[fast], cap[fast], h[fast & full], h[mid])]
+        capped = (fast & ~full).sum() / fast.sum()
+        cells = [
+            str(fast.sum()),
+            f"{cm[0]:.1f} cm",
+            f"{capped:.0%}",
+            *(f"{x:.1f} cm" for x in cm[1:]),
+        ]
+        lines.append(f"| {arm} | {' | '.join(cells)} |")
     return lines
 
 

@@ -324,7 +324,8 @@ def test_finetune_table_rows_and_z_against_the_paper_arm(tmp_path, monkeypatch):
     arms = {}
     for arm, ok in (("paper", 15), ("survival", 19)):
         arms[arm] = tmp_path / f"{arm}.pt"
-        cur = {"v_cmd": [1.0, 2.0, 2.5, 0.5], "h": [0.04, 0.02, 0.04, 0.10]}
+        cur = {"v_cmd": [1.0, 2.0, 2.5, 0.5], "h": [0.04, 0.02, 0.04, 0.10],
+               "h_max_j": [0.1, 0.05, 0.1, 0.1]}  # fmt: skip
         torch.save({"curriculum": cur}, arms[arm])
         runs = [_course(1, s, 2.0 if s < 2 else 1.0) for s in range(3)]  # 2 of 3 meet the floor
         (tmp_path / f"ft-{arm}.jsonl").write_text("".join(json.dumps(r) + "\n" for r in runs))
@@ -340,10 +341,12 @@ def test_finetune_table_rows_and_z_against_the_paper_arm(tmp_path, monkeypatch):
                   "episodes": 20} for i, (v, h) in enumerate(ft.CELLS)]  # fmt: skip
         (tmp_path / f"grid_ft-{arm}.json").write_text(json.dumps({"cells": cells}))
     lines = ft.table(tmp_path, arms)
-    paper, survival = lines[2:]
+    paper, survival = lines[2:4]
     assert paper.startswith("| paper | 2/3 = 67% [") and "| 1/2 / 1/2 |" in paper
     assert "| 1.99 / 2.19 / 2.99 (fell) |" in paper
     assert "| 15/80 |" in paper and "| 19/80, z = +" in survival
     z = ft.z_score((19, 80), (15, 80))
     assert f"z = {z:+.2f}" in survival
     assert paper.endswith("| 1.50 m/s, 5.0 cm; >= 2 m/s: 2 envs at 3.0 cm |")
+    # the fast envs: 2, at 3.0 cm, one capped below 10 cm (caps 5 and 10: 7.5), the other at 4 cm
+    assert "| paper | 2 | 3.0 cm | 50% | 7.5 cm | 4.0 cm | 4.0 cm |" in lines
