@@ -101,7 +101,7 @@ def test_lever_table_update_rewrites_only_its_block(tmp_path):
     assert text.startswith("# before\n\n<!-- lever-table -->\n| lever |") and "stale" not in text
     assert text.endswith("<!-- /lever-table -->\n\nArms not run yet: `bias_init`, `adaptive_lr`, "
                          "`reward_scale`, `pending_action`, `std_groups`, `envs_1024`, "
-                         "`symmetry`.\n\nafter\n")  # fmt: skip
+                         "`symmetry`, `h_survival`.\n\nafter\n")  # fmt: skip
     doc.write_text("no markers\n")
     proc = subprocess.run([sys.executable, script, str(tmp_path), "--update", str(doc)],
                           capture_output=True, text=True)  # fmt: skip
