@@ -6,7 +6,7 @@ different initial joint perturbation and draw of the random ground; 0 is ``make 
     .venv/bin/python examples/course_rate.py run --starts 10-29 a1_vi_lat20  # more starts
     .venv/bin/python examples/course_rate.py probe [PRESET ...]  # the obstacles alone
     .venv/bin/python examples/course_rate.py table               # the markdown tables
-    .venv/bin/python examples/course_rate.py run --policy NAME=CKPT --out DIR  # any checkpoint
+    .venv/bin/python examples/course_rate.py --out DIR run --policy NAME=CKPT  # any checkpoint
 
 One run of a single episode is chaotic (docs/results.md, the headline as a rate), so the floor
 "the course at 2.2 m/s, >= 1.8 m/s, no fall" is read here as how often a policy meets it. A
