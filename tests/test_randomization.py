@@ -182,7 +182,7 @@ def test_actuator_randomisation_is_off_by_default_and_writes_the_leg_joints():
     np.testing.assert_array_equal(plain.sim.models[0].actuator_gear, m0.actuator_gear)
     cfg = EnvConfig(num_envs=2, nthread=1, randomization={
         "joint_damping": (1.0, 2.0), "frictionloss": (0.1, 0.2), "armature": (0.02, 0.03),
-        "motor_strength": (0.5, 0.5)})  # fmt: skip
+        "motor_strength": (0.5, 0.5), "solref_timeconst": (0.03, 0.05)})  # fmt: skip
     env = HierEnv(cfg, seed=3)
     r, m = env.randomizer, env.sim.models[1]
     assert ((m.dof_damping[r.dofs] >= 1.0) & (m.dof_damping[r.dofs] <= 2.0)).all()
@@ -191,6 +191,9 @@ def test_actuator_randomisation_is_off_by_default_and_writes_the_leg_joints():
     np.testing.assert_allclose(m.actuator_gear[r.acts, 0], 0.5 * m0.actuator_gear[r.acts, 0])
     np.testing.assert_allclose(m.jnt_actfrcrange[r.jids], 0.5 * m0.jnt_actfrcrange[r.jids])
     assert m.dof_damping[:6].max() == 0.0  # the free base is left alone
+    assert np.all(m.geom_solref[:, 0] == env.dr["solref_timeconst"][1])
+    assert 0.03 <= env.dr["solref_timeconst"][1] <= 0.05
+    np.testing.assert_array_equal(plain.sim.models[0].geom_solref, m0.geom_solref)
     env.step(__import__("torch").zeros(2, 72))
 
 
@@ -202,5 +205,7 @@ def test_actuator_ranges_are_validated():
 
     with pytest.raises(ValidationError, match="motor_strength must be > 0"):
         RandomizationConfig(motor_strength=(0.0, 1.0))
+    with pytest.raises(ValidationError, match=r"solref_timeconst must lie in \[0.004, 0.1\]"):
+        RandomizationConfig(solref_timeconst=(0.001, 0.05))
     with pytest.raises(ValidationError, match="joint_damping must be >= 0"):
         RandomizationConfig(joint_damping=(-1.0, 1.0))

@@ -7,8 +7,9 @@ scaled by ~ U[0.6, 1.4]. Choice: one mass scale per robot, applied to every robo
 observation holds a single "mass scale".
 
 Beyond the paper (off by default, as the paper has none): the actuator model's joint damping,
-dry friction, armature and motor strength, over the ranges docs/robustness.md justifies for a
-real A1 (`hiercontrol eval ... --perturb` measures what each does to a policy).
+dry friction, armature and motor strength, and the contact's softness (solref time constant),
+over the ranges docs/robustness.md justifies for a real A1 (`hiercontrol eval ... --perturb`
+measures what each does to a policy).
 """
 
 from __future__ import annotations
@@ -47,10 +48,12 @@ class RandomizationConfig(BaseModel):
         None  # kg m^2 reflected rotor inertia (model: 0.01; e.g. (0.005, 0.02))
     )
     motor_strength: Range | None = None  # x every joint's torque and limit (e.g. (0.8, 1.2))
+    # s, every geom's contact solref time constant (MuJoCo's default 0.02; larger is softer)
+    solref_timeconst: Range | None = None
     enabled: bool = True
 
     @field_validator("friction", "gravity_roll", "gravity_pitch", "mass_scale", "joint_damping",
-                     "frictionloss", "armature", "motor_strength")  # fmt: skip
+                     "frictionloss", "armature", "motor_strength", "solref_timeconst")  # fmt: skip
     @classmethod
     def _range(cls, v: Range | None, info: ValidationInfo) -> Range | None:
         if v is None:
@@ -64,10 +67,14 @@ class RandomizationConfig(BaseModel):
             raise ValueError(f"{info.field_name} must be > 0, got {v}")
         if info.field_name in ("joint_damping", "frictionloss", "armature") and lo < 0:
             raise ValueError(f"{info.field_name} must be >= 0, got {v}")
+        if info.field_name == "solref_timeconst" and not (0.004 <= lo and hi <= 0.1):
+            # below two physics steps the contact goes unstable (MuJoCo's own rule)
+            raise ValueError(f"solref_timeconst must lie in [0.004, 0.1] s, got {v}")
         return v
 
 
 _ACTUATOR_TERMS = ("joint_damping", "frictionloss", "armature", "motor_strength")
+_OPTIONAL_TERMS = (*_ACTUATOR_TERMS, "solref_timeconst")
 
 
 def rotate_gravity(g0: np.ndarray, roll: np.ndarray, pitch: np.ndarray) -> np.ndarray:
@@ -141,7 +148,7 @@ class Randomizer:
             "roll": roll,
             "pitch": pitch,
         }
-        for k in _ACTUATOR_TERMS:
+        for k in _OPTIONAL_TERMS:
             rng_range = getattr(c, k)
             if c.enabled and rng_range is not None:
                 lo, hi = rng_range
@@ -165,6 +172,8 @@ class Randomizer:
             m_s = float(values["motor_strength"][i])
             model.actuator_gear[self.acts, 0] = a0["gear"] * m_s
             model.jnt_actfrcrange[self.jids] = a0["actfrcrange"] * m_s
+        if "solref_timeconst" in values:  # contact softness (as --perturb solref_timeconst)
+            model.geom_solref[:, 0] = values["solref_timeconst"][i]
         # derived constants (subtree masses, invweight0 used by the contact regularizer)
         mujoco.mj_setConst(model, self._data)
 
