@@ -25,8 +25,8 @@ test-slow: $(STAMP)
 	$(BIN)/pytest -q -m slow
 
 lint: $(STAMP)
-	$(BIN)/ruff check hiercontrol tests examples
-	$(BIN)/ruff format --check hiercontrol tests examples
+	$(BIN)/ruff check hiercontrol tests examples experiments
+	$(BIN)/ruff format --check hiercontrol tests examples experiments
 
 # mypy over hiercontrol/ (pyproject's [tool.mypy]: the pydantic plugin, no stubs for mujoco,
 # pinocchio, rsl-rl or warp)
@@ -34,8 +34,8 @@ typecheck: $(STAMP)
 	$(BIN)/mypy
 
 format: $(STAMP)
-	$(BIN)/ruff format hiercontrol tests examples
-	$(BIN)/ruff check --fix hiercontrol tests examples
+	$(BIN)/ruff format hiercontrol tests examples experiments
+	$(BIN)/ruff check --fix hiercontrol tests examples experiments
 
 bench: $(STAMP)
 	$(BIN)/hiercontrol bench control

@@ -11,7 +11,7 @@
 #                                                     # its checkpoint -> trained/actuator_ab/ARM
 set -euo pipefail
 cd "$(dirname "$0")/.."
-source examples/_checkpoint.sh
+source experiments/_checkpoint.sh
 HC=${HC:-.venv/bin/hiercontrol}
 START=trained/seeds/a1_vi_lat20_s1/checkpoint.pt
 ON=(env.randomization.joint_damping=[0,2.5] env.randomization.frictionloss=[0,0.3]

@@ -139,7 +139,7 @@ def test_a_run_stopping_on_the_step_it_enters_a_segment_has_no_segment_velocity(
     """The cause of 383837.8 m/s: with the code before 34c766d, seed 10011 crawled to the
     uneven ground (x = 1.5 m) and fell on the very step its base crossed it; the segment's
     velocity was its progress, 0.38 mm, over the 1e-9 s floor of the time spent in it
-    (examples/robustness_tables.sh divergence prints it). Replayed here: the same policy and
+    (experiments/robustness_tables.sh divergence prints it). Replayed here: the same policy and
     seed on flat ground, scored with a segment starting at 0.5 m and stopped on the step the
     base crosses it."""
     dep, seed = pinned, 10011

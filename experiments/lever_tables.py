@@ -1,6 +1,6 @@
-"""The learning issue's per-lever A/B table (docs/training.md) from examples/lever_ab.sh's results.
+"""The per-lever A/B table (docs/training.md) from experiments/lever_ab.sh's results.
 
-.venv/bin/python examples/lever_tables.py [docs/results/levers] [--preset a1_pd_lat20]
+.venv/bin/python experiments/lever_tables.py [docs/results/levers] [--preset a1_pd_lat20]
 
 One row per lever with results (``base`` first): through the 1 kHz controller with 20 ms latency,
 flat ground at 1.0 / 2.0 / 2.2 m/s and the course at 2.2 m/s (mean forward velocity, or the time
@@ -9,7 +9,7 @@ success against ``base`` (two-proportion z); and from metrics.csv, the curriculu
 height at the end (mean of the last 10 iterations) and the simulated days until the curriculum's
 mean command first reached 1.0 m/s. Seed 0 and one run per arm: a difference inside the
 intervals is not evidence either way. ``--preset`` reads the arms run on another preset
-(``PRESET=... bash examples/lever_ab.sh``, named PRESET-LEVER). ``--update docs/training.md``
+(``PRESET=... bash experiments/lever_ab.sh``, named PRESET-LEVER). ``--update docs/training.md``
 writes the table between that file's ``<!-- lever-table -->`` markers (another preset's:
 ``<!-- lever-table PRESET -->``, e.g. in docs/results.md), and the arms without results on the
 line after them, instead of printing it.
@@ -27,8 +27,8 @@ from _common import ROOT, successes, wilson, z_score
 
 
 def levers() -> dict[str, str]:
-    """The arms of examples/levers.tsv, in its order: name -> what the arm changes."""
-    lines = (ROOT / "examples" / "levers.tsv").read_text().splitlines()
+    """The arms of experiments/levers.tsv, in its order: name -> what the arm changes."""
+    lines = (ROOT / "experiments" / "levers.tsv").read_text().splitlines()
     rows = (line.split("\t") for line in lines)
     return {r[0]: r[2] for r in rows if r[0] and not r[0].startswith("#")}
 
@@ -78,7 +78,7 @@ def table(out: Path, preset: str) -> tuple[list[str], list[str]]:
     done = [lv for lv in LEVERS if (out / f"{prefix}{lv}_grid.json").is_file()]
     if "base" not in done:
         raise SystemExit(f"{out}: no results for {prefix}base yet "
-                         f"(PRESET={preset} bash examples/lever_ab.sh eval base)")  # fmt: skip
+                         f"(PRESET={preset} bash experiments/lever_ab.sh eval base)")  # fmt: skip
     base_grid = runs(out, prefix + "base")[1]
     heads = [f"{c['cmd_vel']:g} m/s, {100 * c['height']:g} cm" for c in base_grid["cells"]]
     tail = ["pooled, z vs base", "curriculum at the end", "days to 1.0 m/s"]

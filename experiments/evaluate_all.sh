@@ -2,7 +2,7 @@
 set -x
 # Every evaluation number of docs/results.md, into docs/results/ and docs/img/; each JSON
 # carries the versions and commit it was made with. About an hour on 2 idle cores:
-#   bash examples/evaluate_all.sh
+#   bash experiments/evaluate_all.sh
 cd "$(dirname "$0")/.."
 mkdir -p runs docs/results
 PY=.venv/bin/python
@@ -20,29 +20,29 @@ $HC plot-training trained/a1_vi_lat20 --x wall_hours --out docs/img/learning_cur
 $HC plot-training $DEF --x sim_days $CMP --out docs/img/learning_curve_default.png --json > docs/results/learning_curve_default.json 2>/dev/null
 $HC bench env --num-envs 1024 --windows 5 --terrain flat --json > docs/results/bench_env_flat.json 2>/dev/null
 $HC bench env --num-envs 1024 --windows 5 --terrain mixed --height 0.05 --json > docs/results/bench_env_mixed.json 2>/dev/null
-$PY examples/prune_replay.py > docs/results/prune_replay.json 2>/dev/null
+$PY experiments/prune_replay.py > docs/results/prune_replay.json 2>/dev/null
 $HC run --estimator ekf --json --no-plot > docs/results/course_default_ekf.json 2>/dev/null
 $HC run --cmd-vel 1.0 --json --no-plot > docs/results/course_default_v1.json 2>/dev/null
 $HC eval grid --policy $DEF/checkpoint.pt --velocities 2.2 --heights 0.06 --episodes 50 --workers 2 --json > docs/results/cell50_default.json 2>/dev/null
 # Fig. 11 and 12 of the four presets at 20 episodes per cell: the ablation at the shipped budget
 # (750 iterations) writes the JSONs and the CSVs, which the figure scripts read back and plot
-BUDGET=750 bash examples/ablation_equal_budget.sh all 2>runs/ablation_750.err
-$PY examples/ablation_tables.py docs/results/ablation_750 > docs/results/ablation_750/tables.md
-$PY examples/ablation_tables.py docs/results/ablation_750 docs/results/ablation_750_seed1 > docs/results/ablation_750_seed1/pooled_tables.md
+BUDGET=750 bash experiments/ablation_equal_budget.sh all 2>runs/ablation_750.err
+$PY experiments/ablation_tables.py docs/results/ablation_750 > docs/results/ablation_750/tables.md
+$PY experiments/ablation_tables.py docs/results/ablation_750 docs/results/ablation_750_seed1 > docs/results/ablation_750_seed1/pooled_tables.md
 # the same policies at the other latency (rm the folder first to re-run what it holds)
-$PY examples/latency_cross.py run > /dev/null
-$PY examples/latency_cross.py table > docs/results/ablation_750/latency_cross/table.md
-$PY examples/fig12_velocity_tracking.py --episodes 20 --reuse > docs/results/fig12.md 2>runs/fig12.err
-$PY examples/fig11_success_grid.py --episodes 20 --reuse > docs/results/fig11.md 2>runs/fig11.err
-$PY examples/course_results.py --cmd-vels 2.2,1.0 > docs/results/course.md 2>runs/course.err
-$PY examples/fig5_and_fig2.py > docs/results/fig5.md 2>runs/fig5.err
-for c in trained/a1_vi_lat20 trained/a1_vi_lat0 trained/a1_pd_lat20 trained/a1_pd_lat0 trained/seeds/*_s1; do echo "$(basename $c) $($PY examples/training_summary.py $c/metrics.csv)"; done > docs/results/training_summaries.txt
-$PY examples/estimator_accuracy.py > docs/results/estimator_accuracy.txt 2>/dev/null
-bash examples/course_seeds.sh > docs/results/course_seeds.jsonl 2>/dev/null
-bash examples/course_perturbed.sh > docs/results/course_perturbed.jsonl 2>/dev/null
-$PY examples/course_rate.py run > /dev/null
-$PY examples/course_rate.py run --starts 10-29 a1_vi_lat20 > /dev/null
-$PY examples/course_rate.py probe > /dev/null
-$PY examples/course_rate.py table > docs/results/course_rate/table.md
-$PY examples/core_results.py > docs/results/core.md 2>runs/core.err
+$PY experiments/latency_cross.py run > /dev/null
+$PY experiments/latency_cross.py table > docs/results/ablation_750/latency_cross/table.md
+$PY experiments/fig12_velocity_tracking.py --episodes 20 --reuse > docs/results/fig12.md 2>runs/fig12.err
+$PY experiments/fig11_success_grid.py --episodes 20 --reuse > docs/results/fig11.md 2>runs/fig11.err
+$PY experiments/course_results.py --cmd-vels 2.2,1.0 > docs/results/course.md 2>runs/course.err
+$PY experiments/fig5_and_fig2.py > docs/results/fig5.md 2>runs/fig5.err
+for c in trained/a1_vi_lat20 trained/a1_vi_lat0 trained/a1_pd_lat20 trained/a1_pd_lat0 trained/seeds/*_s1; do echo "$(basename $c) $($PY experiments/training_summary.py $c/metrics.csv)"; done > docs/results/training_summaries.txt
+$PY experiments/estimator_accuracy.py > docs/results/estimator_accuracy.txt 2>/dev/null
+bash experiments/course_seeds.sh > docs/results/course_seeds.jsonl 2>/dev/null
+bash experiments/course_perturbed.sh > docs/results/course_perturbed.jsonl 2>/dev/null
+$PY experiments/course_rate.py run > /dev/null
+$PY experiments/course_rate.py run --starts 10-29 a1_vi_lat20 > /dev/null
+$PY experiments/course_rate.py probe > /dev/null
+$PY experiments/course_rate.py table > docs/results/course_rate/table.md
+$PY experiments/core_results.py > docs/results/core.md 2>runs/core.err
 echo DONE

@@ -6,8 +6,8 @@ pinned there), on all terrain kinds, with random actions around the recipe's ini
 step = one env for one policy step, 20 ms; default 1e6) and prints one JSON object at the end:
 env steps, wall time, steps/s, resets, ``diverged_total`` and the exception, if one ended it.
 
-    python examples/soak_env.py --env-steps 20000 --num-envs 64     # a short run, ~1 min
-    python examples/soak_env.py                                     # the full soak (1e6 steps)
+    python experiments/soak_env.py --env-steps 20000 --num-envs 64     # a short run, ~1 min
+    python experiments/soak_env.py                                     # the full soak (1e6 steps)
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ episodes), for the four seed-0 preset policies in trained/.
 Each curve is ``hiercontrol eval velocity --policy trained/NAME/checkpoint.pt ...``; CSVs go to
 docs/results/fig12_NAME.csv and the plot to docs/img/fig12_tracking.png.
 
-    .venv/bin/python examples/fig12_velocity_tracking.py --episodes 10
+    .venv/bin/python experiments/fig12_velocity_tracking.py --episodes 10
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """What one PPO update of the default preset costs on this CPU, and how close to its peak it runs.
 
-.venv/bin/python examples/ppo_update_cost.py [--threads 1]
+.venv/bin/python experiments/ppo_update_cost.py [--threads 1]
 
 The update is ``ppo.num_learning_epochs`` x ``ppo.num_mini_batches`` gradient steps through the
 actor (Table 1's 67 observations -> 72 actions) and the critic (145 inputs -> 1) of

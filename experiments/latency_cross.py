@@ -4,9 +4,9 @@ policies deployed at the other latency (0 <-> 20 ms), on Fig. 11's hard region (
 Fig. 11 grid (an episode's seed is seed0 + its index in every cell, so the terrain draws are the
 same ones).
 
-    .venv/bin/python examples/latency_cross.py run [PRESET ...]  # -> ablation_750/latency_cross/
+    .venv/bin/python experiments/latency_cross.py run [PRESET ...]  # -> ablation_750/latency_cross/
                                                   # (kept while made from the same checkpoint)
-    .venv/bin/python examples/latency_cross.py table             # the markdown table
+    .venv/bin/python experiments/latency_cross.py table             # the markdown table
 
 The same policy at both latencies separates what the latency does to a law's learned control
 from what it does to the learning: a policy trained at 0 ms and deployed at 20 ms meets the

@@ -1,7 +1,7 @@
 """Fig. 5 (each seed-0 preset policy's curriculum at the end of its training) and Fig. 2 (the
 reference foot trajectory at 2 m/s), drawn into docs/img/.
 
-    .venv/bin/python examples/fig5_and_fig2.py
+    .venv/bin/python experiments/fig5_and_fig2.py
 """
 
 from __future__ import annotations

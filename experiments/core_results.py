@@ -1,7 +1,7 @@
 """Reproduce the numbers of docs/results.md (core library): standing, open-loop trot, reference,
 speed. Each row is the `hiercontrol` command shown beside it.
 
-    .venv/bin/python examples/core_results.py [--no-bench] > /tmp/core_results.md
+    .venv/bin/python experiments/core_results.py [--no-bench] > /tmp/core_results.md
 """
 
 from __future__ import annotations

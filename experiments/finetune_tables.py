@@ -1,6 +1,6 @@
-"""The fine-tune A/B table (docs/training.md) from examples/finetune_ab.sh's results.
+"""The fine-tune A/B table (docs/training.md) from experiments/finetune_ab.sh's results.
 
-    .venv/bin/python examples/finetune_tables.py [docs/results/finetune_ab]
+    .venv/bin/python experiments/finetune_tables.py [docs/results/finetune_ab]
 
 One row per arm: the start (the shipped default, iteration 750), then the arms at iteration 1000.
 Through the 1 kHz controller with 20 ms latency: the course floor over thirty perturbed starts

@@ -1,8 +1,8 @@
-"""Markdown tables of docs/results.md's equal-budget ablation (examples/ablation_equal_budget.sh).
+"""Markdown tables of the equal-budget ablation (experiments/ablation_equal_budget.sh).
 
-.venv/bin/python examples/ablation_tables.py [docs/results/ablation_523 | ablation_750]
-.venv/bin/python examples/ablation_tables.py DIR DIR_SEED1 ...   (seeds pooled: ablation_750_seed1)
-.venv/bin/python examples/ablation_tables.py DIR DIR_SEED1 --presets vi_lat20,pd_lat20  (only these)
+.venv/bin/python experiments/ablation_tables.py [docs/results/ablation_523 | ablation_750]
+.venv/bin/python experiments/ablation_tables.py DIR DIR_SEED1 ...   (seeds pooled)
+.venv/bin/python experiments/ablation_tables.py DIR DIR_SEED1 --presets vi_lat20,pd_lat20
 
 Prints each preset's Fig. 11 grid with 95 % Wilson intervals, the pooled success where the paper
 says variable impedance leads (>= 2.4 m/s or >= 8 cm) with a two-proportion z test per latency,

@@ -5,16 +5,16 @@
 # env.curriculum.h_score=survival, the terrain height moved by the episode length alone), the
 # same seed, checkpoint and budget, one training at a time, then both through the 1 kHz
 # controller:
-#   bash examples/finetune_ab.sh train ARM   # runs/ft/ARM (resumes its own checkpoint if stopped),
+#   bash experiments/finetune_ab.sh train ARM   # runs/ft/ARM (resumes its own checkpoint if stopped),
 #                                            # then its checkpoint, metrics, config -> trained/finetune/ARM
-#   bash examples/finetune_ab.sh eval ARM    # -> docs/results/finetune_ab/
-#   bash examples/finetune_ab.sh eval base   # the start's flat runs and grid cells (its course
+#   bash experiments/finetune_ab.sh eval ARM    # -> docs/results/finetune_ab/
+#   bash experiments/finetune_ab.sh eval base   # the start's flat runs and grid cells (its course
 #                                            # and probe rows: docs/results/course_rate/, seed 1)
-#   .venv/bin/python examples/finetune_tables.py   # the A/B table of docs/training.md
-#   .venv/bin/python examples/course_rate.py --out docs/results/finetune_ab table
+#   .venv/bin/python experiments/finetune_tables.py   # the A/B table of docs/training.md
+#   .venv/bin/python experiments/course_rate.py --out docs/results/finetune_ab table
 set -euo pipefail
 cd "$(dirname "$0")/.."
-source examples/_checkpoint.sh
+source experiments/_checkpoint.sh
 HC=${HC:-.venv/bin/hiercontrol}
 PY=${PY:-.venv/bin/python}
 START=trained/seeds/a1_vi_lat20_s1/checkpoint.pt
@@ -40,8 +40,8 @@ elif [[ $what == eval ]]; then
   [[ $arm == base ]] && ck=$START
   mkdir -p "$out"
   if [[ $arm != base ]]; then
-    $PY examples/course_rate.py --out $out run --starts 0-29 --policy "ft-$arm=$ck"
-    $PY examples/course_rate.py --out $out probe --policy "ft-$arm=$ck"
+    $PY experiments/course_rate.py --out $out run --starts 0-29 --policy "ft-$arm=$ck"
+    $PY experiments/course_rate.py --out $out probe --policy "ft-$arm=$ck"
   fi
   for v in 1.0 2.0 2.2 3.0; do
     $HC run --policy "$ck" --course flat --cmd-vel $v --duration 10 --seed 7 --json --no-plot

@@ -1,6 +1,6 @@
 """Summarise a training run from its metrics.csv (the numbers quoted in docs/training.md).
 
-.venv/bin/python examples/training_summary.py trained/a1_vi_lat20/metrics.csv
+.venv/bin/python experiments/training_summary.py trained/a1_vi_lat20/metrics.csv
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 # The paper's ablation at equal budget: the four presets (variable impedance / fixed PD x 20 ms / 0 ms
 # latency), each trained from scratch with the recipe for 523 iterations of 512 envs (6.44 M samples,
 # 1.49 simulated days, seed 0), evaluated through the 1 kHz deployment controller:
-#   bash examples/ablation_equal_budget.sh [vi_lat20|pd_lat20|vi_lat0|pd_lat0|all]   (EPISODES=20)
+#   bash experiments/ablation_equal_budget.sh [vi_lat20|pd_lat20|vi_lat0|pd_lat0|all]   (EPISODES=20)
 # BUDGET=523 (default): vi_lat20 is the default run's iteration-523 checkpoint (the shipped
 # default until 2026-12-16, from git), the others trained/a1_<preset>/checkpoint.pt as of
 # commit 44b439c (git); vi_lat0's budget is 525 iterations (its stop signal went astray:
@@ -10,12 +10,12 @@
 # BUDGET=750: every preset's trained/a1_<preset>/checkpoint.pt (the three arms continued to
 # the default's 750 iterations, 9.23 M samples, 2.14 simulated days).
 # SEED=S (BUDGET=750 only): trained/seeds/a1_<preset>_sS/checkpoint.pt instead, from
-# examples/ablation_seed.sh; outputs to docs/results/ablation_750_seedS/.
+# experiments/ablation_seed.sh; outputs to docs/results/ablation_750_seedS/.
 # A checkpoint at another iteration than its budget is refused.
-# Outputs: docs/results/ablation_$BUDGET/; tables: .venv/bin/python examples/ablation_tables.py DIR
+# Outputs: docs/results/ablation_$BUDGET/; tables: .venv/bin/python experiments/ablation_tables.py DIR
 set -euo pipefail
 cd "$(dirname "$0")/.."
-source examples/_checkpoint.sh
+source experiments/_checkpoint.sh
 HC=.venv/bin/hiercontrol
 EPISODES=${EPISODES:-20}
 BUDGET=${BUDGET:-523}

@@ -1,4 +1,4 @@
-"""The result-table scripts read what the evaluation commands write: examples/lever_tables.py on
+"""The result-table scripts read what the evaluation commands write: experiments/lever_tables.py on
 a synthetic docs/results/levers/ with known numbers."""
 
 import csv
@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _run(course: str, v: float, fell: bool = False, t: float = 10.0) -> dict:
@@ -33,7 +33,7 @@ def _lever(out: Path, name: str, successes: int, v_cmd: list[float], fall: bool)
 def test_lever_table_rows(tmp_path):
     _lever(tmp_path, "base", 10, [0.5, 1.0, 1.2], fall=False)
     _lever(tmp_path, "bias_init", 0, [0.2, 0.3, 0.4], fall=True)
-    proc = subprocess.run([sys.executable, str(ROOT / "examples" / "lever_tables.py"),
+    proc = subprocess.run([sys.executable, str(ROOT / "experiments" / "lever_tables.py"),
                            str(tmp_path)], capture_output=True, text=True, check=True)  # fmt: skip
     header, _, base, lever = proc.stdout.splitlines()
     assert "2.2 m/s, 6 cm" in header
@@ -47,7 +47,7 @@ def test_lever_table_of_another_preset(tmp_path):
     _lever(tmp_path, "base", 20, [1.0], fall=False)  # the default preset's: not read
     _lever(tmp_path, "a1_pd_lat20-base", 5, [0.5], fall=False)
     _lever(tmp_path, "a1_pd_lat20-offsets_std", 10, [0.5], fall=False)
-    proc = subprocess.run([sys.executable, str(ROOT / "examples" / "lever_tables.py"),
+    proc = subprocess.run([sys.executable, str(ROOT / "experiments" / "lever_tables.py"),
                            str(tmp_path), "--preset", "a1_pd_lat20"],
                           capture_output=True, text=True, check=True)  # fmt: skip
     rows = proc.stdout.splitlines()[2:]
@@ -57,19 +57,19 @@ def test_lever_table_of_another_preset(tmp_path):
 
 def test_lever_table_needs_base(tmp_path):
     _lever(tmp_path, "bias_init", 0, [0.2], fall=False)
-    proc = subprocess.run([sys.executable, str(ROOT / "examples" / "lever_tables.py"),
+    proc = subprocess.run([sys.executable, str(ROOT / "experiments" / "lever_tables.py"),
                            str(tmp_path)], capture_output=True, text=True)  # fmt: skip
     assert proc.returncode != 0 and "no results for base" in proc.stderr
 
 
 def test_every_lever_arm_is_a_valid_change_of_the_recipe():
-    """Each arm of examples/levers.tsv sets real config keys to valid values and changes the
+    """Each arm of experiments/levers.tsv sets real config keys to valid values and changes the
     recipe (a typo would otherwise surface only when its training starts)."""
     from hiercontrol.joint_laws import make_law
     from hiercontrol.overrides import override_model
     from hiercontrol.training.config import TrainConfig
 
-    lines = (ROOT / "examples" / "levers.tsv").read_text().splitlines()
+    lines = (ROOT / "experiments" / "levers.tsv").read_text().splitlines()
     rows = [line.split("\t") for line in lines]
     arms = {r[0]: r for r in rows if not r[0].startswith("#")}
     # three fields, none empty (bash's read merges empty tab-separated fields: "-" is none)
@@ -95,7 +95,7 @@ def test_lever_table_update_rewrites_only_its_block(tmp_path):
     doc = tmp_path / "training.md"
     old = "<!-- lever-table -->\n| stale |\n<!-- /lever-table -->\n\nArms not run yet: `x`.\n"
     doc.write_text("# before\n\n" + old + "\nafter\n")
-    script = str(ROOT / "examples" / "lever_tables.py")
+    script = str(ROOT / "experiments" / "lever_tables.py")
     subprocess.run([sys.executable, script, str(tmp_path), "--update", str(doc)], check=True)
     text = doc.read_text()
     assert text.startswith("# before\n\n<!-- lever-table -->\n| lever |") and "stale" not in text
@@ -116,7 +116,7 @@ def test_lever_table_update_of_another_preset_writes_its_own_block(tmp_path):
     pd = "<!-- lever-table a1_pd_lat20 -->\n| pd |\n<!-- /lever-table -->\n\n"
     pd += "Arms not run yet: `y`.\n"
     doc.write_text(vi + "\n" + pd)
-    script = str(ROOT / "examples" / "lever_tables.py")
+    script = str(ROOT / "experiments" / "lever_tables.py")
     cmd = [sys.executable, script, str(tmp_path), "--preset", "a1_pd_lat20", "--update", str(doc)]
     subprocess.run(cmd, check=True)
     text = doc.read_text()
@@ -146,7 +146,7 @@ def test_latency_cross_table_pairs_each_policy_with_its_own_hard_region(tmp_path
              "sim_time": 0.5} for lat in (0, 20) for v in (1.0, 2.0, 2.8)]  # fmt: skip
     flat_path = tmp_path / "latency_cross" / "a1_vi_lat0_flat.jsonl"
     flat_path.write_text("".join(json.dumps(r) + "\n" for r in flat))
-    script = str(ROOT / "examples" / "latency_cross.py")
+    script = str(ROOT / "experiments" / "latency_cross.py")
     proc = subprocess.run([sys.executable, script, "table", "--dir", str(tmp_path)],
                           capture_output=True, text=True, check=True)  # fmt: skip
     vi, pd = [line for line in proc.stdout.splitlines() if "/220 = " in line]
@@ -175,7 +175,7 @@ def test_training_summary_sums_resumed_segments(tmp_path):
         for i, wall in enumerate(walls):
             w.writerow([i, 100 * (i + 1), 43200.0 * (i + 1), wall, 5 + i, 2.0, 3e-4, 1, 1, 1, 1,
                         0.5, 0.02])  # fmt: skip
-    proc = subprocess.run([sys.executable, str(ROOT / "examples" / "training_summary.py"),
+    proc = subprocess.run([sys.executable, str(ROOT / "experiments" / "training_summary.py"),
                            str(path)], capture_output=True, text=True, check=True)  # fmt: skip
     out = json.loads(proc.stdout)
     assert out["resumed_at"] == [3] and out["wall_hours_total"] == round(54.0 / 3600, 3)
@@ -212,7 +212,7 @@ def test_ablation_tables_pool_the_seeds_from_their_cells(tmp_path):
     presets = ("vi_lat20", "pd_lat20", "vi_lat0", "pd_lat0")
     _ablation_seed(tmp_path / "s0", dict(zip(presets, (4, 0, 4, 2), strict=True)))
     _ablation_seed(tmp_path / "s1", dict(zip(presets, (2, 0, 4, 2), strict=True)), dv=-0.2)
-    script = str(ROOT / "examples" / "ablation_tables.py")
+    script = str(ROOT / "experiments" / "ablation_tables.py")
     proc = subprocess.run([sys.executable, script, str(tmp_path / "s0"), str(tmp_path / "s1")],
                           capture_output=True, text=True, check=True)  # fmt: skip
     lines = proc.stdout.splitlines()
@@ -268,7 +268,7 @@ def test_course_rate_table_counts_the_floor_and_places_each_end(tmp_path):
             _course(1, 0, 2.0), _course(1, 1, 0.3, stuck=True, entered=2, passed=1),
             _course(1, 2, 1.9, fell=True, entered=7, passed=7)]  # fmt: skip
     (tmp_path / "a1_vi_lat20.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
-    script = str(ROOT / "examples" / "course_rate.py")
+    script = str(ROOT / "experiments" / "course_rate.py")
     proc = subprocess.run([sys.executable, script, "--out", str(tmp_path), "table"],
                           capture_output=True, text=True, check=True)  # fmt: skip
     lines = proc.stdout.splitlines()
@@ -304,7 +304,7 @@ def test_course_rate_tables_a_named_checkpoint_after_the_presets(tmp_path):
         probe = [{**_course(1, 0, 2.2), "cmd_vel": 2.2, "finished": True}]
         (tmp_path / f"obstacles_{name}.jsonl").write_text(json.dumps(probe[0]) + "\n")
     (tmp_path / "flat_ft-paper.jsonl").write_text('{"cmd_vel": 1.0}\n')  # other runs: not a policy
-    script = str(ROOT / "examples" / "course_rate.py")
+    script = str(ROOT / "experiments" / "course_rate.py")
     out = subprocess.run([sys.executable, script, "--out", str(tmp_path), "table"],
                          capture_output=True, text=True, check=True).stdout  # fmt: skip
     rows = [r for r in out.splitlines() if r.startswith("| ") and "| 1 |" in r]
@@ -318,7 +318,7 @@ def test_course_rate_tables_a_named_checkpoint_after_the_presets(tmp_path):
 def test_finetune_table_rows_and_z_against_the_paper_arm(tmp_path, monkeypatch):
     import torch
 
-    monkeypatch.syspath_prepend(str(ROOT / "examples"))
+    monkeypatch.syspath_prepend(str(ROOT / "experiments"))
     import finetune_tables as ft
 
     arms = {}

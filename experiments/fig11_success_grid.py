@@ -4,7 +4,7 @@ four seed-0 preset policies in trained/ (variable impedance / fixed PD, 0 / 20 m
 Each policy's grid is ``hiercontrol eval grid --policy trained/NAME/checkpoint.pt ...``; the
 CSVs go to docs/results/fig11_NAME.csv and the heatmaps to docs/img/fig11_success.png.
 
-    .venv/bin/python examples/fig11_success_grid.py --episodes 10
+    .venv/bin/python experiments/fig11_success_grid.py --episodes 10
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 # shipped default policy on flat ground (the grid's course with height 0: a 1.5 m run-up,
 # --length m of ground, the finish 0.5 m after it; seeds 10000 + episode).
 #
-#   examples/robustness_tables.sh [divergence|pushes|faults|model|tables|all]   (default: all)
+#   experiments/robustness_tables.sh [divergence|pushes|faults|model|tables|all]   (default: all)
 #
 # JSON results go to $OUT (default runs/robustness/); `tables` prints the markdown tables of
 # docs/robustness.md from them.

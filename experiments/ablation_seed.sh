@@ -1,13 +1,13 @@
 #!/bin/bash
-# A further seed of the equal-budget ablation (examples/ablation_equal_budget.sh): PRESET trained
+# A further seed of the equal-budget ablation (experiments/ablation_equal_budget.sh): PRESET trained
 # from scratch with seed SEED to the same 750 iterations (9.23 M samples, 2.14 simulated days),
 # one update thread as the shipped seed-0 runs, in the background, resumable; when it reaches the
 # budget its checkpoint, metrics.csv and config.yaml are copied to trained/seeds/a1_PRESET_sSEED/:
-#   bash examples/ablation_seed.sh PRESET SEED    # vi_lat20|pd_lat20|vi_lat0|pd_lat0
-# then evaluated as seed 0 was: BUDGET=750 SEED=SEED bash examples/ablation_equal_budget.sh PRESET
+#   bash experiments/ablation_seed.sh PRESET SEED    # vi_lat20|pd_lat20|vi_lat0|pd_lat0
+# then evaluated as seed 0 was: BUDGET=750 SEED=SEED bash experiments/ablation_equal_budget.sh PRESET
 set -euo pipefail
 cd "$(dirname "$0")/.."
-source examples/_checkpoint.sh
+source experiments/_checkpoint.sh
 BUDGET=750
 preset=${1:?preset: vi_lat20, pd_lat20, vi_lat0 or pd_lat0}
 seed=${2:?seed}

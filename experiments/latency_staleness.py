@@ -6,7 +6,7 @@ new action's law commands minus the previous action's (``law.torque`` of both, c
 torque error a one-period-stale action makes. Fig. 11's seeds and course, through the 1 kHz
 deployment controller (``run_course``), ground truth.
 
-    .venv/bin/python examples/latency_staleness.py [--episodes 4] [--out FILE.json]
+    .venv/bin/python experiments/latency_staleness.py [--episodes 4] [--out FILE.json]
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Physics µs per step of each training terrain kind, heightfield against boxes (terrain.collision).
 
-    .venv/bin/python examples/collision_per_kind.py [--num-envs 256]
+    .venv/bin/python experiments/collision_per_kind.py [--num-envs 256]
 
 Each variant records 3 env windows (random actions, terrain height 5 cm) and replays them with
 ``mujoco.rollout``; the variants are replayed in turn four times and the best time is kept, so

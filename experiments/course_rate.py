@@ -2,17 +2,17 @@
 2.2 m/s (`hiercontrol run`, the main job) from ten perturbed starts (``--seed`` 0-9: each a
 different initial joint perturbation and draw of the random ground; 0 is ``make run``'s).
 
-    .venv/bin/python examples/course_rate.py run [PRESET ...]    # -> docs/results/course_rate/
-    .venv/bin/python examples/course_rate.py run --starts 10-29 a1_vi_lat20  # more starts
-    .venv/bin/python examples/course_rate.py probe [PRESET ...]  # the obstacles alone
-    .venv/bin/python examples/course_rate.py table               # the markdown tables
-    .venv/bin/python examples/course_rate.py --out DIR run --policy NAME=CKPT  # any checkpoint
+    .venv/bin/python experiments/course_rate.py run [PRESET ...]    # -> docs/results/course_rate/
+    .venv/bin/python experiments/course_rate.py run --starts 10-29 a1_vi_lat20  # more starts
+    .venv/bin/python experiments/course_rate.py probe [PRESET ...]  # the obstacles alone
+    .venv/bin/python experiments/course_rate.py table               # the markdown tables
+    .venv/bin/python experiments/course_rate.py --out DIR run --policy NAME=CKPT  # any checkpoint
 
 One run of a single episode is chaotic (docs/results.md, the headline as a rate), so the floor
 "the course at 2.2 m/s, >= 1.8 m/s, no fall" is read here as how often a policy meets it. A
 preset's file holds one JSON line per (training seed, start); a line made from another checkpoint
 (its sha256) is dropped, and made again when its start is run. ``probe`` runs where most runs
-end, the obstacles, alone (examples/courses/obstacles.yaml: eight bars after a 4 m run-up) at
+end, the obstacles, alone (experiments/courses/obstacles.yaml: eight bars after a 4 m run-up) at
 commands around 2.2 m/s and at 2.2 m/s with the bars 0.8 and 1.3 m apart, from the same ten
 starts, into ``obstacles_PRESET.jsonl`` (default: the 20 ms variable-impedance preset).
 ``--policy NAME=CKPT`` (repeatable) runs a checkpoint outside trained/ under NAME instead, its
@@ -32,7 +32,7 @@ from _common import LABELS, PRESETS, ROOT, cli, rate_text, rel
 OUT = ROOT / "docs" / "results" / "course_rate"
 STARTS = range(10)
 FLOOR = 1.8  # m/s: the default's floor of the ablation issue, no fall
-OBSTACLES = ROOT / "examples" / "courses" / "obstacles.yaml"
+OBSTACLES = ROOT / "experiments" / "courses" / "obstacles.yaml"
 PROBE_VELS = (1.6, 2.0, 2.2, 2.4, 2.8)  # m/s
 #: (command m/s, bar start to bar start m): the commands at the course's 1 m, then 2.2 m/s with
 #: the bars closer and farther apart (10 and 6 bars in the same 8 m)
@@ -168,7 +168,7 @@ def probe_table(out: Path) -> None:
     if not files:
         return
     print(
-        "\nThe obstacles alone (examples/courses/obstacles.yaml): crossed (no fall, not stuck, "
+        "\nThe obstacles alone (experiments/courses/obstacles.yaml): crossed (no fall, not stuck, "
         "at the finish) of the starts; the mean velocity of those that crossed\n"
     )
     head = [f"{v} m/s" + ("" if sp == 1.0 else f", {sp} m apart") for v, sp in PROBE]

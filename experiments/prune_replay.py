@@ -1,7 +1,7 @@
 """How far the pruned training model moves a 2 s closed-loop replay, against the spread a 1e-6 rad
 perturbation of the start pose causes on the unpruned model (the throughput issue's yardstick).
 
-    .venv/bin/python examples/prune_replay.py
+    .venv/bin/python experiments/prune_replay.py
 
 The last rows compare ``terrain.collision="boxes"`` with the heightfield for the piecewise-flat
 kinds. A fixed closed-loop policy (the recipe's initial gains plus a small random linear

@@ -3,7 +3,7 @@
 Prints the body-frame velocity and base-height RMSE (EstimatorErrorMonitor) for each variant of
 the filter; the controller runs on the estimate. Run from the repository root:
 
-    .venv/bin/python examples/estimator_accuracy.py [--duration 10] [--seeds 0 1 2] [--json]
+    .venv/bin/python experiments/estimator_accuracy.py [--duration 10] [--seeds 0 1 2] [--json]
 """
 
 from __future__ import annotations

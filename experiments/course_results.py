@@ -4,7 +4,7 @@ plots (the default's is ``hiercontrol run --plot``, in evaluate_all.sh).
 
 Each row is ``hiercontrol run --policy trained/NAME/checkpoint.pt --cmd-vel V ...``.
 
-    .venv/bin/python examples/course_results.py [--cmd-vels 2.2,1.0,0.5]
+    .venv/bin/python experiments/course_results.py [--cmd-vels 2.2,1.0,0.5]
 """
 
 from __future__ import annotations
