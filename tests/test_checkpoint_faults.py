@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from hiercontrol.training import checkpoint
+from hiercontrol import checkpoint
 
 
 def _ckpt(n: int = 10) -> dict:

@@ -67,7 +67,7 @@ def _free_port() -> int:
 
 
 def test_two_cpu_ranks_stay_in_sync_and_resume_in_one_process(tmp_path):
-    from hiercontrol.training import checkpoint
+    from hiercontrol import checkpoint
     from hiercontrol.training.config import TrainConfig
     from hiercontrol.training.train import train
 

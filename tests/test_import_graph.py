@@ -23,6 +23,8 @@ FLOORS = {
     "types": 0,
     "rates": 0,
     "versions": 0,
+    # the checkpoint format: written by training, read by deployment
+    "checkpoint": 0,
     "overrides": 0,
     "assets": 0,
     "xp": 0,
@@ -39,10 +41,10 @@ FLOORS = {
     "controller": 4,
     "sim": 4,
     "terrains": 4,
-    # the batched environment and PPO
-    "training": 5,
     # the composition root: deployment from names and checkpoints, the exporters
-    "deploy": 6,
+    "deploy": 5,
+    # the batched environment and PPO
+    "training": 6,
     # closed-loop runs: episode, course, grid, run assembly; the control-tick benchmark
     "evaluation": 7,
     "bench": 7,
@@ -74,12 +76,12 @@ def _is_type_checking(test: ast.expr) -> bool:
     )
 
 
-def _imports(tree: ast.AST):
-    """Import nodes, skipping ``if TYPE_CHECKING:`` bodies."""
+def _imports(tree: ast.AST, annotations: bool = False):
+    """Import nodes, skipping ``if TYPE_CHECKING:`` bodies unless ``annotations``."""
     stack = [tree]
     while stack:
         node = stack.pop()
-        if isinstance(node, ast.If) and _is_type_checking(node.test):
+        if not annotations and isinstance(node, ast.If) and _is_type_checking(node.test):
             stack.extend(node.orelse)
             continue
         if isinstance(node, ast.Import | ast.ImportFrom):
@@ -87,8 +89,9 @@ def _imports(tree: ast.AST):
         stack.extend(ast.iter_child_nodes(node))
 
 
-def import_graph() -> dict[str, set[str]]:
-    """Module -> the hiercontrol modules it imports (the deepest existing module named)."""
+def import_graph(annotations: bool = False) -> dict[str, set[str]]:
+    """Module -> the hiercontrol modules it imports (the deepest existing module named);
+    ``annotations``: the ``if TYPE_CHECKING:`` imports count too."""
     mods = _modules()
 
     def resolve(name: str) -> str | None:
@@ -100,7 +103,7 @@ def import_graph() -> dict[str, set[str]]:
     for mod, (path, is_pkg) in mods.items():
         pkg = mod if is_pkg else mod.rpartition(".")[0]
         targets = set()
-        for node in _imports(ast.parse(path.read_text(), str(path))):
+        for node in _imports(ast.parse(path.read_text(), str(path)), annotations):
             if isinstance(node, ast.Import):
                 targets |= {resolve(a.name) for a in node.names if a.name.startswith("hiercontrol")}
                 continue
@@ -178,6 +181,23 @@ def test_no_import_cycles():
     found = _cycles(graph)
     lines = [f"{a} -> {b}" for comp in found for a in comp for b in sorted(graph[a] & set(comp))]
     assert not found, "import cycles:\n" + "\n".join(lines)
+
+
+def test_no_import_cycles_even_through_annotations():
+    graph = import_graph(annotations=True)
+    found = _cycles(graph)
+    assert not found, f"import cycles (TYPE_CHECKING imports counted): {found}"
+
+
+def test_deployment_imports_nothing_of_training():
+    bad = [
+        f"{a} -> {b}"
+        for a, targets in sorted(import_graph(annotations=True).items())
+        if _top(a) == "deploy"
+        for b in sorted(targets)
+        if _top(b) == "training"
+    ]
+    assert not bad, "\n".join(bad)
 
 
 def test_every_module_is_on_a_floor():

@@ -12,7 +12,7 @@ import pytest
 import torch
 from pydantic import ValidationError
 
-from hiercontrol.training import checkpoint
+from hiercontrol import checkpoint
 from hiercontrol.training.config import TrainConfig
 from hiercontrol.training.train import train
 
@@ -78,6 +78,27 @@ def test_resume_continues_iterations_and_curriculum(tmp_path):
     assert after["iter"] == before["iter"] + 1
     assert [int(r["iteration"]) for r in read_rows(tmp_path)] == [0, 1, 2]
     assert "optimizer_state_dict" in after and after["curriculum"]["n_env"] == 8
+
+
+def test_an_archive_drops_the_optimiser_and_resumes_with_adam_fresh(tmp_path, capsys):
+    train(tiny(), tmp_path / "a", progress=False)
+    full = checkpoint.load(tmp_path / "a" / "checkpoint.pt")
+    arch = checkpoint.archive(tmp_path / "a" / "checkpoint.pt", tmp_path / "policy" / "ckpt.pt")
+    kept = checkpoint.load(arch)
+    assert checkpoint.is_archive(kept) and not checkpoint.is_archive(full)
+    assert set(full) - set(kept) == {"optimizer_state_dict"}
+    assert all(torch.equal(full["actor_state_dict"][k], kept["actor_state_dict"][k])
+               for k in full["actor_state_dict"])  # fmt: skip
+    assert checkpoint.deployment_meta(kept) == checkpoint.deployment_meta(full)
+    assert checkpoint.deployment_meta(kept)["law"] == "variable-impedance"
+    capsys.readouterr()
+    train(tiny(runner={"iterations": 1}), tmp_path / "b", resume=arch, progress=False)
+    assert "Adam starts fresh" in capsys.readouterr().out
+    resumed = checkpoint.load(tmp_path / "b" / "checkpoint.pt")
+    assert resumed["iter"] == full["iter"] + 1 and "optimizer_state_dict" in resumed
+    # the fresh Adam took one step per mini-batch and epoch: its step count is that of one update
+    steps = {int(v["step"]) for v in resumed["optimizer_state_dict"]["state"].values()}
+    assert steps == {2}
 
 
 def test_checkpoint_that_does_not_fit_says_why(tmp_path):

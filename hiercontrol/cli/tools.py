@@ -203,7 +203,7 @@ def _curriculum(args) -> int:
         raise ValueError(f"checkpoint {args.checkpoint!r}: no such file")
     import numpy as np
 
-    from hiercontrol.training import checkpoint
+    from hiercontrol import checkpoint
     from hiercontrol.training.curriculum import Curriculum, CurriculumConfig
 
     ckpt = checkpoint.load(args.checkpoint)

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hiercontrol.assets import default_policy
+from hiercontrol.checkpoint import deployment_meta, read
 from hiercontrol.interfaces import JointLaw, Policy, ReferenceGenerator
 from hiercontrol.joint_laws import LAWS, make_law
 from hiercontrol.joint_laws.fixed_pd import BASELINE_KD, BASELINE_KP
@@ -67,28 +68,12 @@ def checkpoint_meta(path: str | Path) -> dict:
         m = read_metadata(path)
         keys = ("law", "latency_ms", "robot", "reference", "iteration")
         return {k: m[k] for k in keys if k in m} if m.get("producer") == "hiercontrol" else {}
-    from hiercontrol.training.checkpoint import read
-
-    ckpt = read(path)
-    config = ckpt.get("config")
-    env = config.get("env") if isinstance(config, dict) else None
-    if not env:
-        return {}
-    return {
-        "law": env["law"],
-        "latency_ms": env["latency_ms"],
-        "robot": env["robot"],
-        "reference": env.get("reference", {}),
-        "iteration": ckpt.get("iter"),
-        "name": ckpt["config"].get("name"),
-    }
+    return deployment_meta(read(path))
 
 
 def load_mlp_policy(path: str | Path, action_dim: int, **kwargs) -> MLPPolicy:
     """The actor of an rsl-rl ``OnPolicyRunner`` checkpoint file (``model_*.pt``,
     ``checkpoint.pt``); ``kwargs`` go to :class:`MLPPolicy` (``hidden_dims``)."""
-    from hiercontrol.training.checkpoint import read
-
     ckpt = read(path)  # a truncated or corrupt file is a ValueError naming it
     return MLPPolicy.from_checkpoint_dict(ckpt, action_dim, source=str(path), **kwargs)
 

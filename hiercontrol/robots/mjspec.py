@@ -2,19 +2,34 @@
 sites, IMU, three actuators per joint) and the batched env's pruned variant.
 
 ``Robot.mj_spec()`` calls :func:`build_mj_spec`; the robot registry (``robots/model.py``) itself
-needs no MuJoCo.
+needs no MuJoCo. This module knows a robot only by :class:`RobotDescription`, what the spec is
+built from, so it imports nothing of the registry.
 """
 
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import mujoco
 import numpy as np
 
-if TYPE_CHECKING:
-    from hiercontrol.robots.model import Robot
+
+class RobotDescription(Protocol):
+    """What the MuJoCo spec is built from (``robots.model.Robot`` is one)."""
+
+    @property
+    def urdf_xml(self) -> str: ...
+    @property
+    def torque_limits(self) -> np.ndarray: ...  # (12,) Nm, canonical joint order
+    @property
+    def armature(self) -> float: ...
+    @property
+    def joint_names(self) -> tuple[str, ...]: ...
+    @property
+    def foot_names(self) -> tuple[str, ...]: ...
+    @property
+    def foot_radius(self) -> float: ...
 
 
 def _strip_meshes(urdf_xml: str) -> str:
@@ -48,7 +63,9 @@ _SITE_OF_GEOM = {
 }
 
 
-def _add_body_touch_sites(spec: mujoco.MjSpec, robot: Robot, pad: float = 0.005) -> list[str]:
+def _add_body_touch_sites(
+    spec: mujoco.MjSpec, robot: RobotDescription, pad: float = 0.005
+) -> list[str]:
     """A touch site around every colliding geom of a body that must not touch the ground.
 
     Everything but feet and calves (the paper's "foot or shank"). Touch sensors on these sites
@@ -71,7 +88,7 @@ def _add_body_touch_sites(spec: mujoco.MjSpec, robot: Robot, pad: float = 0.005)
     return names
 
 
-def _trim_shanks(spec: mujoco.MjSpec, robot: Robot) -> None:
+def _trim_shanks(spec: mujoco.MjSpec, robot: RobotDescription) -> None:
     """End each calf's collision box where the foot sphere begins.
 
     The URDF's calf box runs to the foot's centre, so its lower end lies inside the foot sphere:
@@ -101,7 +118,7 @@ def _trim_shanks(spec: mujoco.MjSpec, robot: Robot) -> None:
             g.pos = (far + new_near) / 2
 
 
-def build_mj_spec(robot: Robot, trim_shanks: bool = True) -> mujoco.MjSpec:
+def build_mj_spec(robot: RobotDescription, trim_shanks: bool = True) -> mujoco.MjSpec:
     """The MuJoCo spec described in :meth:`Robot.mj_spec`."""
     spec = mujoco.MjSpec.from_string(_strip_meshes(robot.urdf_xml))
     spec.option.timestep = 0.001

@@ -27,8 +27,8 @@ import torch
 from rsl_rl.models import MLPModel
 from rsl_rl.runners import OnPolicyRunner
 
+from hiercontrol import checkpoint
 from hiercontrol.joint_laws import LAWS
-from hiercontrol.training import checkpoint
 from hiercontrol.training.config import TrainConfig
 from hiercontrol.training.env import HierEnv
 from hiercontrol.versions import versions
@@ -181,6 +181,10 @@ class HierRunner(OnPolicyRunner):
         env: HierEnv = self.env
         ckpt = checkpoint.load(path)
         check_fits(ckpt, self.cfg_model, self.alg)
+        if checkpoint.is_archive(ckpt):
+            # an archived policy keeps no optimiser moments: Adam starts from zero
+            print(f"{path}: an archive (no optimiser state): Adam starts fresh", flush=True)
+            load_cfg = {**(load_cfg or self.alg.get_default_load_cfg()), "optimizer": False}
         self.alg.load(ckpt, load_cfg, strict)
         self.alg.learning_rate = ckpt.get("learning_rate", self.alg.learning_rate)
         env.curriculum.load_state_dict(ckpt["curriculum"])

@@ -1,4 +1,10 @@
-"""Atomic checkpoints: a crash or SIGKILL leaves the previous file intact, never a torn one."""
+"""The checkpoint format, shared by training (which writes it) and deployment (which reads it).
+
+Writes are atomic: a crash or SIGKILL leaves the previous file intact, never a torn one. A
+training checkpoint holds the actor and critic (with their input normalisers), the optimiser,
+the curriculum, random states, the training config and the package versions; an *archived*
+one (:func:`archive`) is the same without the optimiser state, so resuming it starts Adam fresh.
+"""
 
 from __future__ import annotations
 
@@ -77,3 +83,36 @@ def load(path: str | Path) -> dict:
     if "curriculum" in ckpt and not isinstance(ckpt["curriculum"], dict):
         raise ValueError(f"{path}: corrupt checkpoint ('curriculum' is not dict)")
     return ckpt
+
+
+#: what an archive drops: the optimiser's moments are two thirds of a checkpoint and only resume
+ARCHIVE_DROPS = ("optimizer_state_dict",)
+
+
+def is_archive(ckpt: dict) -> bool:
+    """True for a checkpoint written by :func:`archive` (no optimiser state)."""
+    return "optimizer_state_dict" not in ckpt
+
+
+def archive(src: str | Path, dst: str | Path) -> Path:
+    """Write ``src`` without its optimiser state to ``dst`` (atomically); returns ``dst``."""
+    ckpt = load(src)
+    return save_atomic({k: v for k, v in ckpt.items() if k not in ARCHIVE_DROPS}, dst)
+
+
+def deployment_meta(ckpt: dict) -> dict:
+    """What a checkpoint was trained with, as deployment needs it: ``law``, ``latency_ms``,
+    ``robot``, ``reference`` (TrotConfig fields), ``iteration`` and ``name``; empty for a plain
+    rsl-rl checkpoint (no hiercontrol config)."""
+    config = ckpt.get("config")
+    if not isinstance(config, dict) or not config.get("env"):
+        return {}
+    env = config["env"]
+    return {
+        "law": env["law"],
+        "latency_ms": env["latency_ms"],
+        "robot": env["robot"],
+        "reference": env.get("reference", {}),
+        "iteration": ckpt.get("iter"),
+        "name": config.get("name"),
+    }
