@@ -24,7 +24,7 @@ LABELS = {
 
 def shipped(names=PRESETS) -> dict[str, Path]:
     """The presets whose checkpoint is in trained/."""
-    out = {n: ROOT / "trained" / n / "checkpoint.pt" for n in names}
+    out = {n: ROOT / "trained" / f"{n}_s0" / "checkpoint.pt" for n in names}
     return {n: p for n, p in out.items() if p.is_file()}
 
 

@@ -9,7 +9,7 @@
 # 24 576 samples, 0.4 %, more than the others; its COMMAND.md).
 # BUDGET=750: every preset's trained/a1_<preset>/checkpoint.pt (the three arms continued to
 # the default's 750 iterations, 9.23 M samples, 2.14 simulated days).
-# SEED=S (BUDGET=750 only): trained/seeds/a1_<preset>_sS/checkpoint.pt instead, from
+# SEED=S (BUDGET=750 only): trained/a1_<preset>_sS/checkpoint.pt instead, from
 # experiments/ablation_seed.sh; outputs to docs/results/ablation_750_seedS/.
 # A checkpoint at another iteration than its budget is refused.
 # Outputs: docs/results/ablation_$BUDGET/; tables: .venv/bin/python experiments/ablation_tables.py DIR
@@ -33,9 +33,9 @@ checkpoint() {  # checkpoint PRESET -> path of its checkpoint at the budget
     git show "$from:trained/a1_$1/checkpoint.pt" > "runs/a1_$1_it523.pt"
     echo "runs/a1_$1_it523.pt"
   elif [[ $SEED != 0 ]]; then
-    echo "trained/seeds/a1_$1_s$SEED/checkpoint.pt"
+    echo "trained/a1_$1_s$SEED/checkpoint.pt"
   else
-    echo "trained/a1_$1/checkpoint.pt"
+    echo "trained/a1_$1_s0/checkpoint.pt"
   fi
 }
 one() {  # one PRESET

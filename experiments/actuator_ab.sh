@@ -13,7 +13,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 source experiments/_checkpoint.sh
 HC=${HC:-.venv/bin/hiercontrol}
-START=trained/seeds/a1_vi_lat20_s1/checkpoint.pt
+START=trained/default/checkpoint.pt
 ON=(env.randomization.joint_damping=[0,2.5] env.randomization.frictionloss=[0,0.3]
     env.randomization.armature=[0.005,0.02] env.randomization.motor_strength=[0.9,1.1]
     env.randomization.solref_timeconst=[0.015,0.05])

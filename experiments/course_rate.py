@@ -31,7 +31,7 @@ from _common import LABELS, PRESETS, ROOT, cli, rate_text, rel
 
 OUT = ROOT / "docs" / "results" / "course_rate"
 STARTS = range(10)
-FLOOR = 1.8  # m/s: the default's floor of the ablation issue, no fall
+FLOOR = 1.8  # m/s: the default's floor of the ablation, no fall
 OBSTACLES = ROOT / "experiments" / "courses" / "obstacles.yaml"
 PROBE_VELS = (1.6, 2.0, 2.2, 2.4, 2.8)  # m/s
 #: (command m/s, bar start to bar start m): the commands at the course's 1 m, then 2.2 m/s with
@@ -44,14 +44,14 @@ EXTRA: dict[str, Path] = {}
 
 
 def checkpoints(preset: str) -> dict[int, Path]:
-    """{training seed: checkpoint}: seed 0 in trained/, further seeds in trained/seeds/."""
+    """{training seed: checkpoint}: trained/PRESET_sSEED/ for every seed trained."""
     if preset in EXTRA:
         import torch
 
         ck = torch.load(EXTRA[preset], map_location="cpu", weights_only=False)
         return {int(ck["config"]["seed"]): EXTRA[preset]}
-    out = {0: ROOT / "trained" / preset / "checkpoint.pt"}
-    for p in sorted((ROOT / "trained" / "seeds").glob(f"{preset}_s*/checkpoint.pt")):
+    out = {}
+    for p in sorted((ROOT / "trained").glob(f"{preset}_s*/checkpoint.pt")):
         out[int(p.parent.name.rsplit("_s", 1)[1])] = p
     return {s: p for s, p in out.items() if p.is_file()}
 

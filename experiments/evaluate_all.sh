@@ -15,8 +15,8 @@ $HC --version > docs/results/versions.txt
 $HC run --json --plot docs/img/fig7_course_default.png > docs/results/course_default.json 2>/dev/null
 for v in 1.0 2.0 2.2 3.0; do $HC run --course flat --cmd-vel $v --duration 10 --seed 7 --json --no-plot; done > docs/results/flat_default.jsonl 2>/dev/null
 REF=../shared/reference-runs/recipe-2026-12-15; CMP=$([ -d $REF ] && echo "--compare $REF")
-$HC plot-training trained/a1_vi_lat20 --x sim_days $CMP --out docs/img/learning_curve_a1_vi_lat20.png --json > docs/results/learning_curve.json 2>/dev/null
-$HC plot-training trained/a1_vi_lat20 --x wall_hours --out docs/img/learning_curve_a1_vi_lat20_wall.png --json >> docs/results/learning_curve.json 2>/dev/null
+$HC plot-training trained/a1_vi_lat20_s0 --x sim_days $CMP --out docs/img/learning_curve_a1_vi_lat20.png --json > docs/results/learning_curve.json 2>/dev/null
+$HC plot-training trained/a1_vi_lat20_s0 --x wall_hours --out docs/img/learning_curve_a1_vi_lat20_wall.png --json >> docs/results/learning_curve.json 2>/dev/null
 $HC plot-training $DEF --x sim_days $CMP --out docs/img/learning_curve_default.png --json > docs/results/learning_curve_default.json 2>/dev/null
 $HC bench env --num-envs 1024 --windows 5 --terrain flat --json > docs/results/bench_env_flat.json 2>/dev/null
 $HC bench env --num-envs 1024 --windows 5 --terrain mixed --height 0.05 --json > docs/results/bench_env_mixed.json 2>/dev/null
@@ -36,7 +36,7 @@ $PY experiments/fig12_velocity_tracking.py --episodes 20 --reuse > docs/results/
 $PY experiments/fig11_success_grid.py --episodes 20 --reuse > docs/results/fig11.md 2>runs/fig11.err
 $PY experiments/course_results.py --cmd-vels 2.2,1.0 > docs/results/course.md 2>runs/course.err
 $PY experiments/fig5_and_fig2.py > docs/results/fig5.md 2>runs/fig5.err
-for c in trained/a1_vi_lat20 trained/a1_vi_lat0 trained/a1_pd_lat20 trained/a1_pd_lat0 trained/seeds/*_s1; do echo "$(basename $c) $($PY experiments/training_summary.py $c/metrics.csv)"; done > docs/results/training_summaries.txt
+for c in trained/a1_vi_lat20_s0 trained/a1_vi_lat0_s0 trained/a1_pd_lat20_s0 trained/a1_pd_lat0_s0 trained/a1_*_s1; do echo "$(basename $c) $($PY experiments/training_summary.py $c/metrics.csv)"; done > docs/results/training_summaries.txt
 $PY experiments/estimator_accuracy.py > docs/results/estimator_accuracy.txt 2>/dev/null
 bash experiments/course_seeds.sh > docs/results/course_seeds.jsonl 2>/dev/null
 bash experiments/course_perturbed.sh > docs/results/course_perturbed.jsonl 2>/dev/null

@@ -17,7 +17,7 @@ cd "$(dirname "$0")/.."
 source experiments/_checkpoint.sh
 HC=${HC:-.venv/bin/hiercontrol}
 PY=${PY:-.venv/bin/python}
-START=trained/seeds/a1_vi_lat20_s1/checkpoint.pt
+START=trained/default/checkpoint.pt
 LAST=1000  # the checkpoint's iteration at the end
 what=${1:?train or eval}
 arm=${2:?paper or survival}

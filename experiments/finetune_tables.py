@@ -25,7 +25,7 @@ from course_rate import OUT as COURSE_RATE
 from course_rate import _read, met
 
 OUT = ROOT / "docs" / "results" / "finetune_ab"
-START = ROOT / "trained" / "seeds" / "a1_vi_lat20_s1" / "checkpoint.pt"
+START = ROOT / "trained" / "a1_vi_lat20_s1" / "checkpoint.pt"
 #: each arm's checkpoint: the start, then the arms' in trained/finetune/
 ARMS = {"base": START} | {
     a: ROOT / "trained" / "finetune" / a / "checkpoint.pt" for a in ("paper", "survival")

@@ -70,7 +70,7 @@ def run(presets: list[str], grids: Path) -> None:
     out = grids / "latency_cross"
     out.mkdir(parents=True, exist_ok=True)
     for p in presets:
-        ckpt, lat = ROOT / "trained" / p / "checkpoint.pt", other_latency(p)
+        ckpt, lat = ROOT / "trained" / f"{p}_s0" / "checkpoint.pt", other_latency(p)
         sha = digest(ckpt)
         for part, (v, h) in PARTS.items():
             path = out / f"{p}_{part}.json"

@@ -1,5 +1,5 @@
 #!/bin/bash
-# The learning issue's per-lever A/Bs: the default recipe against the recipe with one lever set
+# The per-lever A/Bs: the default recipe against the recipe with one lever set
 # back to the paper's (or rsl-rl's) value; seed 0, the same budget for each (350 iterations of
 # 12 288 samples: 4.3 M samples, 1.0 simulated day), one training at a time, in the background:
 #   bash experiments/lever_ab.sh train LEVER   # runs/levers/LEVER; resumes its checkpoint if stopped
@@ -7,7 +7,7 @@
 #   .venv/bin/python experiments/lever_tables.py   # the A/B table of docs/training.md
 # LEVER is one of the arms of experiments/levers.tsv: the recipe with one lever set back, or
 # (symmetry) with one lever added that the default does not use yet. PRESET=a1_pd_lat20 (any configs/ preset) runs
-# the same arms on that preset, for the ablation issue's baseline care (its own initial std,
+# the same arms on that preset, for the ablation's care of the baseline (its own initial std,
 # `offsets_std`, and learning rate, `adaptive_lr`), named PRESET-LEVER (a1_pd_lat20-base).
 set -euo pipefail
 cd "$(dirname "$0")/.."

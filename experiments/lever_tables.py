@@ -36,7 +36,7 @@ def levers() -> dict[str, str]:
 LEVERS = levers()
 DAY = 86400.0
 # the arms each preset's table expects: the default's levers; the fixed-PD baseline's own care
-# (the ablation issue: its initial std on the offsets and its learning rate)
+# (the ablation's baseline care: its initial std on the offsets and its learning rate)
 EXPECTED = {
     "a1_vi_lat20": [lv for lv in LEVERS if lv != "offsets_std"],
     "a1_pd_lat20": ["base", "offsets_std", "adaptive_lr"],

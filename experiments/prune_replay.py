@@ -1,5 +1,5 @@
 """How far the pruned training model moves a 2 s closed-loop replay, against the spread a 1e-6 rad
-perturbation of the start pose causes on the unpruned model (the throughput issue's yardstick).
+perturbation of the start pose causes on the unpruned model (the throughput study's yardstick).
 
     .venv/bin/python experiments/prune_replay.py
 

@@ -25,7 +25,7 @@ grid() {  # grid NAME EPISODES ARGS...: flat episodes at the given command(s)
 }
 
 if [[ $what == divergence || $what == all ]]; then
-  # the issue's cell with today's code (seed 10011 and the cell), then seed 10011 with the code
+  # the reported cell with today's code (seed 10011 and the cell), then seed 10011 with the code
   # before 34c766d (from git, read-only) to show what made its 383837.8 m/s
   grid cell50 50 --velocities 2.2 --heights 0.06 --length 10.0 --episodes-json  # (last wins)
   $PY - "$OUT/cell50.json" <<'PYEOF'

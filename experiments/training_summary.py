@@ -1,6 +1,6 @@
 """Summarise a training run from its metrics.csv (the numbers quoted in docs/training.md).
 
-.venv/bin/python experiments/training_summary.py trained/a1_vi_lat20/metrics.csv
+.venv/bin/python experiments/training_summary.py trained/a1_vi_lat20_s0/metrics.csv
 """
 
 from __future__ import annotations
@@ -59,7 +59,7 @@ def summary(path: str, last: int = 10) -> dict:
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("metrics", nargs="?", default="trained/a1_vi_lat20/metrics.csv")
+    parser.add_argument("metrics", nargs="?", default="trained/a1_vi_lat20_s0/metrics.csv")
     parser.add_argument("--last", type=int, default=10, help="rows the last-N means cover")
     args = parser.parse_args()
     print(json.dumps(summary(args.metrics, args.last)))

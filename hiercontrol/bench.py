@@ -21,7 +21,7 @@ from hiercontrol.sim import Simulation
 from hiercontrol.types import Command
 
 TARGET_TICK_US = 50.0
-#: tick target with the EKF in it (issue 5): the ground-truth tick plus the filter's budget
+#: tick target with the EKF in it : the ground-truth tick plus the filter's budget
 TARGET_TICK_EKF_US = 100.0
 TARGET_POLICY_US = 500.0
 

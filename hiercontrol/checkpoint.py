@@ -23,6 +23,12 @@ def _write_error(path: Path, err: OSError) -> OSError:
     return OSError(err.errno, f"cannot write checkpoint {path}: {reason}")
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def save_atomic(obj: dict, path: str | Path) -> Path:
     """``torch.save`` to a temporary file in the same folder, fsync, then rename over ``path``.
 
@@ -39,6 +45,7 @@ def save_atomic(obj: dict, path: str | Path) -> Path:
     except OSError as e:
         raise _write_error(path, e) from e
     try:
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp's 0600 would hide a checkpoint from others
         with os.fdopen(fd, "wb") as f:
             f.write(buf.getbuffer())
             f.flush()

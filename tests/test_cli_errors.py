@@ -185,7 +185,7 @@ def test_export_is_quiet_and_its_metadata_has_no_absolute_paths(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert proc.stderr == ""  # no torchvision / FutureWarning noise
     meta = read_metadata(tmp_path / "p.onnx")
-    assert meta["checkpoint"] == "hiercontrol.assets:a1_vi_lat20/checkpoint.pt"
+    assert meta["checkpoint"] == "hiercontrol.assets:default/checkpoint.pt"
     assert len(meta["checkpoint_sha256"]) == 64
     strings = [v for v in meta.values() if isinstance(v, str)]
     assert not any(s.startswith("/") for s in strings)

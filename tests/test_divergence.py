@@ -14,7 +14,7 @@ from hiercontrol.evaluation.course_run import run_course
 from hiercontrol.evaluation.grid import RUN_UP, Episode, GridSpec, cell_stats
 from hiercontrol.terrains.course import CourseConfig, Segment
 
-# a copy of trained/a1_vi_lat20/checkpoint.pt at iteration 246 (sha256 d45ce025...), pinned so
+# a copy of trained/a1_vi_lat20_s0/checkpoint.pt at iteration 246 (sha256 d45ce025...), pinned so
 # the replay does not change when the shipped default policy is retrained
 PINNED = Path(__file__).parent / "data" / "a1_vi_lat20_it246.pt"
 
@@ -123,7 +123,7 @@ def pinned():
 
 
 def test_seed_10011_replays_with_a_physical_velocity(pinned):
-    """The grid episode of the issue (2.2 m/s, 6 cm, seed 10011) with the policy of the time:
+    """The reported grid episode (2.2 m/s, 6 cm, seed 10011) with the policy of the time:
     no blow-up and a velocity a robot can have (it read 383837.8 m/s). Its exact course depends
     on the robot model of the day (1.282 s to a fall on 82f90ad, longer with trimmed shanks)."""
     from hiercontrol.evaluation.grid import run_one

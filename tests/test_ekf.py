@@ -22,7 +22,7 @@ from hiercontrol.sim import Simulation
 from hiercontrol.sim.sensors import SensorModel, SensorNoiseConfig
 from hiercontrol.types import Command, Measurement, RobotState
 
-TARGET_VELOCITY_RMSE = 0.10  # m/s, issue 5, 1 m/s trot with the default sensor noise
+TARGET_VELOCITY_RMSE = 0.10  # m/s, the estimator's target, 1 m/s trot with the default sensor noise
 
 
 def _law(robot):

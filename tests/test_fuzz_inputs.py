@@ -22,7 +22,7 @@ from hypothesis import strategies as st
 from hiercontrol.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
-CKPT = ROOT / "trained" / "a1_vi_lat20" / "checkpoint.pt"
+CKPT = ROOT / "trained" / "a1_vi_lat20_s0" / "checkpoint.pt"
 FUZZ = settings(
     max_examples=40,
     deadline=None,

@@ -54,7 +54,7 @@ FLOORS = {
 #: upward edges known and owned elsewhere, each with why it is not fixed here; the strict xfail
 #: below fails once an edge is gone, so the entry is removed with it
 KNOWN_UPWARD: dict[tuple[str, str], str] = {}
-#: what the issue names explicitly: the layers never reach up to these
+#: named explicitly: the layers never reach up to these
 LAYERS = ("types", "interfaces", "rates", "robots", "joint_laws", "references", "estimators",
           "policies")  # fmt: skip
 UPPER = ("controller", "deploy", "evaluation", "training", "cli")

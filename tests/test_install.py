@@ -28,7 +28,7 @@ def test_assets_resolve_through_importlib_resources():
 
 
 #: the shipped default policy's folder in the checkout (the recipe's training seed 1)
-DEFAULT = Path("trained/seeds/a1_vi_lat20_s1")
+DEFAULT = Path("trained/default")
 
 
 def test_in_the_checkout_the_assets_are_the_repo_files():
@@ -58,11 +58,11 @@ def test_pip_install_runs_the_default_policy_outside_the_checkout(tmp_path):
            "--target", str(site), str(src)]  # fmt: skip
     subprocess.run(pip, check=True, cwd=tmp_path, capture_output=True, timeout=300)
     shipped = site / "hiercontrol" / "assets"
-    for rel in ("a1_vi_lat20/checkpoint.pt", "a1_vi_lat20/policy.onnx", "configs/a1_vi_lat20.yaml"):
+    for rel in ("default/checkpoint.pt", "default/policy.onnx", "configs/a1_vi_lat20.yaml"):
         path = shipped / rel
         assert path.is_file() and not path.is_symlink(), rel  # copied at build time
     want = (ROOT / DEFAULT / "checkpoint.pt").read_bytes()
-    assert (shipped / "a1_vi_lat20/checkpoint.pt").read_bytes() == want
+    assert (shipped / "default/checkpoint.pt").read_bytes() == want
     assert (site / "hiercontrol" / "py.typed").is_file()  # PEP 561: the annotations ship
 
     away = tmp_path / "elsewhere"

@@ -9,7 +9,7 @@ thighs and calves swing at 3 Hz under kp 40, kd 1.
 Stepping needs Warp's kernels compiled (about a minute on 2 cores for a cold cache in
 ~/.cache/warp or $WARP_CACHE_PATH, ~1 s warm). The parity tests (physics on both backends, the
 device path, the training env's device step against the C env) run in the default suite, as the
-scale-out issue asks; the two-iteration training run on Warp is ``slow``.
+scale-out study asks; the two-iteration training run on Warp is ``slow``.
 """
 
 import mujoco

@@ -1,10 +1,10 @@
 """Files shipped inside the package: the default policy and the training presets.
 
-In the source tree ``a1_vi_lat20`` and ``configs`` are symbolic links to
-``trained/seeds/a1_vi_lat20_s1`` (the ``a1_vi_lat20`` preset's training seed 1, docs/results.md)
-and ``configs``, so there is one copy of each file; ``pip install .`` (a wheel) copies whatever
-they point to at build time (``[tool.setuptools.package-data]`` in pyproject.toml). Reach them
-through :func:`default_policy` and :func:`preset`, which use :mod:`importlib.resources`.
+In the source tree ``default`` and ``configs`` are symbolic links to ``trained/default`` (itself
+a link to the shipped policy's folder; ``trained/MANIFEST.md`` says which) and ``configs``, so
+there is one copy of each file; ``pip install .`` (a wheel) copies whatever they point to at
+build time (``[tool.setuptools.package-data]`` in pyproject.toml). Reach them through
+:func:`default_policy` and :func:`preset`, which use :mod:`importlib.resources`.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from importlib import resources
 from pathlib import Path
 
 #: the default policy's folder inside the package
-POLICY_DIR = "a1_vi_lat20"
+POLICY_DIR = "default"
 
 
 def _path(*parts: str) -> Path:

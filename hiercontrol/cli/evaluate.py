@@ -1,11 +1,12 @@
-"""``hiercontrol eval grid | velocity`` (Fig. 11, 12) and ``hiercontrol export`` (ONNX)."""
+"""``hiercontrol eval grid | velocity | course`` (Fig. 11, 12, the course floor as a rate) and
+``hiercontrol export`` (ONNX)."""
 
 from __future__ import annotations
 
 import sys
 from pathlib import Path
 
-from hiercontrol.cli.common import LAWS, choice, emit
+from hiercontrol.cli.common import ESTIMATORS, LAWS, choice, emit
 
 
 def _floats(text: str) -> tuple[float, ...]:
@@ -70,13 +71,57 @@ def add(sub) -> None:
     _common(g, "1.0,1.6,2.2,2.8", "0.02,0.04,0.06,0.08,0.10")
     v = es.add_parser("velocity", help="Fig. 12: achieved vs command velocity at one height")
     _common(v, "1.0,1.5,2.0,2.5,3.0", "0.06")
+    c = es.add_parser("course", help="the course floor as a rate over many starts")
+    c.add_argument("--policy", default="default", help="default | a checkpoint.pt | a .onnx")
+    c.add_argument("--starts", default="100-149",
+                   help="start seeds (`run --seed`), A-B or N,N,... (default 100-149)")  # fmt: skip
+    c.add_argument("--estimator", default="ground-truth", type=choice("estimator", ESTIMATORS),
+                   choices=ESTIMATORS)  # fmt: skip
+    c.add_argument("--cmd-vel", type=float, default=2.2, help="forward command, m/s")
+    c.add_argument("--floor", type=float, default=None, help="m/s (default 1.8)")
+    c.add_argument(
+        "--course-config", metavar="FILE.yaml", help="a CourseConfig instead of Sec. 3.2"
+    )
+    c.add_argument("--perturb", metavar="FIELD=V[,...]", help="model error, as in `run --perturb`")
+    c.add_argument("--workers", type=int, default=1, help="processes")
+    c.add_argument("--out", metavar="FILE.json", help="also write the result here")
+    c.add_argument("--json", action="store_true")
+
+
+def course(args) -> int:
+    """Run ``hiercontrol eval course``."""
+    import json
+
+    from hiercontrol.evaluation.course_eval import (
+        FLOOR,
+        CourseEval,
+        evaluate_course,
+        parse_starts,
+        report,
+    )
+    from hiercontrol.evaluation.run_setup import RunSetup
+    from hiercontrol.versions import versions
+
+    setup = RunSetup(policy=args.policy, estimator=args.estimator, cmd_vel=args.cmd_vel,
+                     course_config=args.course_config, perturb=args.perturb)  # fmt: skip
+    spec = CourseEval(setup, parse_starts(args.starts), args.floor or FLOOR)
+    res = evaluate_course(spec, args.workers, progress=not args.json)
+    if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.out).write_text(json.dumps({**res, "versions": versions()}) + "\n")
+    if args.json:
+        return emit(res, True)
+    print(report(res))
+    return 0
 
 
 def main(args) -> int:
-    """Run ``hiercontrol eval grid|velocity``."""
+    """Run ``hiercontrol eval grid|velocity|course``."""
     from hiercontrol.cli.common import check_policy
 
     check_policy(args.policy)  # a missing file is refused before anything loads
+    if args.eval == "course":
+        return course(args)
     from hiercontrol.evaluation.grid import GridSpec, run_grid, write_csv
     from hiercontrol.evaluation.plots import plot_success, plot_tracking
     from hiercontrol.sim.faults import Push, parse_fault, parse_push

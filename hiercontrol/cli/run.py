@@ -33,7 +33,7 @@ def add(sub) -> None:
     p.add_argument(
         "--policy",
         default="default",
-        help="default (trained/seeds/a1_vi_lat20_s1) | nominal (action 0) | baseline-gains "
+        help="default (trained/default) | nominal (action 0) | baseline-gains "
         "(eq. 3 at kp 28, kd 0.7) | a checkpoint.pt",
     )
     p.add_argument(

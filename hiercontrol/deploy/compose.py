@@ -32,7 +32,7 @@ BASELINE_GAINS = {f"{phase}_{k}": v for phase in ("stance", "swing")
                   for k, v in (("kp", BASELINE_KP), ("kd", BASELINE_KD))}  # fmt: skip
 
 #: the shipped default policy (variable impedance, 20 ms latency): package data
-#: (``hiercontrol/assets``, in the source tree a link to ``trained/seeds/a1_vi_lat20_s1``)
+#: (``hiercontrol/assets``, in the source tree a link to ``trained/default``)
 DEFAULT_POLICY = default_policy("checkpoint.pt")
 
 

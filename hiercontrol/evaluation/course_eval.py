@@ -1,0 +1,178 @@
+"""The course floor as a rate: one policy on the course of Sec. 3.2 from many starts.
+
+A start is ``hiercontrol run --seed N``: its own initial joint perturbation and draw of the
+course's random ground. A run *meets the floor* when it finishes without a fall, passes every
+segment, never leaves the course sideways and averages at least ``floor`` m/s. One course run
+at 2.2 m/s is a chaotic episode, so a policy is judged by this rate with its Wilson interval,
+never by one run; every miss is kept with the segment where it ended and why.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import multiprocessing as mp
+from collections import Counter
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+from hiercontrol.evaluation.run_setup import RunSetup
+
+#: m/s: the paper's headline floor at the 2.2 m/s command
+FLOOR = 1.8
+#: what each run's record keeps of its ``hiercontrol run --json`` summary
+RECORD = ("seed", "mean_forward_velocity", "sim_time", "fell", "finished", "stuck", "diverged",
+          "max_lateral_offset")  # fmt: skip
+
+
+def wilson(ok: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """The 95 % Wilson score interval of ``ok`` successes in ``n`` trials."""
+    if n <= 0:
+        return (0.0, 1.0)
+    p = ok / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z / (1 + z * z / n) * (p * (1 - p) / n + z * z / (4 * n * n)) ** 0.5
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def parse_starts(text: str) -> tuple[int, ...]:
+    """``100-149`` or ``0,3,7`` or ``5`` -> the start seeds."""
+    out: list[int] = []
+    try:
+        for part in text.split(","):
+            a, _, b = part.strip().partition("-")
+            out.extend(range(int(a), int(b) + 1) if b else [int(a)])
+    except ValueError as e:
+        raise ValueError(f"--starts: expected A-B or N,N,..., got {text!r}") from e
+    if not out or min(out) < 0:
+        raise ValueError(f"--starts: expected non-negative seeds, got {text!r}")
+    return tuple(out)
+
+
+def verdict(run: dict, floor: float = FLOOR, half_width: float | None = None) -> tuple[bool, str]:
+    """(meets the floor, why not): ``fell``, ``diverged``, ``stuck``, ``off course``,
+    ``segment not passed``, ``not finished`` or ``slow``."""
+    if run.get("diverged"):
+        return False, "diverged"
+    if run.get("fell"):
+        return False, "fell"
+    if run.get("stuck"):
+        return False, "stuck"
+    if half_width is not None and run.get("max_lateral_offset", 0.0) > half_width:
+        return False, "off course"
+    if not all(s["passed"] for s in run.get("segments", [])):
+        return False, "segment not passed"
+    if not run.get("finished"):
+        return False, "not finished"
+    if run["mean_forward_velocity"] < floor:
+        return False, "slow"
+    return True, ""
+
+
+def where(run: dict) -> str:
+    """The segment a run ended in (or the first it did not pass)."""
+    segs = run.get("segments", [])
+    t_end = run.get("sim_time", 0.0)
+    for s in segs:
+        if not s["passed"] and s.get("t_enter") is not None:
+            return s["name"]
+    for s in segs:
+        if s.get("t_enter") is not None and (s.get("t_exit") is None or s["t_exit"] >= t_end):
+            return s["name"]
+    return "finish" if run.get("finished") else (segs[-1]["name"] if segs else "start")
+
+
+@dataclass(frozen=True)
+class CourseEval:
+    """``hiercontrol eval course``: ``setup`` is the run of each start but its seed."""
+
+    setup: RunSetup
+    starts: tuple[int, ...]
+    floor: float = FLOOR
+
+
+def _one(setup: RunSetup) -> dict:
+    from hiercontrol.evaluation.run_setup import run
+
+    return run(setup).summary
+
+
+def _sha256(policy: str) -> str | None:
+    from hiercontrol.deploy.compose import resolve_policy
+
+    path = Path(resolve_policy(policy))
+    return hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
+
+
+def evaluate_course(spec: CourseEval, workers: int = 1, progress: bool = False) -> dict:
+    """Run every start (``workers`` processes), return the rate, its interval, the misses
+    table and every run's record; the same for any ``workers``."""
+    from hiercontrol.evaluation.run_setup import course_config
+
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    cfg = course_config(spec.setup)
+    half = cfg.width / 2 if cfg is not None else None
+    setups = [replace(spec.setup, seed=s) for s in spec.starts]
+    if workers == 1:
+        runs = []
+        for i, s in enumerate(setups):
+            runs.append(_one(s))
+            if progress:
+                print(f"  start {s.seed}: {i + 1}/{len(setups)}", flush=True)
+    else:
+        with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as ex:
+            runs = list(ex.map(_one, setups))
+    records = []
+    for r in runs:
+        ok, why = verdict(r, spec.floor, half)
+        rec = {k: r.get(k) for k in RECORD}
+        rec.update(meets_floor=ok, miss=why, ended_in=where(r) if not ok else None)
+        for k in ("estimator_velocity_rmse", "estimator_height_rmse"):
+            if k in r:
+                rec[k] = r[k]
+        rec["segments"] = [{k: s.get(k) for k in ("name", "passed", "mean_forward_velocity")}
+                           for s in r.get("segments", [])]  # fmt: skip
+        records.append(rec)
+    ok = sum(r["meets_floor"] for r in records)
+    n = len(records)
+    lo, hi = wilson(ok, n)
+    misses = Counter((r["ended_in"], r["miss"]) for r in records if not r["meets_floor"])
+    s = spec.setup
+    return {
+        "policy": s.policy,
+        "policy_sha256": _sha256(s.policy),
+        "course": "custom" if s.course_config else s.course,
+        "estimator": s.estimator,
+        "cmd_vel": runs[0]["cmd_vel"] if runs else s.cmd_vel,
+        **({"perturbation": s.perturb} if s.perturb else {}),
+        "floor": spec.floor,
+        "starts": f"{min(spec.starts)}-{max(spec.starts)}" if n else "",
+        "n": n,
+        "meets_floor": ok,
+        "rate": ok / n if n else None,
+        "interval": [lo, hi],
+        "misses": [
+            {"segment": seg, "why": why, "count": c} for (seg, why), c in misses.most_common()
+        ],  # fmt: skip
+        "mean_forward_velocity": sum(r["mean_forward_velocity"] for r in records) / n
+        if n
+        else None,
+        "runs": records,
+    }
+
+
+def report(res: dict) -> str:
+    """The rate line and the misses table, for people."""
+    lo, hi = res["interval"]
+    lines = [
+        f"{res['policy']} on the {res['course']} course at {res['cmd_vel']} m/s "
+        f"({res['estimator']}{', ' + res['perturbation'] if 'perturbation' in res else ''}), "
+        f"starts {res['starts']}:",
+        f"meets the floor (>= {res['floor']} m/s, no fall, every segment, on the course): "
+        f"{res['meets_floor']}/{res['n']} = {res['rate']:.0%} [{lo:.0%}, {hi:.0%}]",
+    ]
+    if res["misses"]:
+        lines += ["", "| segment | why | runs |", "| --- | --- | --- |"]
+        lines += [f"| {m['segment']} | {m['why']} | {m['count']} |" for m in res["misses"]]
+    return "\n".join(lines)

@@ -1,0 +1,116 @@
+# What each trained policy is. `experiments/manifest.py` renders MANIFEST.md from this file and
+# checks it against the folders (tests/test_manifest.py): law, latency, seed, iterations and
+# simulated days are read from each checkpoint; the command and headline are written here, each
+# headline with the result file it comes from.
+default: a1_vi_lat20_s1
+policies:
+- folder: a1_vi_lat20_s1
+  what: the shipped default (trained/default links here); the 20 ms preset, seed 1
+  command: bash experiments/ablation_seed.sh vi_lat20 1
+  headline: course floor 22/30 = 73 % [56, 86] from perturbed starts 0-29
+  source: docs/results/course_rate/table.md
+- folder: a1_vi_lat20_s0
+  what: the 20 ms variable-impedance preset, seed 0 (the default until 2026-12-21)
+  command: hiercontrol train --config configs/a1_vi_lat20.yaml runner.torch_threads=1 (COMMAND.md)
+  headline: course floor 3/30 = 10 % [3, 26]
+  source: docs/results/course_rate/table.md
+- folder: a1_vi_lat0_s0
+  what: variable impedance, 0 ms latency, seed 0
+  command: hiercontrol train --config configs/a1_vi_lat0.yaml runner.torch_threads=1 (COMMAND.md)
+  headline: course floor 9/10 = 90 % [60, 98]
+  source: docs/results/course_rate/table.md
+- folder: a1_vi_lat0_s1
+  what: variable impedance, 0 ms latency, seed 1
+  command: bash experiments/ablation_seed.sh vi_lat0 1
+  headline: course floor 6/10 = 60 % [31, 83]
+  source: docs/results/course_rate/table.md
+- folder: a1_pd_lat20_s0
+  what: the fixed-PD baseline (kp 28, kd 0.7), 20 ms latency, seed 0
+  command: hiercontrol train --config configs/a1_pd_lat20.yaml runner.torch_threads=1 (COMMAND.md)
+  headline: course floor 0/10 = 0 % [0, 28]
+  source: docs/results/course_rate/table.md
+- folder: a1_pd_lat20_s1
+  what: the fixed-PD baseline, 20 ms latency, seed 1
+  command: bash experiments/ablation_seed.sh pd_lat20 1
+  headline: course floor 1/10 = 10 % [2, 40]
+  source: docs/results/course_rate/table.md
+- folder: a1_pd_lat0_s0
+  what: the fixed-PD baseline, 0 ms latency, seed 0
+  command: hiercontrol train --config configs/a1_pd_lat0.yaml runner.torch_threads=1 (COMMAND.md)
+  headline: course floor 0/10 = 0 % [0, 28]
+  source: docs/results/course_rate/table.md
+- folder: a1_pd_lat0_s1
+  what: the fixed-PD baseline, 0 ms latency, seed 1
+  command: bash experiments/ablation_seed.sh pd_lat0 1
+  headline: course floor 1/10 = 10 % [2, 40]
+  source: docs/results/course_rate/table.md
+- folder: finetune/paper
+  what: fine-tune A/B arm from the default, the paper's curriculum (eq. 6)
+  command: bash experiments/finetune_ab.sh train paper
+  headline: course floor 21/30; four grid cells 73/80
+  source: docs/results/finetune_ab/course_table.md
+- folder: finetune/survival
+  what: fine-tune A/B arm from the default, env.curriculum.h_score=survival
+  command: bash experiments/finetune_ab.sh train survival
+  headline: course floor 24/30; four grid cells 79/80
+  source: docs/results/finetune_ab/course_table.md
+- folder: levers/base
+  what: lever A/B arm base from scratch (experiments/levers.tsv)
+  command: bash experiments/lever_ab.sh train base
+  headline: see the lever table of docs/training.md
+  source: docs/results/levers
+- folder: levers/bias_init
+  what: lever A/B arm bias_init from scratch (experiments/levers.tsv)
+  command: bash experiments/lever_ab.sh train bias_init
+  headline: see the lever table of docs/training.md
+  source: docs/results/levers
+- folder: levers/adaptive_lr
+  what: lever A/B arm adaptive_lr from scratch (experiments/levers.tsv)
+  command: bash experiments/lever_ab.sh train adaptive_lr
+  headline: see the lever table of docs/training.md
+  source: docs/results/levers
+- folder: levers/reward_scale
+  what: lever A/B arm reward_scale from scratch (experiments/levers.tsv)
+  command: bash experiments/lever_ab.sh train reward_scale
+  headline: see the lever table of docs/training.md
+  source: docs/results/levers
+- folder: levers/pending_action
+  what: lever A/B arm pending_action from scratch (experiments/levers.tsv)
+  command: bash experiments/lever_ab.sh train pending_action
+  headline: see the lever table of docs/training.md
+  source: docs/results/levers
+- folder: levers/std_groups
+  what: lever A/B arm std_groups from scratch (experiments/levers.tsv)
+  command: bash experiments/lever_ab.sh train std_groups
+  headline: see the lever table of docs/training.md
+  source: docs/results/levers
+- folder: levers/envs_1024
+  what: lever A/B arm envs_1024 from scratch (experiments/levers.tsv)
+  command: bash experiments/lever_ab.sh train envs_1024
+  headline: see the lever table of docs/training.md
+  source: docs/results/levers
+- folder: levers/symmetry
+  what: lever A/B arm symmetry from scratch (experiments/levers.tsv)
+  command: bash experiments/lever_ab.sh train symmetry
+  headline: see the lever table of docs/training.md
+  source: docs/results/levers
+- folder: levers/h_survival
+  what: lever A/B arm h_survival from scratch (experiments/levers.tsv)
+  command: bash experiments/lever_ab.sh train h_survival
+  headline: see the lever table of docs/training.md
+  source: docs/results/levers
+- folder: levers/a1_pd_lat20-base
+  what: lever A/B arm a1_pd_lat20-base from scratch (experiments/levers.tsv)
+  command: PRESET=a1_pd_lat20 bash experiments/lever_ab.sh train base
+  headline: see the lever table of docs/training.md
+  source: docs/results/levers
+- folder: levers/a1_pd_lat20-offsets_std
+  what: lever A/B arm a1_pd_lat20-offsets_std from scratch (experiments/levers.tsv)
+  command: PRESET=a1_pd_lat20 bash experiments/lever_ab.sh train offsets_std
+  headline: see the lever table of docs/training.md
+  source: docs/results/levers
+- folder: levers/a1_pd_lat20-adaptive_lr
+  what: lever A/B arm a1_pd_lat20-adaptive_lr from scratch (experiments/levers.tsv)
+  command: PRESET=a1_pd_lat20 bash experiments/lever_ab.sh train adaptive_lr
+  headline: see the lever table of docs/training.md
+  source: docs/results/levers
