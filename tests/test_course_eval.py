@@ -58,7 +58,8 @@ def test_wilson_interval_and_starts():
 def test_eval_course_runs_each_start_and_tables_the_rate(tmp_path):
     out = tmp_path / "rate.json"
     cmd = [sys.executable, "-m", "hiercontrol.cli", "eval", "course", "--course-config",
-           str(SHORT), "--starts", "0-1", "--cmd-vel", "1.0", "--json", "--out", str(out)]  # fmt: skip
+           str(SHORT), "--starts", "0-1", "--cmd-vel", "1.0", "--json",
+           "--out", str(out)]  # fmt: skip
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600,
                           env={"GIT_PYTHON_REFRESH": "quiet", "PATH": "/usr/bin:/bin"})  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-2000:]
