@@ -15,7 +15,9 @@ def python_blocks(path: Path) -> list[str]:
 def test_readme_example_runs():
     ns: dict = {}
     exec(python_blocks(ROOT / "README.md")[0], ns)
-    assert ns["sim"].time > 0.99 and np.isfinite(ns["sim"].data.qpos).all()
+    qpos = ns["sim"].data.qpos
+    assert ns["sim"].time > 0.99 and np.isfinite(qpos).all()
+    assert qpos[0] > 0.5 and qpos[2] > 0.2  # the shipped policy trots forward, upright
 
 
 def test_plugin_law_example_works(a1):

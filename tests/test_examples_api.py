@@ -24,7 +24,7 @@ def run_example(name: str, *args: str) -> tuple[dict, str]:
         env=env,
         capture_output=True,
         text=True,
-        timeout=180,
+        timeout=600,
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     lines = proc.stdout.strip().splitlines()
@@ -69,3 +69,36 @@ def test_custom_estimator_filters_the_velocity_the_policy_sees():
     assert gt["velocity_rms_error"] == 0.0  # ground truth is the truth
     assert 0.0 < lp["velocity_rms_error"] < 0.2  # the filter lags a little
     assert lp["vx_jitter"] < gt["vx_jitter"]  # and smooths
+
+
+def test_run_controller_trots_the_shipped_policy_forward():
+    out, text = run_example("run_controller.py", "--cmd-vel", "1.0", "--seconds", "2")
+    assert out["law"] == "variable-impedance" and out["latency_ms"] == 20.0
+    assert out["time"] == 2.0 and out["z"] > 0.2  # upright
+    assert 0.7 < out["mean_velocity"] < 1.2 and abs(out["y"]) < 0.3
+
+
+def test_train_from_python_runs_and_reads_its_metrics(tmp_path):
+    out, text = run_example("train_from_python.py", "--run-dir", str(tmp_path / "run"))
+    assert out["iterations"] == 2 and out["last_iteration"] == 1
+    assert (tmp_path / "run" / "checkpoint.pt").is_file()
+    assert "iteration 1: mean reward" in text
+
+
+def test_evaluate_policy_reports_a_rate_and_a_cell():
+    out, text = run_example("evaluate_policy.py", "--starts", "0", "--episodes", "1")
+    assert out["course_n"] == 1 and out["course_rate"] in (0.0, 1.0)
+    assert "meets the floor" in text and 0.0 <= out["grid_success"] <= 1.0
+
+
+def test_export_bundle_writes_and_runs_the_bundle(tmp_path):
+    out, text = run_example("export_bundle.py", "--out", str(tmp_path / "bundle"))
+    assert out["files"] == 5 and out["script_ok"]
+    assert "policy.onnx" in text and "sim_time" in text
+
+
+def test_reproduce_ablation_quick_prints_the_claims_table(tmp_path):
+    out, text = run_example("reproduce_ablation.py", "--quick", "--run-dir", str(tmp_path / "a"))
+    assert set(out["hard"]) == {"a1_vi_lat20", "a1_vi_lat0", "a1_pd_lat20", "a1_pd_lat0"}
+    assert text.count("| Fig. 11:") == 2 and "latency costs PD" in text
+    assert all((tmp_path / "a" / n / "checkpoint.pt").is_file() for n in out["hard"])

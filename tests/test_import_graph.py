@@ -48,8 +48,9 @@ FLOORS = {
     # closed-loop runs: episode, course, grid, run assembly; the control-tick benchmark
     "evaluation": 7,
     "bench": 7,
-    # argument parsing
+    # argument parsing, and the public one-call API beside it
     "cli": 8,
+    "api": 8,
 }
 #: upward edges known and owned elsewhere, each with why it is not fixed here; the strict xfail
 #: below fails once an edge is gone, so the entry is removed with it

@@ -15,6 +15,7 @@ from collections import Counter
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 from hiercontrol.evaluation.run_setup import RunSetup
 
@@ -123,18 +124,18 @@ def evaluate_course(spec: CourseEval, workers: int = 1, progress: bool = False) 
     else:
         with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as ex:
             runs = list(ex.map(_one, setups))
-    records = []
+    records: list[dict[str, Any]] = []
     for r in runs:
-        ok, why = verdict(r, spec.floor, half)
-        rec = {k: r.get(k) for k in RECORD}
-        rec.update(meets_floor=ok, miss=why, ended_in=where(r) if not ok else None)
+        met, why = verdict(r, spec.floor, half)
+        rec: dict[str, Any] = {k: r.get(k) for k in RECORD}
+        rec.update(meets_floor=met, miss=why, ended_in=where(r) if not met else None)
         for k in ("estimator_velocity_rmse", "estimator_height_rmse"):
             if k in r:
                 rec[k] = r[k]
         rec["segments"] = [{k: s.get(k) for k in ("name", "passed", "mean_forward_velocity")}
                            for s in r.get("segments", [])]  # fmt: skip
         records.append(rec)
-    ok = sum(r["meets_floor"] for r in records)
+    ok = sum(bool(r["meets_floor"]) for r in records)
     n = len(records)
     lo, hi = wilson(ok, n)
     misses = Counter((r["ended_in"], r["miss"]) for r in records if not r["meets_floor"])
