@@ -20,13 +20,15 @@ p.add_argument("--iterations", type=int, default=2)
 p.add_argument("--run-dir", default="runs/example_train")
 args = p.parse_args()
 
-row = hc.train("a1_vi_lat20", overrides=["env.num_envs=16", "runner.num_steps_per_env=8",
-               "ppo.num_mini_batches=2"], iterations=args.iterations, run_dir=args.run_dir)  # fmt: skip
+tiny = ["env.num_envs=16", "runner.num_steps_per_env=8", "ppo.num_mini_batches=2"]
+row = hc.train("a1_vi_lat20", overrides=tiny, iterations=args.iterations, run_dir=args.run_dir)
 with open(Path(args.run_dir) / "metrics.csv") as f:
     rows = list(csv.DictReader(f))
 for r in rows:
-    print(f"iteration {r['iteration']}: mean reward {float(r['mean_reward']):.3f}, "
-          f"curriculum v_cmd {float(r['curriculum_v_cmd']):.2f} m/s")
+    print(
+        f"iteration {r['iteration']}: mean reward {float(r['mean_reward']):.3f}, "
+        f"curriculum v_cmd {float(r['curriculum_v_cmd']):.2f} m/s"
+    )
 # the checkpoint is a policy: run it for a moment on flat ground
 out = hc.run(str(Path(args.run_dir) / "checkpoint.pt"), course="flat", cmd_vel=0.5, duration=0.5)
 print(f"its checkpoint on flat ground: {out['mean_forward_velocity']:.2f} m/s, fell {out['fell']}")
