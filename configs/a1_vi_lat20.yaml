@@ -10,6 +10,6 @@ env:
   num_envs: 512
   episode_length_s: 20.0
 runner:
-  iterations: 5000
+  iterations: 751  # the recipe's budget: 2.14 simulated days of 512 envs x 24 steps
   num_steps_per_env: 24
   save_interval: 25

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -12,10 +14,25 @@ from hiercontrol.joint_laws import LAWS as _LAWS
 from hiercontrol.versions import versions
 
 
+def strict_json(obj):
+    """``obj`` with every non-finite float as None: JSON has no NaN, and strict parsers (jq,
+    JavaScript, Go) reject Python's ``NaN``."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: strict_json(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [strict_json(v) for v in obj]
+    return obj
+
+
 def emit(out: dict, as_json: bool) -> int:
-    """One JSON object (with the versions it was made with), or ``key: value`` lines for people."""
+    """One JSON object (with the versions it was made with), or ``key: value`` lines for people.
+    Non-finite numbers are written as ``null``; under ``torchrun`` only rank 0 prints."""
+    if int(os.environ.get("RANK", "0")) != 0:
+        return 0
     if as_json:
-        print(json.dumps({**out, "versions": versions()}))
+        print(json.dumps(strict_json({**out, "versions": versions()}), allow_nan=False))
     else:
         width = max(map(len, out))
         for k, v in out.items():

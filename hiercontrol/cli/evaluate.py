@@ -3,10 +3,9 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
-from hiercontrol.cli.common import ESTIMATORS, LAWS, choice, emit
+from hiercontrol.cli.common import ESTIMATORS, LAWS, choice, emit, strict_json
 
 
 def _floats(text: str) -> tuple[float, ...]:
@@ -105,10 +104,10 @@ def course(args) -> int:
     setup = RunSetup(policy=args.policy, estimator=args.estimator, cmd_vel=args.cmd_vel,
                      course_config=args.course_config, perturb=args.perturb)  # fmt: skip
     spec = CourseEval(setup, parse_starts(args.starts), args.floor or FLOOR)
-    res = evaluate_course(spec, args.workers, progress=not args.json)
+    res = evaluate_course(spec, args.workers, progress=True)  # on stderr
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.out).write_text(json.dumps({**res, "versions": versions()}) + "\n")
+        Path(args.out).write_text(json.dumps(strict_json({**res, "versions": versions()})) + "\n")
     if args.json:
         return emit(res, True)
     print(report(res))
@@ -154,7 +153,7 @@ def main(args) -> int:
     )
     if args.eval == "velocity" and len(spec.heights) != 1:
         raise ValueError(f"eval velocity takes one --heights value, got {spec.heights}")
-    res = run_grid(spec, workers=args.workers, progress=sys.stderr.isatty() and not args.json)
+    res = run_grid(spec, workers=args.workers, progress=True)  # on stderr
     label = args.label or args.policy
     if args.csv:
         res["csv"] = write_csv(res, args.csv)
@@ -203,7 +202,8 @@ def add_export(sub) -> None:
         help="write a deployment bundle instead: policy.onnx, deploy.yaml, reference.npz, "
         "robot.mjb and the standalone deploy_mujoco.py (numpy, mujoco, onnxruntime)",
     )
-    p.add_argument("--force", action="store_true", help="--bundle: replace a bundle in DIR")
+    p.add_argument("--force", action="store_true",
+                   help="replace an existing --out file or a bundle in DIR")  # fmt: skip
     p.add_argument("--no-check", action="store_true", help="skip the onnxruntime comparison")
     p.add_argument("--json", action="store_true")
 
@@ -214,7 +214,6 @@ def export(args) -> int:
         raise ValueError(f"--out must end in .onnx, got {args.out!r}")
     if args.checkpoint != "default" and not Path(args.checkpoint).is_file():
         raise ValueError(f"checkpoint {args.checkpoint!r}: no such file")
-    from hiercontrol.cli.common import note_overwrite
     from hiercontrol.deploy import resolve_policy
     from hiercontrol.deploy.export import export_onnx
 
@@ -225,5 +224,6 @@ def export(args) -> int:
         if (Path(args.bundle) / "deploy.yaml").exists() and not args.force:
             raise ValueError(f"{args.bundle!r} already holds a bundle; pass --force to replace it")
         return emit(write_bundle(ckpt, args.bundle, check=not args.no_check), args.json)
-    note_overwrite(args.out)
+    if Path(args.out).exists() and not args.force:  # one rule for both outputs
+        raise ValueError(f"{args.out!r} exists; pass --force to replace it")
     return emit(export_onnx(ckpt, args.out, check=not args.no_check), args.json)

@@ -34,7 +34,7 @@ def add(sub) -> None:
         "--policy",
         default="default",
         help="default (trained/default) | nominal (action 0) | baseline-gains "
-        "(eq. 3 at kp 28, kd 0.7) | a checkpoint.pt",
+        "(eq. 3 at kp 28, kd 0.7) | a checkpoint.pt | an exported policy.onnx",
     )
     p.add_argument(
         "--law",
@@ -109,11 +109,15 @@ def add(sub) -> None:
     p.add_argument("--video", metavar="FILE.mp4", help="record the run offscreen (EGL)")
     p.add_argument("--viewer", action="store_true", help="open MuJoCo's viewer (needs a display)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--strict", action="store_true",
+                   help="exit 1 when the robot falls or the run diverges (default: exit 0, "
+                   "the outcome is in the result)")  # fmt: skip
     p.add_argument("--push", action="append", default=[], metavar="N@T[:DEG[:DUR]]",
                    help="push the base with N newtons from T s, DEG degrees from +x towards +y "
                    "(default 0: forward), for DUR s (default 0.1); repeatable")  # fmt: skip
     p.add_argument("--fault", action="append", default=[], metavar="KIND[=V][:JOINT]@T[+DUR]",
-                   help="torque_limit=F | locked | free | encoder_stuck | encoder_dropout "
+                   help="torque_limit=F (F: a factor 0-1 of the joint's limit) | locked | free "
+                   "| encoder_stuck | encoder_dropout "
                    "(on JOINT, e.g. FR_calf) | imu_dropout, from T s for DUR s (default: to "
                    "the end); repeatable (docs/robustness.md)")  # fmt: skip
     p.add_argument("--perturb", metavar="FIELD=V[,...]",
@@ -200,12 +204,14 @@ def main(args) -> int:
 
         path = output_file(args.plot, "run", "course_velocity.png")
         out["plot"] = plot_velocity(outcome.course_run, str(path), out["cmd_vel"])
+    failed = args.strict and bool(out.get("fell") or out.get("diverged"))
     if args.json or not outcome.on_course:
-        return emit(out, args.json)
+        emit(out, args.json)
+        return 1 if failed else 0
     from hiercontrol.evaluation.course_run import format_table
 
     head = {k: v for k, v in out.items() if k != "segments"}
     emit(head, False)
     print()
     print(format_table(out))
-    return 0
+    return 1 if failed else 0

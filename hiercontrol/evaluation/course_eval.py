@@ -12,7 +12,7 @@ from __future__ import annotations
 import hashlib
 import multiprocessing as mp
 from collections import Counter
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -92,6 +92,19 @@ class CourseEval:
     floor: float = FLOOR
 
 
+def _say(total: int):
+    """One stderr line per finished start (the JSON stays alone on stdout)."""
+    import sys
+
+    done = [0]
+
+    def say(seed: int) -> None:
+        done[0] += 1
+        print(f"course: start {seed} done, {done[0]}/{total}", file=sys.stderr, flush=True)
+
+    return say
+
+
 def _one(setup: RunSetup) -> dict:
     from hiercontrol.evaluation.run_setup import run
 
@@ -115,15 +128,18 @@ def evaluate_course(spec: CourseEval, workers: int = 1, progress: bool = False) 
     cfg = course_config(spec.setup)
     half = cfg.width / 2 if cfg is not None else None
     setups = [replace(spec.setup, seed=s) for s in spec.starts]
+    runs: list[dict] = [{} for _ in setups]
+    say = _say(len(setups)) if progress else (lambda seed: None)
     if workers == 1:
-        runs = []
         for i, s in enumerate(setups):
-            runs.append(_one(s))
-            if progress:
-                print(f"  start {s.seed}: {i + 1}/{len(setups)}", flush=True)
+            runs[i] = _one(s)
+            say(s.seed)
     else:
         with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as ex:
-            runs = list(ex.map(_one, setups))
+            futures = {ex.submit(_one, s): i for i, s in enumerate(setups)}
+            for fut in as_completed(futures):
+                runs[futures[fut]] = fut.result()
+                say(setups[futures[fut]].seed)
     records: list[dict[str, Any]] = []
     for r in runs:
         met, why = verdict(r, spec.floor, half)

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import csv
 import os
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -175,9 +175,24 @@ def run_one(spec: GridSpec, cmd_vel: float, height: float, episode: int) -> Epis
     )
 
 
-def _run_chunk(args: tuple) -> list[Episode]:
-    spec, jobs = args
-    return [run_one(spec, v, h, e) for v, h, e in jobs]
+def _progress(total: int):
+    """A counter on stderr: a tqdm bar on a terminal, else a line every tenth of the work (a
+    log file or a pipe gets no carriage returns)."""
+    import sys
+
+    if sys.stderr.isatty():
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, file=sys.stderr)
+        return lambda: bar.update(1)
+    done, every = [0], max(1, total // 10)
+
+    def tick() -> None:
+        done[0] += 1
+        if done[0] % every == 0 or done[0] == total:
+            print(f"grid: {done[0]}/{total} episodes", file=sys.stderr, flush=True)
+
+    return tick
 
 
 def run_grid(spec: GridSpec, workers: int = 1, progress: bool = False) -> dict:
@@ -189,16 +204,20 @@ def run_grid(spec: GridSpec, workers: int = 1, progress: bool = False) -> dict:
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
     jobs = [(v, h, e) for v in spec.velocities for h in spec.heights for e in range(spec.episodes)]
-    chunks = [jobs[i::workers] for i in range(workers)]
+    tick = _progress(len(jobs)) if progress else (lambda: None)
+    eps = []
     if workers == 1:
-        from tqdm import tqdm
-
-        eps = [run_one(spec, v, h, e) for v, h, e in tqdm(jobs, disable=not progress)]
+        for v, h, e in jobs:
+            eps.append(run_one(spec, v, h, e))
+            tick()
     else:
         import multiprocessing as mp
 
+        # one job per episode (each worker keeps its deployment), so progress can be counted
         with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as ex:
-            eps = [ep for chunk in ex.map(_run_chunk, [(spec, c) for c in chunks]) for ep in chunk]
+            for fut in as_completed([ex.submit(run_one, spec, *job) for job in jobs]):
+                eps.append(fut.result())
+                tick()
     cells = [
         cell_stats([e for e in eps if e.cmd_vel == v and e.height == h], v, h, spec)
         for v in spec.velocities

@@ -21,7 +21,7 @@ from dataclasses import fields
 from typing import Any, Literal, get_args
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from hiercontrol.types import Measurement
 
@@ -110,7 +110,14 @@ def parse_fault(text: str) -> Fault:
             kw["scale"] = float(value)
     except ValueError as e:
         raise ValueError(f"fault {text!r}: T, DUR and VALUE must be numbers") from e
-    return Fault(**kw)
+    try:
+        return Fault(**kw)
+    except ValidationError as e:
+        err = e.errors()[0]
+        field = {"scale": "VALUE (torque_limit=F: F is a factor of the joint's limit, 0 to 1)",
+                 "time": "T (s, 0 to 600)", "duration": "DUR (s, > 0, at most 600)"}.get(
+                     str(err["loc"][0]), str(err["loc"][0]))  # fmt: skip
+        raise ValueError(f"--fault {text!r}: {field}: {err['msg']}") from None
 
 
 class Pushes:

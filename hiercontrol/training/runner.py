@@ -17,6 +17,7 @@ import contextlib
 import csv
 import os
 import signal
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -93,6 +94,7 @@ class HierRunner(OnPolicyRunner):
         self.progress = progress  # a tqdm bar or None
         self._csv: TextIO | None = None
         self._t_end = self._t_update = self._t_update_end = time.perf_counter()
+        self._eta_said = False
         self._wall0 = time.perf_counter()
         update = self.alg.update
 
@@ -237,6 +239,10 @@ class HierRunner(OnPolicyRunner):
                 self._csv.flush()
             self.done = it
             self._t_end = now
+            if not self._eta_said and self.gpu_global_rank == 0:
+                self._eta_said = True
+                print(eta_line(now - self._wall0, self.cfg_model, self.gpu_world_size),
+                      file=sys.stderr, flush=True)  # fmt: skip
         finally:
             signal.pthread_sigmask(signal.SIG_UNBLOCK, _SIGNALS)  # a held signal lands here
         if self.progress is not None:
@@ -246,6 +252,15 @@ class HierRunner(OnPolicyRunner):
                 len=f"{row['episode_length_s']:.2f}s", v=f"{row['mean_forward_velocity']:.2f}",
                 cmd=f"{row['curriculum_v_cmd']:.2f}", h=f"{row['curriculum_h']:.3f}",
             )  # fmt: skip
+
+
+def eta_line(first_s: float, cfg: TrainConfig, world_size: int = 1) -> str:
+    """What the run will take, from its first iteration's wall time (said once, at the start)."""
+    n = cfg.runner.iterations
+    samples = n * cfg.runner.num_steps_per_env * cfg.env.num_envs * world_size
+    days = samples / cfg.env.policy_hz / 86400
+    return (f"first iteration {first_s:.1f} s: {n} iterations ({days:.2f} simulated days) "
+            f"take about {first_s * n / 3600:.1f} h at this pace")  # fmt: skip
 
 
 def init_actor(actor: MLPModel, env: HierEnv, cfg: TrainConfig) -> None:
