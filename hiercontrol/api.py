@@ -60,11 +60,12 @@ def evaluate(policy: str = "default", kind: str = "course", workers: int = 1, **
         )
 
         starts = spec.pop("starts", "100-149")
-        floor = spec.pop("floor", FLOOR)
+        rule = {k: spec.pop(k) for k in ("floor", "lateral_bound", "per_segment") if k in spec}
         setup = {"cmd_vel": 2.2, **spec}
         from hiercontrol.evaluation.run_setup import RunSetup
 
-        cfg = CourseEval(RunSetup(policy=policy, **setup), parse_starts(str(starts)), floor)
+        cfg = CourseEval(RunSetup(policy=policy, **setup), parse_starts(str(starts)),
+                         rule.pop("floor", FLOOR), **rule)  # fmt: skip
         return evaluate_course(cfg, workers)
     if kind == "grid":
         from hiercontrol.evaluation.grid import GridSpec, run_grid

@@ -30,6 +30,12 @@ def test_the_verdict_names_each_way_to_miss():
     assert verdict(_run(mean_forward_velocity=1.79), 1.8, 1.5) == (False, "slow")
     assert verdict(_run(max_lateral_offset=1.6), 1.8, 1.5) == (False, "off course")
     assert verdict(_run(finished=False), 1.8, 1.5) == (False, "not finished")
+    slow_seg = _run()
+    slow_seg["segments"][0]["mean_forward_velocity"] = 1.5
+    slow_seg["segments"][1]["mean_forward_velocity"] = 2.5
+    assert verdict(slow_seg, 1.8, 1.5) == (True, "")
+    assert verdict(slow_seg, 1.8, 1.5, per_segment=True) == (False, "slow segment")
+    assert verdict(_run(max_lateral_offset=1.2), 1.8, 1.0) == (False, "off course")
     bad = _run()
     bad["segments"][1]["passed"] = False
     assert verdict(bad, 1.8, 1.5) == (False, "segment not passed")

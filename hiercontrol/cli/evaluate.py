@@ -78,6 +78,9 @@ def add(sub) -> None:
                    choices=ESTIMATORS)  # fmt: skip
     c.add_argument("--cmd-vel", type=float, default=2.2, help="forward command, m/s")
     c.add_argument("--floor", type=float, default=None, help="m/s (default 1.8)")
+    c.add_argument("--per-segment", action="store_true", help="the floor holds in every segment")
+    c.add_argument("--lateral-bound", type=float, metavar="M",
+                   help="m from the centre line (default: half the course width)")  # fmt: skip
     c.add_argument(
         "--course-config", metavar="FILE.yaml", help="a CourseConfig instead of Sec. 3.2"
     )
@@ -103,7 +106,8 @@ def course(args) -> int:
 
     setup = RunSetup(policy=args.policy, estimator=args.estimator, cmd_vel=args.cmd_vel,
                      course_config=args.course_config, perturb=args.perturb)  # fmt: skip
-    spec = CourseEval(setup, parse_starts(args.starts), args.floor or FLOOR)
+    spec = CourseEval(setup, parse_starts(args.starts), args.floor or FLOOR,
+                      args.lateral_bound, args.per_segment)  # fmt: skip
     res = evaluate_course(spec, args.workers, progress=True)  # on stderr
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)

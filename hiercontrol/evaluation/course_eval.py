@@ -50,9 +50,12 @@ def parse_starts(text: str) -> tuple[int, ...]:
     return tuple(out)
 
 
-def verdict(run: dict, floor: float = FLOOR, half_width: float | None = None) -> tuple[bool, str]:
-    """(meets the floor, why not): ``fell``, ``diverged``, ``stuck``, ``off course``,
-    ``segment not passed``, ``not finished`` or ``slow``."""
+def verdict(
+    run: dict, floor: float = FLOOR, half_width: float | None = None, per_segment: bool = False
+) -> tuple[bool, str]:
+    """(meets the floor, why not): ``fell``, ``diverged``, ``stuck``, ``off course`` (beyond
+    ``half_width`` sideways), ``segment not passed``, ``not finished``, ``slow`` (the run's mean
+    below ``floor``) or ``slow segment`` (``per_segment``: any segment's mean below it)."""
     if run.get("diverged"):
         return False, "diverged"
     if run.get("fell"):
@@ -67,6 +70,8 @@ def verdict(run: dict, floor: float = FLOOR, half_width: float | None = None) ->
         return False, "not finished"
     if run["mean_forward_velocity"] < floor:
         return False, "slow"
+    if per_segment and any(s["mean_forward_velocity"] < floor for s in run.get("segments", [])):
+        return False, "slow segment"
     return True, ""
 
 
@@ -90,6 +95,10 @@ class CourseEval:
     setup: RunSetup
     starts: tuple[int, ...]
     floor: float = FLOOR
+    #: m sideways from the centre line beyond which a run left the course (None: half its width)
+    lateral_bound: float | None = None
+    #: the floor holds for every segment's mean, not only the run's
+    per_segment: bool = False
 
 
 def _say(total: int):
@@ -126,7 +135,7 @@ def evaluate_course(spec: CourseEval, workers: int = 1, progress: bool = False) 
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
     cfg = course_config(spec.setup)
-    half = cfg.width / 2 if cfg is not None else None
+    half = spec.lateral_bound or (cfg.width / 2 if cfg is not None else None)
     setups = [replace(spec.setup, seed=s) for s in spec.starts]
     runs: list[dict] = [{} for _ in setups]
     say = _say(len(setups)) if progress else (lambda seed: None)
@@ -142,7 +151,7 @@ def evaluate_course(spec: CourseEval, workers: int = 1, progress: bool = False) 
                 say(setups[futures[fut]].seed)
     records: list[dict[str, Any]] = []
     for r in runs:
-        met, why = verdict(r, spec.floor, half)
+        met, why = verdict(r, spec.floor, half, spec.per_segment)
         rec: dict[str, Any] = {k: r.get(k) for k in RECORD}
         rec.update(meets_floor=met, miss=why, ended_in=where(r) if not met else None)
         for k in ("estimator_velocity_rmse", "estimator_height_rmse"):
@@ -164,6 +173,8 @@ def evaluate_course(spec: CourseEval, workers: int = 1, progress: bool = False) 
         "cmd_vel": runs[0]["cmd_vel"] if runs else s.cmd_vel,
         **({"perturbation": s.perturb} if s.perturb else {}),
         "floor": spec.floor,
+        "lateral_bound": half,
+        "per_segment": spec.per_segment,
         "starts": f"{min(spec.starts)}-{max(spec.starts)}" if n else "",
         "n": n,
         "meets_floor": ok,
@@ -186,7 +197,8 @@ def report(res: dict) -> str:
         f"{res['policy']} on the {res['course']} course at {res['cmd_vel']} m/s "
         f"({res['estimator']}{', ' + res['perturbation'] if 'perturbation' in res else ''}), "
         f"starts {res['starts']}:",
-        f"meets the floor (>= {res['floor']} m/s, no fall, every segment, on the course): "
+        f"meets the floor (>= {res['floor']} m/s{' in every segment' if res['per_segment'] else ''}"
+        f", no fall, every segment passed, within {res['lateral_bound']} m of the centre line): "
         f"{res['meets_floor']}/{res['n']} = {res['rate']:.0%} [{lo:.0%}, {hi:.0%}]",
     ]
     if res["misses"]:
