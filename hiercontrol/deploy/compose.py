@@ -59,6 +59,15 @@ def resolve_policy(name: str) -> str:
     return str(DEFAULT_POLICY)
 
 
+def policy_sha256(name: str) -> str | None:
+    """The SHA-256 of the file a policy name resolves to (a result names what it evaluated by
+    it); None for the built-in policies, which are no file."""
+    import hashlib
+
+    path = Path(resolve_policy(name))
+    return hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
+
+
 def checkpoint_meta(path: str | Path) -> dict:
     """What a training checkpoint was trained with: ``law``, ``latency_ms``, ``robot``,
     ``reference`` (TrotConfig fields) and ``iteration``; empty for a plain rsl-rl checkpoint."""

@@ -9,14 +9,13 @@ never by one run; every miss is kept with the segment where it ended and why.
 
 from __future__ import annotations
 
-import hashlib
 import multiprocessing as mp
 from collections import Counter
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, replace
-from pathlib import Path
 from typing import Any
 
+from hiercontrol.deploy.compose import policy_sha256
 from hiercontrol.evaluation.run_setup import RunSetup
 
 #: m/s: the paper's headline floor at the 2.2 m/s command
@@ -120,13 +119,6 @@ def _one(setup: RunSetup) -> dict:
     return run(setup).summary
 
 
-def _sha256(policy: str) -> str | None:
-    from hiercontrol.deploy.compose import resolve_policy
-
-    path = Path(resolve_policy(policy))
-    return hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
-
-
 def evaluate_course(spec: CourseEval, workers: int = 1, progress: bool = False) -> dict:
     """Run every start (``workers`` processes), return the rate, its interval, the misses
     table and every run's record; the same for any ``workers``."""
@@ -167,7 +159,7 @@ def evaluate_course(spec: CourseEval, workers: int = 1, progress: bool = False) 
     s = spec.setup
     return {
         "policy": s.policy,
-        "policy_sha256": _sha256(s.policy),
+        "policy_sha256": policy_sha256(s.policy),
         "course": "custom" if s.course_config else s.course,
         "estimator": s.estimator,
         "cmd_vel": runs[0]["cmd_vel"] if runs else s.cmd_vel,

@@ -224,8 +224,11 @@ def run_grid(spec: GridSpec, workers: int = 1, progress: bool = False) -> dict:
         for h in spec.heights
     ]
     eps.sort(key=lambda e: (e.cmd_vel, e.height, e.seed))
+    from hiercontrol.deploy.compose import policy_sha256
+
     return {
         "policy": spec.policy,
+        "policy_sha256": policy_sha256(spec.policy),
         "spec": spec.model_dump(),
         "cells": cells,
         "episode_results": [asdict(e) for e in eps],

@@ -153,6 +153,7 @@ def with_stuck(out: dict, cmd_vel: float) -> dict:
 def run(setup: RunSetup) -> RunOutcome:
     """Build the controller of ``setup``, run it on the course or on flat ground, summarise."""
     from hiercontrol.deploy import load_deployment
+    from hiercontrol.deploy.compose import policy_sha256
     from hiercontrol.estimators import make_estimator
     from hiercontrol.evaluation.episode import Monitor, run_episode
 
@@ -228,6 +229,7 @@ def run(setup: RunSetup) -> RunOutcome:
         "robot": robot.name,
         "law": dep.law_name,
         "policy": setup.policy,
+        "policy_sha256": policy_sha256(setup.policy),
         **gains,
         "course": "custom" if setup.course_config else setup.course,
         **({"course_overrides": list(setup.course_overrides)} if setup.course_overrides else {}),
