@@ -78,8 +78,10 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     bad = incomplete()
     if args.write:
-        head = ("# Result files made before every result recorded its versions, commit, CPU vector\n"
-                "# set and policy SHA-256; each line: what it lacks. experiments/provenance.py\n")  # fmt: skip
+        head = (
+            "# Result files made before every result recorded its versions, commit, CPU\n"
+            "# vector set and policy SHA-256; each line: what it lacks (provenance.py)\n"
+        )
         LEGACY.write_text(head + "".join(f"{k}: lacks {', '.join(v)}\n" for k, v in bad.items()))
     for k, v in bad.items():
         print(f"{k}: lacks {', '.join(v)}")
