@@ -145,8 +145,10 @@ def evaluate_course(spec: CourseEval, workers: int = 1, progress: bool = False) 
     for r in runs:
         met, why = verdict(r, spec.floor, half, spec.per_segment)
         rec: dict[str, Any] = {k: r.get(k) for k in RECORD}
+        if why == "fell" and r.get("fall"):
+            why = f"fell ({r['fall']['cause']})"
         rec.update(meets_floor=met, miss=why, ended_in=where(r) if not met else None)
-        for k in ("estimator_velocity_rmse", "estimator_height_rmse"):
+        for k in ("fall", "estimator_velocity_rmse", "estimator_height_rmse"):
             if k in r:
                 rec[k] = r[k]
         rec["segments"] = [{k: s.get(k) for k in ("name", "passed", "mean_forward_velocity")}
@@ -196,4 +198,12 @@ def report(res: dict) -> str:
     if res["misses"]:
         lines += ["", "| segment | why | runs |", "| --- | --- | --- |"]
         lines += [f"| {m['segment']} | {m['why']} | {m['count']} |" for m in res["misses"]]
+    falls = [r for r in res["runs"] if r.get("fall")]
+    if falls:
+        lines += ["", "| start | segment | time (s) | first body down | before it (ms in the last "
+                  "0.3 s) |", "| --- | --- | --- | --- | --- |"]  # fmt: skip
+        for r in falls:
+            f = r["fall"]
+            ev = "; ".join(f"{k} {sum(v.values())}" for k, v in f["events"].items()) or "-"
+            lines.append(f"| {r['seed']} | {r['ended_in']} | {f['time']} | {f['body']} | {ev} |")
     return "\n".join(lines)

@@ -180,7 +180,9 @@ def run(setup: RunSetup) -> RunOutcome:
         from hiercontrol.sim.sensors import SensorModel, SensorNoiseConfig
 
         sensors = SensorModel(SensorNoiseConfig.default())
-    monitors: list[Monitor] = [StuckMonitor(float(reference.gait[2]))]
+    from hiercontrol.evaluation.fall_cause import FallCause
+
+    monitors: list[Monitor] = [StuckMonitor(float(reference.gait[2])), FallCause()]
     if setup.estimator != "ground-truth" or sensors is not None:
         from hiercontrol.estimators.metrics import EstimatorErrorMonitor
 
