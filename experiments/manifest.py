@@ -40,11 +40,13 @@ def facts(folder: Path) -> dict:
 
 
 def folders() -> list[str]:
-    """Every folder under trained/ that holds a checkpoint (links excluded)."""
+    """Every folder under trained/ that holds an archived checkpoint (links and the one
+    in-progress snapshot, ``trained/in_progress/``, excluded)."""
     return sorted(
         str(p.parent.relative_to(TRAINED))
         for p in TRAINED.rglob("checkpoint.pt")
         if not any(q.is_symlink() for q in [p.parent, *p.parent.parents] if q != ROOT)
+        and p.parent.relative_to(TRAINED).parts[0] != "in_progress"
     )
 
 
