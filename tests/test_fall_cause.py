@@ -38,3 +38,16 @@ def test_a_run_that_stands_has_no_fall_record(capsys):
     assert main(["run", "--course", "flat", "--cmd-vel", "0.5", "--duration", "1", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert not out["fell"] and "fall" not in out
+
+
+def test_the_sideways_drift_is_split_into_heading_and_sideways_velocity(capsys):
+    argv = ["run", "--estimator", "ekf", "--course", "flat", "--cmd-vel", "1.0",
+            "--cmd-yaw-rate", "0.4", "--duration", "2", "--json"]  # fmt: skip
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    d = out["drift"]
+    assert set(d) == {"yaw_error_end", "yaw_error_rmse", "sideways_velocity_error_mean",
+                      "y_by_heading", "y_by_sideways_velocity"}  # fmt: skip
+    # turning left moves the robot to +y through its heading, more than through sideways slip
+    assert d["y_by_heading"] > 0.3 and d["y_by_heading"] > abs(d["y_by_sideways_velocity"])
+    assert abs(d["yaw_error_end"]) < 0.2 and d["yaw_error_rmse"] >= 0

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from hiercontrol.robots.conventions import quat_to_matrix
@@ -17,7 +19,11 @@ class EstimatorErrorMonitor:
     ones too (the filter's start-up transient is part of the error the controller sees).
 
     ``summary()``: ``estimator_velocity_rmse`` (body-frame 3-D linear velocity, m/s) and
-    ``estimator_height_rmse`` (base z, m); with ``detail`` also the tilt RMSE (angle between
+    ``estimator_height_rmse`` (base z, m); ``drift``, what moved the robot sideways: the
+    estimate's yaw error at the end and its RMSE (rad), the mean error of the body-frame
+    sideways velocity the policy sees (m/s), and the true sideways displacement split into the
+    part made by the heading (forward speed x sin yaw) and the part made by sideways velocity
+    (m); with ``detail`` also the tilt RMSE (angle between
     the true and estimated gravity directions, rad), the yaw-rate RMSE (rad/s) and the largest
     velocity error.
     """
@@ -29,6 +35,13 @@ class EstimatorErrorMonitor:
         self._sums = np.zeros(4)
         self._max_vel = 0.0
         self._count = 0
+        self._drift = np.zeros(4)  # yaw error^2, sideways velocity error, y by heading, y by vy
+        self._yaw_err = 0.0
+
+    @staticmethod
+    def _yaw(quat: np.ndarray) -> float:
+        w, x, y, z = quat
+        return float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
 
     @staticmethod
     def _read(sim) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
@@ -43,6 +56,8 @@ class EstimatorErrorMonitor:
         self._sums[:] = 0.0
         self._max_vel = 0.0
         self._count = 0
+        self._drift[:] = 0.0
+        self._yaw_err = 0.0
 
     def step(self, sim, ctrl) -> bool:
         """Accumulate the squared errors of the estimate made at the previous step."""
@@ -60,16 +75,34 @@ class EstimatorErrorMonitor:
             self._max_vel = max(self._max_vel, np.sqrt(e2))
             self._count += 1
             self._last_state = state
+            d, dt = sim.data, sim.model.opt.timestep
+            yaw = self._yaw(d.qpos[3:7])
+            err = (self._yaw(state.base_quat[0]) - yaw + np.pi) % (2 * np.pi) - np.pi
+            self._yaw_err = float(err)
+            v_world = d.qvel[:3]
+            fwd = np.array([np.cos(yaw), np.sin(yaw)])  # heading direction in the plane
+            side = np.array([-np.sin(yaw), np.cos(yaw)])
+            self._drift += (err**2, dv[1], float(v_world[:2] @ fwd) * np.sin(yaw) * dt,
+                            float(v_world[:2] @ side) * np.cos(yaw) * dt)  # fmt: skip
         self._truth = self._read(sim)
         return False
 
     def summary(self) -> dict:
         """RMSEs over the run (NaN before any step)."""
         rms = np.sqrt(self._sums / self._count) if self._count else np.full(4, np.nan)
-        out = {
+        out: dict[str, Any] = {
             "estimator_velocity_rmse": round(float(rms[0]), 6),
             "estimator_height_rmse": round(float(rms[1]), 6),
         }
+        if self._count:
+            n = self._count
+            out["drift"] = {
+                "yaw_error_end": round(self._yaw_err, 4),
+                "yaw_error_rmse": round(float(np.sqrt(self._drift[0] / n)), 4),
+                "sideways_velocity_error_mean": round(float(self._drift[1] / n), 4),
+                "y_by_heading": round(float(self._drift[2]), 3),
+                "y_by_sideways_velocity": round(float(self._drift[3]), 3),
+            }
         if self.detail:
             out["estimator_tilt_rmse"] = round(float(rms[2]), 6)
             out["estimator_yaw_rate_rmse"] = round(float(rms[3]), 6)

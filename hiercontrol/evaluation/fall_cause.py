@@ -72,14 +72,16 @@ class FallCause:
                 b = body[bad[0]]
                 self._fell(t, str(kinds[bad[0]]), str(self.leg[b]), d)
                 return False
+            seen = set()  # one event of a kind per leg per step, however many contacts
             for k, b, z in zip(kinds, body, nz, strict=True):
                 leg = str(self.leg[b])
                 if k == "calf":
-                    self.events.append((t, "shank strike", leg))
+                    seen.add(("shank strike", leg))
                 elif z < self.wall_nz:
-                    self.events.append((t, "toe catch", leg))
+                    seen.add(("toe catch", leg))
                 elif speed[("FR", "FL", "RR", "RL").index(leg)] > self.slip_speed:
-                    self.events.append((t, "foot slip", leg))
+                    seen.add(("foot slip", leg))
+            self.events.extend((t, kind, leg) for kind, leg in sorted(seen))
         while self.events and self.events[0][0] < t - self.window:
             self.events.popleft()
         return False
