@@ -124,9 +124,18 @@ def test_first_action_after_reset_acts_at_once():
 def test_control_rate_holds_torque_between_ticks():
     c = make(CountingPolicy(), Rates(control_hz=500, policy_hz=50, latency_s=0.0))
     cmd = Command.forward(0.0)
-    for _ in range(10):
-        c.step(meas(), cmd)
+    taus = []
+    for i in range(10):
+        m = meas()
+        m.q[:] = Q0 - 0.001 * (i + 1)  # a new measurement every physics step
+        taus.append(c.step(m, cmd).copy())
     assert c.reference.calls == 5
+    for i in range(0, 10, 2):  # control ticks: the even physics steps (1 kHz / 500 Hz)
+        # action 0 (kp 12, no feed-forward) on the error measured at this tick, not the next
+        assert taus[i][0, 1] == pytest.approx(12 * 0.001 * (i + 1)), i
+        np.testing.assert_array_equal(taus[i + 1], taus[i], err_msg=f"step {i + 1}")
+        if i:
+            assert not np.array_equal(taus[i], taus[i - 1]), f"step {i} kept the old torque"
 
 
 @pytest.mark.parametrize(
