@@ -211,8 +211,15 @@ def test_command_must_match_the_reset_batch():
 
 
 def test_reset_forgets_the_previous_episode():
-    c = make(CountingPolicy(), Rates())
-    c.step(meas(), Command.forward(0.0))
-    assert c.ref is not None
-    c.reset(meas())
+    pol = CountingPolicy()
+    c = make(pol, Rates(latency_s=0.02))
+    cmd = Command.forward(0.0)
+    for _ in range(30):  # action 1 (0.15 Nm feed-forward) is computed at tick 20, due at 40
+        c.step(meas(), cmd)
+    assert c.ref is not None and pol.calls == 2
+    c.reset(meas())  # mid-way through action 1's latency window
     assert c.ref is None and c.state is None
+    ff = [c.step(meas(), cmd)[0, 0] for _ in range(45)]
+    # action 2 acts at once (a fresh episode has nothing pending), action 3 (tick 20) at tick
+    # 40; the previous episode's action 1 (0.15 Nm) never acts
+    assert ff == [pytest.approx(15 * 0.02)] * 40 + [pytest.approx(15 * 0.03)] * 5
