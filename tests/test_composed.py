@@ -70,10 +70,11 @@ def test_stiff_open_loop_trot_walks_forwards(a1):
     assert len(res.trace) == 150  # one sample per policy step
 
 
-@pytest.mark.xfail(strict=True, reason="eq. 3 at action 0 (kp 12, kd 1) is too soft for the A1")
-def test_variable_impedance_nominal_stands_for_10_s(a1):
+def test_variable_impedance_nominal_falls(a1):
+    """Eq. 3 at action 0 (kp 12, kd 1) is too soft for the A1 even with the feed-forward (why
+    training starts from other gains, ``actor.gains``). A fall, not a blow-up or an error."""
     res = episode(a1, "variable-impedance", 0.0, 10.0)
-    assert not res.fell
+    assert res.fell and not res.diverged and res.sim_time < 10.0
 
 
 def test_run_command_json(capsys):
