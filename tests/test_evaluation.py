@@ -85,6 +85,31 @@ def test_deployment_takes_the_checkpoints_law_and_latency():
         load_deployment("nominal", law="variable-impedance", kp=50)
 
 
+def episode_observations(duration: float = 1.0) -> np.ndarray:
+    """The observations the default policy saw in a short walk on flat ground, (steps, 67)."""
+    from hiercontrol.estimators import GroundTruthEstimator
+    from hiercontrol.evaluation.episode import run_episode
+    from hiercontrol.interfaces import Policy
+
+    dep = load_deployment("default")
+
+    class Recording(Policy):
+        obs_dim, action_dim = dep.policy.obs_dim, dep.policy.action_dim
+
+        def __init__(self):
+            self.seen: list[np.ndarray] = []
+
+        def act(self, obs):
+            self.seen.append(obs.copy())
+            return dep.policy.act(obs)
+
+    rec = Recording()
+    res = run_episode(dep.robot, GroundTruthEstimator(), dep.reference("auto", 1.0), dep.law, rec,
+                      1.0, duration, rates=dep.rates)  # fmt: skip
+    assert not res.fell
+    return np.concatenate(rec.seen)
+
+
 def test_onnx_export_matches_torch_and_carries_metadata(tmp_path, capsys):
     from hiercontrol.policies.onnx import OnnxPolicy, read_metadata
 
@@ -99,6 +124,12 @@ def test_onnx_export_matches_torch_and_carries_metadata(tmp_path, capsys):
     pol = OnnxPolicy(out)
     obs = np.zeros((3, 67))
     assert pol.act(obs).shape == (3, 72)
+    # the observations a deployment feeds it, not the exporter's own random ones
+    seen = episode_observations()
+    torch_policy = load_deployment("default").policy
+    np.testing.assert_allclose(pol.act(seen), torch_policy.act(seen), rtol=0, atol=1e-5)
+    one_at_a_time = np.concatenate([pol.act(o[None]) for o in seen[:5]])
+    np.testing.assert_allclose(one_at_a_time, torch_policy.act(seen[:5]), rtol=0, atol=1e-5)
     with pytest.raises(ValueError, match="obs must have shape"):
         pol.act(np.zeros((1, 5)))
     assert main(["export", "--out", str(tmp_path / "p.bin")]) == 2
