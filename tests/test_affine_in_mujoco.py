@@ -20,6 +20,7 @@ def test_in_mujoco_matches_numpy(a1, law_cls, rng):
     q0 = ref_gen.query(np.zeros(1), cmd).q[0]
     for s in sims:
         s.reset(q0, np.array([0.0, 0.0, 0.30]))
+    start = sims[0].data.qpos.copy()
     for i in range(300):
         ref = ref_gen.query(np.array([i * 1e-3]), cmd)
         numpy_sim, mj_sim = sims
@@ -31,7 +32,8 @@ def test_in_mujoco_matches_numpy(a1, law_cls, rng):
         mj_sim.data.ctrl[24:36] = af.kd[0]
         mujoco.mj_step(mj_sim.model, mj_sim.data)
     a, b = sims[0].data, sims[1].data
-    assert np.abs(a.qpos).max() > 0  # something happened
+    moved = np.abs(a.qpos - start)
+    assert moved[2] > 0.01 and moved[7:].max() > 0.1, moved  # the base and the joints moved
     assert np.allclose(a.qpos, b.qpos, atol=1e-10) and np.allclose(a.qvel, b.qvel, atol=1e-8)
 
 
