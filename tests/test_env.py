@@ -183,3 +183,56 @@ def test_pruned_model_replays_the_unpruned_one_on_flat_ground():
     assert all(m.sensor(i).name.startswith("touch_") for i in range(m.nsensor))
     assert m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_ISLAND
     assert full.sim.nominal.nsensor > m.nsensor
+
+
+def _rz(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _ry(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def test_reward_inputs_of_a_known_state():
+    """The reward's velocity is the heading frame's (yaw only, not the pitched body's), its yaw
+    rate the world's, its height above each env's own terrain under the base."""
+    from types import SimpleNamespace
+
+    e = small_env(num_envs=2, randomization={"enabled": False}, terrain={"kinds": ["flat"]})
+    yaw, pitch = np.array([np.pi / 2, -np.pi / 3]), np.array([0.3, -0.2])
+    v_world = np.array([[0.3, 1.2, 0.1], [0.8, -0.4, 0.0]])
+    w_world = np.array([[0.1, -0.2, 0.8], [0.3, 0.0, -0.5]])
+    base = np.array([[1.0, 0.2, 0.42], [2.0, -0.3, 0.33]])
+    ground = np.array([0.12, 0.05])  # from x = 0.5 on; 0 (the spawn strip) before
+    cfg = e.cfg.terrain
+    x_col = cfg.x0 + cfg.resolution * np.arange(cfg.ncol)
+    e.terrain.maps[:] = 0.0
+    e.terrain.maps[:, :, x_col >= 0.5] = ground[:, None, None]
+
+    now = e.sim.state.copy()
+    qpos, qvel = now[:, e.sim.qpos], now[:, e.sim.qvel]
+    for i in range(2):
+        rot = _rz(yaw[i]) @ _ry(pitch[i])  # world from body, ZYX with no roll
+        qpos[i, :3] = base[i]
+        qpos[i, 3:7] = [np.cos(yaw[i] / 2) * np.cos(pitch[i] / 2),
+                        -np.sin(yaw[i] / 2) * np.sin(pitch[i] / 2),
+                        np.cos(yaw[i] / 2) * np.sin(pitch[i] / 2),
+                        np.sin(yaw[i] / 2) * np.cos(pitch[i] / 2)]  # fmt: skip
+        qvel[i, :3] = v_world[i]
+        qvel[i, 3:6] = rot.T @ w_world[i]  # a free joint's angular velocity is the body's
+    now[:, e.sim.qpos], now[:, e.sim.qvel] = qpos, qvel
+    state = e._robot_state(now)
+    ref = e.reference.query(e.t, e.command())
+    sub = np.zeros((2, e.rates.policy_decimation, 12))
+    x = e._reward_inputs(state, ref, SimpleNamespace(tau=sub, q=sub, qd=sub), now)
+
+    np.testing.assert_allclose(x.v_xy[0], [1.2, -0.3], atol=1e-12)  # yaw 90 deg: y is forward
+    np.testing.assert_allclose(x.v_xy[1], (_rz(yaw[1]).T @ v_world[1])[:2], atol=1e-12)
+    np.testing.assert_allclose(x.yaw_rate, w_world[:, 2], atol=1e-12)
+    np.testing.assert_allclose(x.yaw, yaw, atol=1e-12)
+    np.testing.assert_allclose(x.pitch, pitch, atol=1e-12)
+    np.testing.assert_allclose(x.roll, 0.0, atol=1e-12)
+    np.testing.assert_allclose(x.height, base[:, 2] - ground, atol=1e-6)  # float32 maps
+    np.testing.assert_allclose(x.h_ref, e.cfg.reference.h_torso_ref)
