@@ -168,20 +168,31 @@ def test_real_full_tmpfs(tiny_tmpfs):
     _intact(tiny_tmpfs, path)
 
 
-def test_cli_reports_write_error_in_one_line(monkeypatch, capsys):
-    """An OSError out of a command (here: the save inside ``train``) is one line, exit 2."""
+def test_train_reports_a_failing_checkpoint_write_in_one_line(tmp_path, monkeypatch, capsys):
+    """A full disk under the save inside a real (tiny) ``hiercontrol train``: exit 2, the error
+    in one line, neither a checkpoint nor a temporary file in the run folder."""
     from hiercontrol import cli
-    from hiercontrol.cli import tools
+    from hiercontrol.training.config import TrainConfig
 
-    path = Path("runs/x/checkpoint.pt")
-
-    def failing_train(args):
-        raise checkpoint._write_error(path, OSError(errno.ENOSPC, os.strerror(errno.ENOSPC)))
-
-    monkeypatch.setitem(cli.COMMANDS, "train", (tools._add_train, failing_train))
-    assert cli.main(["train", "--dry-run"]) == 2
-    err = capsys.readouterr().err
-    assert err == (
-        "hiercontrol train: error: cannot write checkpoint runs/x/checkpoint.pt: "
-        "No space left on device\n"
+    cfg = TrainConfig.model_validate({
+        "name": "tiny", "env": {"num_envs": 4, "nthread": 1},
+        "runner": {"iterations": 2, "num_steps_per_env": 2, "save_interval": 1,
+                   "hidden_dims": [32], "torch_threads": 1},
+        "ppo": {"num_mini_batches": 1, "num_learning_epochs": 1},
+    })  # fmt: skip
+    cfg.to_yaml(tmp_path / "cfg.yaml")
+    run = tmp_path / "run"
+    real = os.fdopen
+    monkeypatch.setattr(
+        os, "fdopen", lambda fd, *a, **k: _FailingWrite(real(fd, *a, **k), 100, errno.ENOSPC)
     )
+    argv = ["train", "--config", str(tmp_path / "cfg.yaml"), "--run-dir", str(run),
+            "--no-progress"]  # fmt: skip
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert err[-1] == (
+        f"hiercontrol train: error: cannot write checkpoint {run / 'checkpoint.pt'}: "
+        "No space left on device"
+    )
+    assert [r.split(",")[0] for r in (run / "metrics.csv").read_text().splitlines()[1:]] == ["0"]
+    assert not (run / "checkpoint.pt").exists() and not list(run.glob(".checkpoint.pt.*"))
