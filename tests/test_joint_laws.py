@@ -41,6 +41,21 @@ def test_eq3_unit_action_is_maximal():
     assert np.allclose(tau, 15.0)
 
 
+@pytest.mark.parametrize("a", [-0.75, -0.5, -0.2, 0.25, 0.5, 0.9])
+def test_eq3_between_the_ends(a):
+    """Exponential gains, linear feed-forward: three points (a = -1, 0, 1) do not pin the shape."""
+    kp, kd, tau = scale_action(np.full((1, 72), a), S)
+    assert np.allclose(kp, 12.0 * np.exp(1.5 * a))  # a = 0.5: 12 e^0.75
+    assert np.allclose(kd, 1.0 * np.exp(a))  # a = 0.5: e^0.5
+    assert np.allclose(tau, 15.0 * a)  # a = 0.5: 7.5 Nm
+
+
+def test_eq3_at_one_half():
+    kp, kd, tau = scale_action(np.full((1, 72), 0.5), S)
+    assert kp[0, 0, 0] == pytest.approx(25.4040, abs=1e-4)  # 12 e^0.75, as a number
+    assert kd[0, 0, 0] == pytest.approx(1.648721, abs=1e-6) and tau[0, 1, 11] == 7.5
+
+
 def test_eq3_layout_stance_then_swing():
     a = np.zeros((1, 72))
     a[0, 0] = 1.0  # kp^ stance, joint 0
