@@ -213,7 +213,10 @@ def test_train_override_refused(item, named, in_tmp, capsys):
     assert written(in_tmp) == []
 
 
-ACCEPTED_BAD = [  # TrainConfig (training/config.py, not this test's to change) lets these pass
+# Well-formed overrides with bad values: non-finite numbers, a zero layer size, a name that
+# escapes runs/. The override parser reads them as values; TrainConfig (training/config.py)
+# must refuse each, with a one-line error.
+BAD_VALUES = [
     "ppo.learning_rate=.inf",
     "actor.gains.stance_kp=.nan",
     "actor.std_groups.gains=.nan",
@@ -222,7 +225,7 @@ ACCEPTED_BAD = [  # TrainConfig (training/config.py, not this test's to change) 
 ]
 
 
-@pytest.mark.parametrize("item", ACCEPTED_BAD)
+@pytest.mark.parametrize("item", BAD_VALUES)
 def test_train_override_refused_non_finite_zero_sizes_and_escaping_names(item, in_tmp, capsys):
     COUNT["override"] += 1
     rc, _, err = cli(capsys, "train", "--dry-run", item)
