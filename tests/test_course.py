@@ -167,7 +167,7 @@ def test_monitor_scores_segments():
     )  # fmt: skip
     from hiercontrol.terrains.course import Course
 
-    course = Course(layout(cfg), 4.5, np.zeros((2, 2)), 0.0, 0.0, 0.02)
+    course = Course(layout(cfg), 4.5, np.zeros((2, 2)), 0.0, 0.0, 0.02, cfg.width)
     mon, sim = CourseMonitor(course), FakeSim()
     mon.reset(sim, None)
     done = False
@@ -184,6 +184,59 @@ def test_monitor_scores_segments():
     assert time_limit(cfg, 2.0) == pytest.approx(2 + 2 * 4.5 / 2.0)
 
 
+def test_leaving_the_course_sideways_fails_the_segment():
+    """|y| beyond half the width (3 m: 1.5 m) while in a segment fails it though its end is
+    crossed; exactly 1.5 m passes, and off the course in a gap fails no segment."""
+    cfg = CourseConfig(segments=tuple(Segment(kind="flat", length=1.0, name=n) for n in "abc"),
+                       start=1.0, gap=0.5, finish=1.0)  # fmt: skip
+    assert cfg.width == 3.0 and [(s.x0, s.x1) for s in layout(cfg)] == [(1, 2), (2.5, 3.5), (4, 5)]
+    course = build_course(mujoco.MjSpec(), cfg)
+    assert course.width == 3.0
+    mon, sim = CourseMonitor(course), FakeSim()
+    mon.reset(sim, None)
+
+    def y_at(x: float) -> float:
+        if 1.4 <= x <= 1.6:
+            return -1.5  # a: on the edge
+        if 2.1 <= x <= 2.3:
+            return 2.0  # the gap after a
+        if 3.0 <= x <= 3.1:
+            return 1.6  # b: 10 cm off the course, then back on
+        return 0.3
+
+    done, i = False, 0
+    while not done:  # 1 m/s
+        i += 1
+        sim.time = i * 1e-3
+        sim.data.qpos[0] = sim.time
+        sim.data.qpos[1] = y_at(sim.time)
+        done = mon.step(sim, None)
+    out = mon.summary()
+    a, b, c = out["segments"]
+    assert all(s["t_exit"] is not None for s in (a, b, c)) and out["finished"]
+    assert [s["passed"] for s in (a, b, c)] == [True, False, True]
+    assert [s["max_lateral_offset"] for s in (a, b, c)] == [1.5, 1.6, 0.3]
+    assert out["max_lateral_offset"] == 2.0  # the whole run's, gaps included
+
+
+def test_main_job_json_reports_a_lateral_exit(tmp_path, capsys):
+    """Pushed 0.7 m sideways in a flat segment: its end is crossed either way; on a 1 m wide
+    course the segment is failed, on the default 3 m one passed."""
+    f = tmp_path / "c.yaml"
+    f.write_text("segments:\n  - {kind: flat, length: 1.0}\nstart: 0.5\nfinish: 0.5\n")
+    argv = ["run", "--course-config", str(f), "--cmd-vel", "1.0", "--push", "150@0.9:90:0.2",
+            "--duration", "3", "--json", "--no-plot"]  # fmt: skip
+    segs = {}
+    for width in (1.0, 3.0):
+        assert main([*argv, f"course.width={width}"]) == 0
+        out = json.loads(capsys.readouterr().out)
+        assert out["finished"] and not out["fell"]
+        (segs[width],) = out["segments"]
+    for s in segs.values():
+        assert s["t_exit"] is not None and 0.55 < s["max_lateral_offset"] < 1.3, s
+    assert not segs[1.0]["passed"] and segs[3.0]["passed"]
+
+
 def test_main_job_json_and_plot(tmp_path, capsys):
     png = tmp_path / "v.png"
     assert main(["run", "--duration", "0.4", "--json", "--plot", str(png)]) == 0
@@ -193,7 +246,8 @@ def test_main_job_json_and_plot(tmp_path, capsys):
     assert out["cmd_vel"] == 2.2 and out["law"] == "variable-impedance"
     assert out["latency_ms"] == 20 and out["course"] == "paper"
     assert [s["name"] for s in out["segments"]][0] == "stairs"
-    assert set(out["segments"][0]) >= {"name", "mean_forward_velocity", "passed"}
+    assert set(out["segments"][0]) >= {"name", "mean_forward_velocity", "passed",
+                                       "max_lateral_offset"}  # fmt: skip
     assert png.stat().st_size > 1000
 
 

@@ -23,16 +23,20 @@ class CourseMonitor:
     limit), the x progress over the time spent in it; null when the run stopped on the very
     step the base entered it (no time inside: the progress over 0 s is no velocity, and over
     the old 1e-9 s floor it read 383837.8 m/s for grid seed 10011). ``passed``: its end was
-    crossed.
+    crossed and the base stayed on the course meanwhile: its ``max_lateral_offset`` (the
+    largest |y| of the base from entering the segment to leaving it, null before entering) at
+    most half the course's width.
     """
 
     def __init__(self, course: Course):
         self.course = course
+        self.half_width = course.width / 2
 
     def reset(self, sim: Simulation, ctrl: MultiRateController) -> None:
         n = len(self.course.spans)
         self.enter: list[float | None] = [None] * n
         self.exit: list[float | None] = [None] * n
+        self.seg_abs_y: list[float | None] = [None] * n  # max |y| while in the segment
         self.x = float(sim.data.qpos[0])
         self.t = sim.time
         self.max_abs_y = abs(float(sim.data.qpos[1]))
@@ -41,10 +45,14 @@ class CourseMonitor:
     def step(self, sim: Simulation, ctrl: MultiRateController) -> bool:
         x, t = float(sim.data.qpos[0]), sim.time
         self.x, self.t = x, t
-        self.max_abs_y = max(self.max_abs_y, abs(float(sim.data.qpos[1])))
+        abs_y = abs(float(sim.data.qpos[1]))
+        self.max_abs_y = max(self.max_abs_y, abs_y)
         for i, span in enumerate(self.course.spans):
             if self.enter[i] is None and x >= span.x0:
                 self.enter[i] = t
+            if self.enter[i] is not None and self.exit[i] is None:  # the leaving step counts
+                prev = self.seg_abs_y[i]
+                self.seg_abs_y[i] = abs_y if prev is None else max(prev, abs_y)
             if self.exit[i] is None and x >= span.x1:
                 self.exit[i] = t
         self.finished = x >= self.course.finish_x
@@ -53,7 +61,7 @@ class CourseMonitor:
     def segments(self) -> list[dict]:
         out = []
         for i, span in enumerate(self.course.spans):
-            t0, t1 = self.enter[i], self.exit[i]
+            t0, t1, y = self.enter[i], self.exit[i], self.seg_abs_y[i]
             if t0 is None:
                 v = None
             elif t1 is not None:
@@ -69,9 +77,11 @@ class CourseMonitor:
                     "x0": round(span.x0, 3),
                     "x1": round(span.x1, 3),
                     "mean_forward_velocity": None if v is None else round(v, 4),
-                    "passed": t1 is not None,
+                    # off the course sideways is not through it, though its end was crossed
+                    "passed": t1 is not None and y is not None and y <= self.half_width,
                     "t_enter": None if t0 is None else round(t0, 3),
                     "t_exit": None if t1 is None else round(t1, 3),
+                    "max_lateral_offset": None if y is None else round(y, 4),
                 }
             )
         return out

@@ -159,6 +159,7 @@ class Course:
     x0: float  # world x of heightfield column 0
     y0: float  # world y of row 0
     resolution: float
+    width: float  # across y, centred on y = 0 (CourseConfig.width), m
 
     def write(self, model: mujoco.MjModel) -> None:
         """Write the heights into ``model``'s "course" heightfield (after compiling)."""
@@ -392,4 +393,4 @@ def build_course(spec: mujoco.MjSpec, cfg: CourseConfig | None = None) -> Course
                 rgba=[0.7, 0.85, 0.95, 1],
             )
     finish = spans[-1].x1 + cfg.finish / 2
-    return Course(spans, finish, heights, x0, y0, res)
+    return Course(spans, finish, heights, x0, y0, res, cfg.width)
