@@ -122,6 +122,45 @@ def test_presets_load(name):
     assert cfg.name == name and cfg.env.num_envs in (512, 1024)
 
 
+def mean_action_return(cfg: TrainConfig, ckpt: Path, num_envs: int = 8) -> float:
+    """Mean return of one episode of the checkpoint's mean action, from fixed starts (seed
+    1234): no exploration noise, and no episode cut short by the end of an iteration."""
+    import numpy as np
+
+    from hiercontrol.deploy.compose import load_mlp_policy
+    from hiercontrol.training.env import HierEnv
+
+    env = HierEnv(cfg.env.model_copy(update={"num_envs": num_envs}), seed=1234)
+    policy = load_mlp_policy(ckpt, env.num_actions, hidden_dims=cfg.runner.hidden_dims)
+    alive, total = np.ones(num_envs, bool), np.zeros(num_envs)
+    for _ in range(env.max_episode_length):
+        action = policy.act(env.get_observations()["policy"].numpy().astype(np.float64))
+        _, rew, done, _ = env.step(torch.as_tensor(action, dtype=torch.float32))
+        total += alive * rew.numpy()  # a fallen env's next episode does not count
+        alive &= ~done.numpy()
+    return float(total.mean())
+
+
+def test_forty_tiny_iterations_raise_the_return(tmp_path):
+    """Learning, fast: 40 iterations of 32 envs x 8 steps on flat ground, 1 s episodes.
+
+    Over seeds 0-9 the last policy's return was 1.37-1.66 x the first's (seed 0: 1.50); with
+    a learning rate of 1e-8 (nothing learnt) 1.00-1.01. Episode figures from the training
+    log would not do: an iteration's finished episodes are those short enough to have ended.
+    """
+    cfg = tiny(
+        env={"num_envs": 32, "episode_length_s": 1.0, "terrain": {"kinds": ["flat"]},
+             "randomization": {"enabled": False}},
+        runner={"iterations": 40, "num_steps_per_env": 8, "save_interval": 39,
+                "keep_checkpoints": True, "hidden_dims": [64, 64], "torch_threads": 1},
+        ppo={"num_mini_batches": 2, "num_learning_epochs": 5},
+    )  # fmt: skip
+    train(cfg, tmp_path, progress=False)
+    first = mean_action_return(cfg, tmp_path / "model_0.pt")
+    last = mean_action_return(cfg, tmp_path / "model_39.pt")
+    assert last > 1.2 * first, (first, last)
+
+
 @pytest.mark.slow
 def test_mean_episode_return_rises(tmp_path):
     """Learning: episodes get longer and their return rises. (The mean reward per step falls at
