@@ -124,9 +124,18 @@ def test_first_action_after_reset_acts_at_once():
 def test_control_rate_holds_torque_between_ticks():
     c = make(CountingPolicy(), Rates(control_hz=500, policy_hz=50, latency_s=0.0))
     cmd = Command.forward(0.0)
-    for _ in range(10):
-        c.step(meas(), cmd)
+    taus = []
+    for i in range(10):
+        m = meas()
+        m.q[:] = Q0 - 0.001 * (i + 1)  # a new measurement every physics step
+        taus.append(c.step(m, cmd).copy())
     assert c.reference.calls == 5
+    for i in range(0, 10, 2):  # control ticks: the even physics steps (1 kHz / 500 Hz)
+        # action 0 (kp 12, no feed-forward) on the error measured at this tick, not the next
+        assert taus[i][0, 1] == pytest.approx(12 * 0.001 * (i + 1)), i
+        np.testing.assert_array_equal(taus[i + 1], taus[i], err_msg=f"step {i + 1}")
+        if i:
+            assert not np.array_equal(taus[i], taus[i - 1]), f"step {i} kept the old torque"
 
 
 @pytest.mark.parametrize(
@@ -202,8 +211,15 @@ def test_command_must_match_the_reset_batch():
 
 
 def test_reset_forgets_the_previous_episode():
-    c = make(CountingPolicy(), Rates())
-    c.step(meas(), Command.forward(0.0))
-    assert c.ref is not None
-    c.reset(meas())
+    pol = CountingPolicy()
+    c = make(pol, Rates(latency_s=0.02))
+    cmd = Command.forward(0.0)
+    for _ in range(30):  # action 1 (0.15 Nm feed-forward) is computed at tick 20, due at 40
+        c.step(meas(), cmd)
+    assert c.ref is not None and pol.calls == 2
+    c.reset(meas())  # mid-way through action 1's latency window
     assert c.ref is None and c.state is None
+    ff = [c.step(meas(), cmd)[0, 0] for _ in range(45)]
+    # action 2 acts at once (a fresh episode has nothing pending), action 3 (tick 20) at tick
+    # 40; the previous episode's action 1 (0.15 Nm) never acts
+    assert ff == [pytest.approx(15 * 0.02)] * 40 + [pytest.approx(15 * 0.03)] * 5
