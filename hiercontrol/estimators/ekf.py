@@ -130,6 +130,9 @@ class EKFEstimator(StateEstimator):
         self._p0 = np.diag([1e-4, 0.1**2] + [c.fk_pos_std**2] * 4)
         self._g = np.array([0.0, 0.0, -GRAVITY])
         self._x = np.empty((0, 6, 3))  # no envs until reset
+        # the last update's innovations and S^-1 [H P | y], for :attr:`innovation`
+        self._nis: np.ndarray | None = None
+        self._nis_terms: tuple[np.ndarray, np.ndarray] = (np.zeros((0, 4, 5)), np.zeros(0))
 
     # -- public state ------------------------------------------------------------------------
 
@@ -156,6 +159,23 @@ class EKFEstimator(StateEstimator):
     def gyro_bias(self) -> np.ndarray:
         """(N, 3) gyro bias estimate, rad/s (0 with ``orientation="gyro"``)."""
         return self._bias.copy()
+
+    @property
+    def innovation(self) -> np.ndarray:
+        """(N,) normalised innovation squared y^T S^-1 y of the last filter step's kinematic
+        measurements (about their count, 15, when the noise model holds; 0 before the first)."""
+        if self._nis is None:
+            ypad, solved = self._nis_terms
+            n = ypad.shape[0]
+            ys = ypad.reshape(n, 2, 2, 5).transpose(0, 1, 3, 2)
+            self._nis = (ys * solved[..., 6:]).sum((1, 2, 3))
+        return self._nis
+
+    @property
+    def velocity_std(self) -> np.ndarray:
+        """(N, 3) standard deviation of the world-frame base velocity estimate, m/s."""
+        v = self._cov[:, :, 1, 1]
+        return np.sqrt(v[:, _AXIS_GROUP])
 
     @property
     def health(self) -> dict:
@@ -194,6 +214,7 @@ class EKFEstimator(StateEstimator):
         self._ypad = np.zeros((n, 4, 5))  # innovations x, y, z and a zero row (z's 2nd column)
         self._x = np.zeros((n, 6, 3))  # (p, v, r_1..r_4) x axes
         self._cov = np.zeros((n, 2, 6, 6))
+        self._nis = np.zeros(n)
         self._calls = 0
         self._flagged = False
         self._window: list[tuple[np.ndarray, np.ndarray]] = []  # contacts, reading per tick
@@ -352,6 +373,7 @@ class EKFEstimator(StateEstimator):
         elif self._since_contact.any():
             self._since_contact[:] = 0
         solved, failed = kalman_solve(cov, rvar, ypad)  # S^-1 [H P | y], (N, 2, 5, 8)
+        self._nis, self._nis_terms = None, (ypad, solved)  # summed only when someone reads it
         pht = cov[:, :, :, 1:]  # P H^T
         dx = pht @ solved[..., 6:]  # (N, 2, 6, 2): x and y in the horizontal block, z
         x[:, :, :2] += dx[:, 0]
