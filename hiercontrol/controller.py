@@ -6,7 +6,14 @@ from collections import deque
 
 import numpy as np
 
-from hiercontrol.interfaces import JointLaw, Policy, ReferenceGenerator, StateEstimator
+from hiercontrol.interfaces import (
+    JointLaw,
+    Policy,
+    ReferenceGenerator,
+    StateEstimator,
+    Supervisor,
+    SupervisorInput,
+)
 from hiercontrol.policies.observation import OBS_DIM, build_observation
 from hiercontrol.rates import Rates
 from hiercontrol.types import Command, LawParams, Measurement, Reference, RobotState
@@ -21,6 +28,9 @@ class MultiRateController:
     torques to apply until the next call. Every field of the law's parameters (gains included)
     is delayed together by ``rates.latency_s``. The first action after a reset acts at once
     (no earlier action exists to be pending), as in training.
+
+    An optional ``supervisor`` sees every physics step (measurement, estimate, the law's
+    torques, the policy's age) and may replace the torques; without one nothing changes.
     """
 
     def __init__(
@@ -30,6 +40,7 @@ class MultiRateController:
         law: JointLaw,
         policy: Policy,
         rates: Rates | None = None,
+        supervisor: Supervisor | None = None,
     ):
         if policy.action_dim != law.action_dim:
             raise ValueError(
@@ -42,6 +53,7 @@ class MultiRateController:
         # T, mu and h_torso_ref enter the observation; the reference owns them (one source).
         self.period, self.stance_ratio, self.h_torso_ref = reference.gait
         self.rates = rates or Rates()
+        self.supervisor = supervisor
         self._step = 0
         self.params: LawParams | None = None
         self._fresh = True
@@ -70,9 +82,12 @@ class MultiRateController:
         self._pending.clear()
         self.params = self.law.nominal(meas.num_envs)
         self._fresh = True
+        self._delivered = 0  # the step the policy last delivered an action
         self._t = np.zeros(meas.num_envs)
         self._tau = np.zeros((meas.num_envs, 12))  # step 0 is a control step: replaced at once
         self.state = self.ref = self.last_obs = self.last_action = None
+        if self.supervisor is not None:
+            self.supervisor.reset(meas, self.rates)
 
     def step(self, meas: Measurement, command: Command) -> np.ndarray:
         """Torques (N, 12) for this physics step."""
@@ -88,15 +103,27 @@ class MultiRateController:
             self._t.fill(i * r.physics_dt)
             self.state = state = self.estimator.update(meas, self.ref)
             self.ref = ref = self.reference.query(self._t, command)
-            if i % r.policy_decimation == 0:
+            if i % r.policy_decimation == 0 and self.policy.ready():
                 lag = 0 if self._fresh else r.latency_steps
                 self._run_policy(state, ref, command, activate_at=i + lag)
                 self._fresh = False
+                self._delivered = i
             while self._pending and self._pending[0][0] <= i:
                 self.params = self._pending.popleft()[1]
             self._tau = self.law.torque(state.q, state.qd, ref, self.params)
         self._step += 1
-        return self._tau
+        if self.supervisor is None:
+            return self._tau
+        return self._supervise(meas, i)
+
+    def _supervise(self, meas: Measurement, i: int) -> np.ndarray:
+        state, ref, params = self.state, self.ref, self.params
+        assert state is not None and ref is not None and params is not None  # set at step 0
+        age, t, sup = i - self._delivered, i * self.rates.physics_dt, self.supervisor
+        assert sup is not None
+        tick = SupervisorInput(i, t, meas, state, ref, params, self.last_action, self._tau, age,
+                               self.estimator)  # fmt: skip
+        return sup.step(tick)
 
     def _run_policy(
         self, state: RobotState, ref: Reference, command: Command, activate_at: int

@@ -1,4 +1,5 @@
-"""The four pluggable layers. Each is a small abstract class over batched numpy arrays."""
+"""The four pluggable layers and the safety supervisor beside them. Each is a small abstract
+class over batched numpy arrays."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hiercontrol.rates import Rates
 from hiercontrol.types import Command, LawParams, Measurement, Reference, RobotState
 from hiercontrol.xp import Array, const, namespace
 
@@ -130,3 +132,49 @@ class Policy(ABC):
 
     def reset(self, env_ids: np.ndarray | None = None) -> None:  # noqa: B027 - optional hook
         """Clear any internal state (recurrent policies) for ``env_ids`` (all when None)."""
+
+    def ready(self) -> bool:
+        """False while the policy cannot deliver an action (an asynchronous inference still
+        busy): the controller then skips this policy tick and keeps the active parameters."""
+        return True
+
+
+@dataclass
+class SupervisorInput:
+    """What the controller has at one physics tick, handed to its :class:`Supervisor`."""
+
+    tick: int  # physics steps since reset
+    time: float  # s since reset
+    meas: Measurement
+    state: RobotState
+    ref: Reference
+    params: LawParams
+    action: np.ndarray | None  # the policy's latest action (N, action_dim)
+    tau: np.ndarray  # (N, 12) the joint law's torques
+    policy_age: int  # physics steps since the policy last delivered an action
+    estimator: StateEstimator
+
+
+class Supervisor(ABC):
+    """Watches every physics tick and may take over an env's torques (a safety layer).
+
+    Once it has taken over an env it keeps it until :meth:`reset`: recovery is a new start.
+    """
+
+    @abstractmethod
+    def reset(self, meas: Measurement, rates: Rates) -> None:
+        """Clear every env's trip state (episode start)."""
+
+    @abstractmethod
+    def step(self, tick: SupervisorInput) -> np.ndarray:
+        """The torques (N, 12) to apply: ``tick.tau`` for the envs it lets through, its own
+        for those it has taken over."""
+
+    @property
+    @abstractmethod
+    def tripped(self) -> np.ndarray:
+        """(N,) bool: the env has been taken over since the last reset."""
+
+    def record(self, env: int = 0) -> dict:
+        """JSON summary of one env: ``fired``, and when it did ``reason``, ``tick``, ``time``."""
+        return {"fired": bool(self.tripped[env])}
