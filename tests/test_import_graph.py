@@ -35,6 +35,8 @@ FLOORS = {
     "references": 3,
     "estimators": 3,
     "policies": 3,
+    # the safety supervisor beside them (it reads what they produce)
+    "supervisor": 3,
     # the multi-rate scheduler and the simulated world
     "controller": 4,
     "sim": 4,

@@ -1,0 +1,84 @@
+"""Thresholds of :class:`~hiercontrol.supervisor.default.DefaultSupervisor`'s detectors and the
+timing of its safe mode (SI units). The defaults keep clean runs quiet with a margin over what
+they reach (docs/robustness.md, "Safety supervisor")."""
+
+from __future__ import annotations
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+
+class SafeModeConfig(BaseModel):
+    """The safe mode: a damped stop (joint damping only), then a crouch to ``lying_pose`` under a
+    stiffness that ramps up from zero, a hold, and a ramp back to damping only (lying at rest)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    kd: float = Field(3.0, gt=0, le=20, description="joint damping throughout, Nms/rad")
+    damping_s: float = Field(0.3, ge=0, le=5, description="damping only before the crouch, s")
+    crouch_kp: float = Field(40.0, gt=0, le=200, description="stiffness of the crouch, Nm/rad")
+    crouch_s: float = Field(1.0, gt=0, le=10, description="time to reach the lying pose, s")
+    ramp_s: float = Field(0.2, gt=0, le=5, description="stiffness ramp up and down, s")
+    hold_s: float = Field(0.5, ge=0, le=10, description="lying pose held before the release, s")
+    lying_pose: tuple[float, float, float] = Field(
+        (0.0, 1.2, -2.6), description="hip, thigh, calf of every leg, rad"
+    )
+
+    @model_validator(mode="after")
+    def _ramp_fits(self) -> SafeModeConfig:
+        if self.ramp_s > self.crouch_s:
+            raise ValueError(
+                f"ramp_s must be <= crouch_s={self.crouch_s} (the stiffness ramps up during the "
+                f"crouch), got {self.ramp_s}"
+            )
+        return self
+
+
+class SupervisorConfig(BaseModel):
+    """One threshold per detector; a run whose signal passes it trips the supervisor."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    # encoders
+    range_margin: float = Field(0.1, ge=0, le=1, description="reading past the joint range, rad")
+    jump_speed: float = Field(
+        60.0, gt=0, le=1000, description="reading change per tick over dt above this, rad/s"
+    )
+    stuck_s: float = Field(0.01, gt=0, le=1, description="reading unchanged this long, s")
+    stuck_resolution: float = Field(
+        0.0, ge=0, le=0.01, description="a change at most this is no change (encoder LSB), rad"
+    )
+    stuck_velocity: float = Field(
+        0.5, gt=0, le=50, description="... while |qd| read or referenced is above this, rad/s"
+    )
+    stuck_torque: float = Field(
+        0.5, gt=0, le=100, description="... or the torque on it changed more since, Nm"
+    )
+    # IMU and estimator
+    imu_frozen_s: float = Field(0.01, gt=0, le=1, description="IMU readings unchanged, s")
+    imu_quat_tolerance: float = Field(
+        0.1, gt=0, le=1, description="|quaternion norm - 1| above this is a lost IMU"
+    )
+    innovation_gate: float = Field(
+        1000.0, gt=0, description="estimator's normalised innovation squared above this"
+    )
+    innovation_s: float = Field(0.1, gt=0, le=1, description="... for this long, s")
+    velocity_std_gate: float = Field(
+        1.0, gt=0, le=100, description="estimator's velocity std above this, m/s"
+    )
+    # policy
+    policy_periods: float = Field(
+        2.0, ge=1, le=100, description="no action for this many policy periods"
+    )
+    # a fall in progress
+    max_tilt_deg: float = Field(45.0, gt=0, le=180, description="torso tilt from upright, deg")
+    min_height: float = Field(0.12, ge=0, le=1, description="torso height over its lowest foot, m")
+    max_tilt_rate: float = Field(10.0, gt=0, le=100, description="roll-pitch rate, rad/s")
+    # torque saturation
+    saturation_share: float = Field(
+        0.99, gt=0, le=1, description="|torque| at this share of its limit is saturated"
+    )
+    saturation_s: float = Field(0.2, gt=0, le=10, description="saturated this long, s")
+    safe_mode: SafeModeConfig = Field(default_factory=SafeModeConfig)
+
+
+__all__ = ["SafeModeConfig", "SupervisorConfig"]

@@ -1,0 +1,171 @@
+"""Detectors of the controller's own signals (the policy's age, non-finite values, a fall in
+progress, torque saturation) and :data:`DETECTORS`, the default supervisor's list; the
+sensors' detectors are in :mod:`hiercontrol.supervisor.sensors`."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+
+from hiercontrol.interfaces import SupervisorInput
+from hiercontrol.rates import Rates
+from hiercontrol.robots.model import Robot
+from hiercontrol.supervisor.config import SupervisorConfig
+from hiercontrol.supervisor.detector import Detector, joint_label
+from hiercontrol.supervisor.sensors import Encoders, EstimatorGate, GatedEstimator, Imu
+from hiercontrol.types import Measurement
+
+
+class PolicyAge(Detector):
+    """No action from the policy for ``policy_periods`` of its periods."""
+
+    name = "policy"
+
+    def reset(self, meas: Measurement, rates: Rates) -> None:
+        super().reset(meas, rates)
+        self._limit = math.ceil(self.config.policy_periods * rates.policy_decimation)
+        self._period = rates.policy_decimation
+
+    def check(self, x: SupervisorInput) -> np.ndarray | None:
+        if x.policy_age < self._limit:
+            return None
+        self.why = [f"no action for {x.policy_age} ticks ({x.policy_age / self._period:.1f} "
+                    "policy periods)"] * self.n  # fmt: skip
+        return np.ones(self.n, bool)
+
+
+class NonFinite(Detector):
+    """A NaN or infinity in the estimate, the reference, the law's parameters, the action or
+    the torques. Parameters and actions are checked when they change."""
+
+    name = "non_finite"
+
+    def reset(self, meas: Measurement, rates: Rates) -> None:
+        super().reset(meas, rates)
+        self._seen: tuple[object, object] = (None, None)  # held, so no new object reuses an id
+
+    def check(self, x: SupervisorInput) -> np.ndarray | None:
+        s, r, p = x.state, x.ref, x.params
+        arrays = [x.tau, s.base_pos, s.base_quat, s.base_lin_vel, s.base_ang_vel, s.gravity,
+                  s.q, s.qd, r.q, r.qd]  # fmt: skip
+        if r.tau_ff is not None:
+            arrays.append(r.tau_ff)
+        fresh = p is not self._seen[0] or x.action is not self._seen[1]
+        if fresh:
+            arrays += [p.kp.reshape(self.n, -1), p.kd.reshape(self.n, -1),
+                       p.tau_ff.reshape(self.n, -1), p.q_offset.reshape(self.n, -1)]  # fmt: skip
+            if x.action is not None:
+                arrays.append(x.action)
+        if math.isfinite(np.concatenate(arrays, axis=1).sum()):
+            if fresh:
+                self._seen = (p, x.action)  # a bad set is checked again next tick
+            return None
+        names = [*_NAMES, *(["ref.tau_ff"] if r.tau_ff is not None else []), *_PARAM_NAMES,
+                 "action"]  # fmt: skip
+        hit = np.zeros(self.n, bool)
+        for name, a in zip(names, arrays, strict=False):
+            bad = ~np.isfinite(a.reshape(self.n, -1)).all(1)
+            for i in np.flatnonzero(bad & ~hit):
+                self.why[i] = f"{name} is not finite"
+            hit |= bad
+        return hit if hit.any() else None
+
+
+_NAMES = ("torques", "state.base_pos", "state.base_quat", "state.base_lin_vel",
+          "state.base_ang_vel", "state.gravity", "state.q", "state.qd", "ref.q",
+          "ref.qd")  # fmt: skip
+_PARAM_NAMES = ("params.kp", "params.kd", "params.tau_ff", "params.q_offset")
+
+
+class Fall(Detector):
+    """A fall in progress: tilt past ``max_tilt_deg``, roll-pitch rate past ``max_tilt_rate``,
+    or torso height over its lowest foot (along gravity, from the joint kinematics; refreshed
+    every :data:`HEIGHT_EVERY` ticks, a collapse being slower) under ``min_height``."""
+
+    name = "fall"
+
+    def __init__(self, robot: Robot, config: SupervisorConfig):
+        super().__init__(robot, config)
+        self._model = robot.pin_model
+        self._data = self._model.createData()
+        self._fids = [self._model.getFrameId(f) for f in robot.foot_names]
+        self._qpin = pin.neutral(self._model)
+        self._pin_idx = robot.pin_from_canonical
+        self._cos_max = math.cos(math.radians(config.max_tilt_deg))
+        self._rate2 = config.max_tilt_rate**2
+
+    def reset(self, meas: Measurement, rates: Rates) -> None:
+        super().reset(meas, rates)
+        self._calls = 0
+        self._h, self._low = np.full(self.n, np.inf), False
+
+    def height(self, gravity: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """(N,) height of the base over its lowest foot's bottom along ``gravity`` (body frame)."""
+        out = np.empty(q.shape[0])
+        m, d, qp = self._model, self._data, self._qpin
+        for i in range(q.shape[0]):
+            qp[7:] = q[i, self._pin_idx]
+            pin.framesForwardKinematics(m, d, qp)
+            out[i] = max(float(gravity[i] @ d.oMf[f].translation) for f in self._fids)
+        return out + self.robot.foot_radius
+
+    def check(self, x: SupervisorInput) -> np.ndarray | None:
+        s, c = x.state, self.config
+        if self._calls % HEIGHT_EVERY == 0:
+            self._h = self.height(s.gravity, s.q)
+            self._low = not self._h.min() >= c.min_height
+        self._calls += 1
+        w = s.base_ang_vel[:, :2]
+        rate2 = (w * w).sum(1)
+        # gravity's body z is -cos(tilt)
+        level = s.gravity[:, 2].max() <= -self._cos_max
+        if level and not self._low and rate2.max() <= self._rate2:
+            return None
+        cos_tilt, h = -s.gravity[:, 2], self._h
+        hit = ~(cos_tilt >= self._cos_max) | ~(rate2 <= self._rate2) | (h < c.min_height)
+        tilt = np.degrees(np.arccos(np.clip(cos_tilt, -1.0, 1.0)))
+        rate = np.sqrt(rate2)
+        for i in np.flatnonzero(hit):
+            self.why[i] = (f"tilt {tilt[i]:.1f} deg (limit {c.max_tilt_deg:g}), height "
+                           f"{h[i]:.3f} m (limit {c.min_height:g}), roll-pitch rate "
+                           f"{rate[i]:.2f} rad/s (limit {c.max_tilt_rate:g})")  # fmt: skip
+        return hit if hit.any() else None
+
+
+#: the fall detector's kinematic height is refreshed every this many ticks
+HEIGHT_EVERY = 10
+
+
+class Saturation(Detector):
+    """A joint's torque at ``saturation_share`` of its limit for ``saturation_s`` on end."""
+
+    name = "saturation"
+
+    def reset(self, meas: Measurement, rates: Rates) -> None:
+        super().reset(meas, rates)
+        self._level = self.config.saturation_share * self.robot.torque_limits
+        self._free = np.zeros((self.n, 12), np.int64)  # the tick a joint was last unsaturated
+        self._limit = self._ticks(self.config.saturation_s)
+
+    def check(self, x: SupervisorInput) -> np.ndarray | None:
+        t = x.tick
+        np.copyto(self._free, t, where=np.abs(x.tau) < self._level)
+        if t - self._free.min() < self._limit:
+            return None
+        held: np.ndarray = t - self._free
+        over = held >= self._limit
+        hit = np.asarray(over.any(axis=1))
+        for i in np.flatnonzero(hit):
+            j = int(np.flatnonzero(over[i])[0])
+            self.why[i] = f"{joint_label(self.robot, j)} saturated for {held[i, j]} ticks"
+        return hit
+
+
+#: in the order a tick's reasons are reported when several fire together
+DETECTORS: tuple[type[Detector], ...] = (NonFinite, Encoders, Imu, EstimatorGate, PolicyAge,
+                                         Fall, Saturation)  # fmt: skip
+
+__all__ = ["DETECTORS", "Detector", "Encoders", "EstimatorGate", "Fall", "GatedEstimator", "Imu",
+           "NonFinite", "PolicyAge", "Saturation"]  # fmt: skip

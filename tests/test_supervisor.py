@@ -1,0 +1,315 @@
+"""The default supervisor's detectors, safe mode and config, on a recorded clean trot.
+
+Each detector stays quiet on the clean trot (the shipped policy at 1 m/s, ground truth) and
+fires on a corrupted copy of it at the tick the corruption allows.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from pydantic import ValidationError
+
+from hiercontrol.interfaces import Supervisor, SupervisorInput
+from hiercontrol.rates import Rates
+from hiercontrol.supervisor import DefaultSupervisor, SafeModeConfig, SupervisorConfig
+from hiercontrol.supervisor.detectors import Encoders as EncoderDetector
+from hiercontrol.supervisor.detectors import (
+    EstimatorGate,
+    Fall,
+    Imu,
+    NonFinite,
+    PolicyAge,
+    Saturation,
+)
+from hiercontrol.supervisor.safe_mode import SafeMode
+
+RATES = Rates()
+AT = 300  # the tick a corruption starts
+
+
+class Recorder(Supervisor):
+    """Keeps every tick and lets the law's torques through."""
+
+    def reset(self, meas, rates):
+        self.meas0, self.ticks = meas, []
+
+    @property
+    def tripped(self):
+        return np.zeros(1, bool)
+
+    def step(self, tick):
+        self.ticks.append(tick)
+        return tick.tau
+
+
+@pytest.fixture(scope="module")
+def trot():
+    """(first measurement, the ticks of 0.6 s of a clean trot at 1 m/s)."""
+    from hiercontrol.controller import MultiRateController
+    from hiercontrol.deploy import load_deployment
+    from hiercontrol.estimators import GroundTruthEstimator
+    from hiercontrol.sim import Simulation
+    from hiercontrol.types import Command
+
+    dep = load_deployment("default")
+    rec = Recorder()
+    reference = dep.reference("trot", 1.0)
+    ctrl = MultiRateController(GroundTruthEstimator(), reference, dep.law, dep.policy, dep.rates,
+                               supervisor=rec)  # fmt: skip
+    sim = Simulation(dep.robot)
+    cmd = Command.forward(1.0)
+    meas = sim.reset(reference.query(np.zeros(1), cmd).q[0], np.array([0, 0, reference.gait[2]]))
+    ctrl.reset(meas)
+    for _ in range(600):
+        sim.step(ctrl.step(meas, cmd))
+        meas = sim.measure()
+    return rec.meas0, rec.ticks, dep.robot
+
+
+def meas_edit(x: SupervisorInput, **fields) -> SupervisorInput:
+    return dataclasses.replace(x, meas=dataclasses.replace(x.meas, **fields))
+
+
+def state_edit(**fields):
+    """An edit setting the estimate's ``fields``."""
+    return lambda i, x: dataclasses.replace(x, state=dataclasses.replace(x.state, **fields))
+
+
+def batch_of_two(c):
+    """Container ``c`` with its one env repeated."""
+    values = {f.name: getattr(c, f.name) for f in dataclasses.fields(c)}
+    return type(c)(**{k: None if v is None else np.repeat(v, 2, 0) for k, v in values.items()})
+
+
+def first_fire(detector, trot, edit=None, config=None):
+    """The first tick ``detector`` (a class) fires on the trot with ``edit(i, tick)`` applied
+    from :data:`AT` on; None when it never does."""
+    meas0, ticks, robot = trot
+    det = detector(robot, config or SupervisorConfig())
+    det.reset(meas0, RATES)
+    for i, x in enumerate(ticks):
+        if edit is not None and i >= AT:
+            x = edit(i, x)
+        if det.check(x) is not None:
+            return i
+    return None
+
+
+@pytest.mark.parametrize("detector", [EncoderDetector, Imu, EstimatorGate, PolicyAge, NonFinite,
+                                      Fall, Saturation])  # fmt: skip
+def test_every_detector_is_quiet_on_a_clean_trot(trot, detector):
+    assert first_fire(detector, trot) is None
+
+
+def test_the_supervisor_passes_the_clean_trot_through_untouched(trot):
+    meas0, ticks, robot = trot
+    sup = DefaultSupervisor(robot)
+    sup.reset(meas0, RATES)
+    assert all(sup.step(x) is x.tau for x in ticks)
+    assert not sup.tripped.any() and sup.record() == {"fired": False, "reason": None,
+                                                      "tick": None, "time": None}  # fmt: skip
+
+
+def _set(field: str, j: int, value):
+    def edit(i, x):
+        a = getattr(x.meas, field).copy()
+        a[:, j] = value(a[:, j]) if callable(value) else value
+        return meas_edit(x, **{field: a})
+
+    return edit
+
+
+def test_encoder_range_jump_and_nan_fire_at_once(trot):
+    calf, hip = 2, 0
+    assert first_fire(EncoderDetector, trot, _set("q", calf, 0.0)) == AT  # a lost encoder
+    assert first_fire(EncoderDetector, trot, _set("q", hip, lambda v: v + 0.1)) == AT  # jump
+    assert first_fire(EncoderDetector, trot, _set("q", hip, np.nan)) == AT
+
+
+def test_a_stuck_encoder_fires_once_the_joint_should_have_moved(trot):
+    held = trot[1][AT].meas.q[:, 1].copy()
+
+    def stuck(i, x):
+        return _set("qd", 1, 0.0)(i, _set("q", 1, held)(i, x))
+
+    at = first_fire(EncoderDetector, trot, stuck)
+    assert at == AT + round(SupervisorConfig().stuck_s / RATES.physics_dt)
+
+
+def test_a_joint_at_rest_under_a_steady_torque_is_not_stuck(trot):
+    meas0, ticks, robot = trot
+    zero, x = np.zeros((1, 12)), ticks[AT]
+    still = meas_edit(dataclasses.replace(x, ref=dataclasses.replace(x.ref, qd=zero)), qd=zero)
+    det = EncoderDetector(robot, SupervisorConfig())
+    det.reset(still.meas, RATES)
+    assert all(det.check(still) is None for _ in range(100))
+    pushed = dataclasses.replace(still, tau=still.tau + 3.0)  # the torque changed: it moves
+    assert det.check(pushed) is not None and det.faulty.all()
+
+
+def test_a_frozen_or_lost_imu_fires(trot):
+    meas_at = trot[1][AT].meas
+
+    def frozen(i, x):
+        return meas_edit(x, imu_quat=meas_at.imu_quat, gyro=meas_at.gyro, accel=meas_at.accel)
+
+    at = first_fire(Imu, trot, frozen)
+    assert at == AT + round(SupervisorConfig().imu_frozen_s / RATES.physics_dt)
+    assert first_fire(Imu, trot, _set("gyro", 0, np.nan)) == AT
+    assert first_fire(Imu, trot, lambda i, x: meas_edit(x, imu_quat=np.zeros((1, 4)))) == AT
+
+
+class FakeGated:
+    """An estimator that reports a filter's health."""
+
+    def __init__(self, innovation: float, velocity_std: float):
+        self.innovation = np.array([innovation])
+        self.velocity_std = np.full((1, 3), velocity_std)
+
+
+def test_the_estimator_gate_needs_a_lasting_innovation_or_a_wide_covariance(trot):
+    c = SupervisorConfig()
+    ticks = round(c.innovation_s / RATES.physics_dt)
+    for est, want in ((FakeGated(2 * c.innovation_gate, 0.1), AT + ticks - 1),
+                      (FakeGated(0.5 * c.innovation_gate, 0.1), None),
+                      (FakeGated(1.0, 2 * c.velocity_std_gate), AT),
+                      (FakeGated(np.nan, 0.1), AT + ticks - 1)):  # fmt: skip
+        with_est = lambda i, x, e=est: dataclasses.replace(x, estimator=e)  # noqa: E731
+        assert first_fire(EstimatorGate, trot, with_est) == want
+
+
+def test_the_ekf_innovation_leaves_its_gate_when_the_accelerometer_contradicts_the_legs(a1):
+    from hiercontrol.estimators import EKFEstimator
+    from hiercontrol.sim import Simulation
+    from hiercontrol.types import Reference
+
+    q0 = np.tile([0.0, 0.8, -1.5], 4)
+    meas = Simulation(a1).reset(q0, np.array([0.0, 0.0, 0.3]))
+    ref = Reference(q=q0[None], qd=np.zeros((1, 12)), stance=np.ones((1, 4), bool),
+                    phase=np.zeros((1, 4)))  # fmt: skip
+    ekf = EKFEstimator(a1, contacts="reference")
+    ekf.reset(meas)
+    assert ekf.innovation.shape == (1,) and ekf.velocity_std.shape == (1, 3)
+    gate = EstimatorGate(a1, SupervisorConfig())
+    gate.reset(meas, RATES)
+    fired = []
+    for i in range(500):
+        m = meas if i < 200 else dataclasses.replace(meas, accel=meas.accel + [[60.0, 0.0, 0.0]])
+        state = ekf.update(m, ref)
+        tick = SupervisorInput(i, i * 1e-3, m, state, ref, None, None, np.zeros((1, 12)), 0, ekf)
+        if gate.check(tick) is not None:
+            fired.append(i)
+    assert fired and 300 <= fired[0] < 400, fired[:1]  # 0.1 s over the gate after the bias
+
+
+def test_a_policy_two_periods_late_fires(trot):
+    limit = 2 * RATES.policy_decimation
+    late = lambda age: lambda i, x: dataclasses.replace(x, policy_age=age)  # noqa: E731
+    assert first_fire(PolicyAge, trot, late(limit - 1)) is None
+    assert first_fire(PolicyAge, trot, late(limit)) == AT
+
+
+@pytest.mark.parametrize("where", ["state.base_lin_vel", "ref.q", "params.kp", "action", "torques"])
+def test_a_non_finite_value_between_estimator_and_torques_fires(trot, where):
+    def edit(i, x):
+        owner, _, name = where.partition(".")
+        if owner == "torques":
+            return dataclasses.replace(x, tau=np.full_like(x.tau, np.nan))
+        if owner == "action":
+            return dataclasses.replace(x, action=np.full_like(x.action, np.inf))
+        obj = getattr(x, owner)
+        bad = getattr(obj, name).copy()
+        bad.flat[0] = np.nan
+        return dataclasses.replace(x, **{owner: dataclasses.replace(obj, **{name: bad})})
+
+    assert first_fire(NonFinite, trot, edit) == AT
+
+
+def test_a_fall_in_progress_fires_on_tilt_height_or_rate(trot):
+    tilt = np.radians(50.0)
+    tilted = [[np.sin(tilt), 0.0, -np.cos(tilt)]]
+    lying = np.tile([0.0, 1.3, -2.69], 4)[None]  # folded: the trunk 11 cm up
+    spin = np.array([[12.0, 0.0, 0.0]])  # rad/s
+    for edit in (state_edit(gravity=np.array(tilted)), state_edit(q=lying),
+                 state_edit(base_ang_vel=spin)):  # fmt: skip
+        assert first_fire(Fall, trot, edit) == AT
+
+
+def test_torque_saturation_fires_only_when_held(trot):
+    c, lim = SupervisorConfig(), trot[2].torque_limits
+    hold = round(c.saturation_s / RATES.physics_dt)
+
+    def saturate(upto):
+        def edit(i, x):
+            tau = x.tau.copy()
+            tau[:, 1] = lim[1] if i < AT + upto else 0.0
+            return dataclasses.replace(x, tau=tau)
+
+        return edit
+
+    assert first_fire(Saturation, trot, saturate(hold - 1)) is None
+    assert first_fire(Saturation, trot, saturate(hold)) == AT + hold - 1
+
+
+def test_trip_state_is_per_env_and_reset_clears_it(trot):
+    meas0, ticks, robot = trot
+    two = batch_of_two
+    sup = DefaultSupervisor(robot)
+    sup.reset(two(meas0), RATES)
+    for i, x in enumerate(ticks[: AT + 1]):
+        meas, state, ref, params = (two(o) for o in (x.meas, x.state, x.ref, x.params))
+        if i == AT:
+            meas.q[1, 2] = 0.0  # env 1's FR calf encoder is lost
+        tau = np.repeat(x.tau, 2, 0)
+        out = sup.step(dataclasses.replace(x, meas=meas, state=state, ref=ref, params=params,
+                                           action=np.repeat(x.action, 2, 0), tau=tau))  # fmt: skip
+    assert sup.tripped.tolist() == [False, True]
+    np.testing.assert_array_equal(out[0], tau[0])
+    assert out[1, 2] == 0.0  # the faulty joint is left unpowered
+    rec = sup.record(1)
+    assert rec["reason"] == "encoder" and rec["tick"] == AT and "FR_calf" in rec["detail"]
+    sup.reset(two(meas0), RATES)
+    assert not sup.tripped.any()
+
+
+def test_the_safe_mode_damps_then_ramps_its_stiffness_without_a_jump(a1):
+    c = SafeModeConfig()
+    mode = SafeMode(a1, c)
+    mode.reset(1)
+    dt, q, qd = 1e-3, np.tile([0.0, 0.9, -1.8], 4)[None], np.full((1, 12), 0.5)
+    none = np.zeros((1, 12), bool)
+    t = np.arange(0, c.damping_s + c.crouch_s + c.hold_s + 2 * c.ramp_s + 0.2, dt)
+    share = mode.stiffness_share(t)
+    tau = np.concatenate([mode.torque(np.array([s]), q, qd, none) for s in t])
+    damping = t < c.damping_s
+    assert not share[damping].any()
+    np.testing.assert_allclose(tau[damping], np.broadcast_to(-c.kd * qd, tau[damping].shape))
+    assert np.abs(np.diff(share)).max() <= dt / c.ramp_s + 1e-9  # the ramp, never a step
+    assert np.abs(np.diff(tau, axis=0)).max() < 0.5  # Nm per tick, the crouch included
+    assert share.max() == 1.0 and share[-1] == 0.0  # up to the crouch's, back to damping only
+    phases = [mode.phase(s) for s in (0.0, c.damping_s + 0.01, t[-1])]
+    assert phases == ["damping", "crouch", "rest"]
+    faulty = none.copy()
+    faulty[0, 4] = True
+    assert mode.torque(np.array([c.damping_s + 0.5]), q, qd, faulty)[0, 4] == 0.0
+
+
+def test_config_errors_name_the_field_and_its_range(a1):
+    from hiercontrol.overrides import format_validation_error
+
+    for kwargs, text in (({"jump_speed": -1.0}, "jump_speed: Input should be greater than 0"),
+                         ({"max_tilt_deg": 200},
+                          "max_tilt_deg: Input should be less than or equal to 180"),
+                         ({"stuck_s": 0.0}, "stuck_s: Input should be greater than 0"),
+                         ({"speed": 1.0}, "speed: unknown key")):  # fmt: skip
+        with pytest.raises(ValidationError) as e:
+            SupervisorConfig(**kwargs)
+        line = format_validation_error(e.value)
+        assert line.startswith(text) and "\n" not in line
+    with pytest.raises(ValidationError, match=r"ramp_s must be <= crouch_s=0.5"):
+        SafeModeConfig(crouch_s=0.5, ramp_s=0.6)
+    with pytest.raises(ValueError, match=r"safe_mode.lying_pose: -3 rad is outside FR_calf_joint"):
+        DefaultSupervisor(a1, SupervisorConfig(safe_mode=SafeModeConfig(lying_pose=(0, 1.2, -3))))
