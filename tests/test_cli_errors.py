@@ -21,12 +21,14 @@ def test_the_cli_choices_are_the_library_names():
     from hiercontrol.estimators import ESTIMATORS
     from hiercontrol.joint_laws import LAWS
     from hiercontrol.robots import available_robots
+    from hiercontrol.supervisor import SUPERVISORS
 
     assert set(common.LAWS) == set(LAWS)
     assert set(common.ESTIMATORS) == set(ESTIMATORS)
     assert set(common.ROBOTS) == set(available_robots())
     assert set(common.REFERENCES) == set(deploy.REFERENCES)
     assert set(common.POLICIES) == set(deploy.POLICIES)
+    assert set(common.SUPERVISORS) == set(SUPERVISORS)
 
 
 @pytest.mark.parametrize(
@@ -34,7 +36,8 @@ def test_the_cli_choices_are_the_library_names():
     [["run", "--law", "pd"], ["run", "--estimator", "kalman"], ["run", "--reference", "walk"],
      ["run", "--robot", "spot"], ["run", "--course", "moon"], ["bench", "control", "--law", "x"],
      ["bench", "control", "--estimator", "x"], ["eval", "grid", "--law", "pd"],
-     ["eval", "velocity", "--law", "pd"], ["reference", "--robot", "spot"]],
+     ["eval", "velocity", "--law", "pd"], ["reference", "--robot", "spot"],
+     ["run", "--supervisor", "watchdog"]],
 )  # fmt: skip
 def test_enumerated_flags_reject_unknown_names_in_one_line(argv, capsys):
     assert main(argv) == 2

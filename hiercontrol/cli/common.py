@@ -32,6 +32,7 @@ LAWS = tuple(_LAWS)
 ESTIMATORS = ("ground-truth", "ekf")
 REFERENCES = ("auto", "trot", "stand")
 POLICIES = ("default", "nominal", "baseline-gains")
+SUPERVISORS = ("default", "none")
 
 
 def choice(kind: str, options: tuple[str, ...]):

@@ -13,6 +13,7 @@ from hiercontrol.cli.common import (
     LAWS,
     REFERENCES,
     ROBOTS,
+    SUPERVISORS,
     check_policy,
     choice,
     emit,
@@ -116,6 +117,14 @@ def add(sub) -> None:
                    help="torque_limit=F | locked | free | encoder_stuck | encoder_dropout "
                    "(on JOINT, e.g. FR_calf) | imu_dropout, from T s for DUR s (default: to "
                    "the end); repeatable (docs/robustness.md)")  # fmt: skip
+    p.add_argument(
+        "--supervisor",
+        default="none",
+        type=choice("supervisor", SUPERVISORS),
+        choices=SUPERVISORS,
+        help="default: watch every tick for sensor, estimator, policy and torque faults and "
+        "falls, and stop the robot safely (docs/robustness.md)",
+    )
     p.add_argument("--perturb", metavar="FIELD=V[,...]",
                    help="model error, e.g. joint_damping=2,motor_strength=0.8 "
                    "(docs/robustness.md)")  # fmt: skip
@@ -180,6 +189,7 @@ def setup_from_args(args) -> RunSetup:
         pushes=tuple(args.push),
         faults=tuple(args.fault),
         perturb=args.perturb,
+        supervisor=args.supervisor,
         video=str(output_file(args.video, "run", "run.mp4")) if args.video else None,
         video_progress=sys.stderr.isatty(),
         viewer=args.viewer,

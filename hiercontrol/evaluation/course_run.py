@@ -9,7 +9,13 @@ import numpy as np
 
 from hiercontrol.controller import MultiRateController, Rates
 from hiercontrol.evaluation.episode import Disturbance, Monitor, RunResult, SensorHook, run_episode
-from hiercontrol.interfaces import JointLaw, Policy, ReferenceGenerator, StateEstimator
+from hiercontrol.interfaces import (
+    JointLaw,
+    Policy,
+    ReferenceGenerator,
+    StateEstimator,
+    Supervisor,
+)
 from hiercontrol.robots import Robot
 from hiercontrol.sim.single import Simulation
 from hiercontrol.terrains.course import Course, CourseConfig, build_course
@@ -133,10 +139,13 @@ def run_course(
     perturbation=None,
     cmd_vy: float = 0.0,
     cmd_yaw_rate: float = 0.0,
+    supervisor: Supervisor | None = None,
 ) -> CourseRun:
     """Spawn at x = 0 and run until the finish line, a fall or ``duration`` (default:
     :func:`time_limit`). ``monitors`` run beside the course's own (video, estimator error);
-    ``disturbances`` (pushes, faults) and ``perturbation`` (model error) act on the robot."""
+    ``disturbances`` (pushes, faults) and ``perturbation`` (model error) act on the robot;
+    ``supervisor`` watches the controller (see
+    :func:`~hiercontrol.evaluation.episode.run_episode`)."""
     cfg = cfg or CourseConfig()
     sim, course = course_simulation(robot, cfg, perturbation)
     mon = CourseMonitor(course)
@@ -156,6 +165,7 @@ def run_course(
         disturbances=disturbances,
         cmd_vy=cmd_vy,
         cmd_yaw_rate=cmd_yaw_rate,
+        supervisor=supervisor,
     )
     return CourseRun(res, course, cfg)
 

@@ -16,10 +16,22 @@ from typing import Protocol
 import numpy as np
 
 from hiercontrol.controller import MultiRateController, Rates
-from hiercontrol.interfaces import JointLaw, Policy, ReferenceGenerator, StateEstimator
+from hiercontrol.interfaces import (
+    JointLaw,
+    Policy,
+    ReferenceGenerator,
+    StateEstimator,
+    Supervisor,
+)
 from hiercontrol.robots import Robot
 from hiercontrol.sim.single import Simulation, SimulationDiverged
 from hiercontrol.types import Command, Measurement
+
+#: After a supervisor took over, a body contact is the lying-down its safe mode commands, not a
+#: fall, while the trunk touches down slower than this (a free fall from standing: 2.4 m/s) ...
+LYING_TOUCHDOWN_SPEED = 0.5  # m/s
+#: ... and the base is less tilted than this
+LYING_TILT_DEG = 30.0
 
 
 class SensorHook(Protocol):
@@ -91,6 +103,18 @@ class RunResult:
         return {**d, **self.extra}
 
 
+def lying_down(sim: Simulation, supervisor: Supervisor | None) -> bool:
+    """The supervisor has taken over, the base is level and the trunk, if it touches, comes
+    down slowly (legs and hips touching are how a robot lies)."""
+    if supervisor is None or not supervisor.tripped[0]:
+        return False
+    x, y = sim.data.qpos[4:6]
+    cos_tilt = 1.0 - 2.0 * (x * x + y * y)  # the body z axis's world z component
+    if cos_tilt <= np.cos(np.radians(LYING_TILT_DEG)):
+        return False
+    return -float(sim.data.qvel[2]) < LYING_TOUCHDOWN_SPEED or not sim.trunk_touches()
+
+
 def run_episode(
     robot: Robot,
     estimator: StateEstimator,
@@ -109,6 +133,7 @@ def run_episode(
     disturbances: Sequence[Disturbance] = (),
     cmd_vy: float = 0.0,
     cmd_yaw_rate: float = 0.0,
+    supervisor: Supervisor | None = None,
 ) -> RunResult:
     """Stand the robot on the reference pose at t=0 and run the controller for ``duration`` s.
 
@@ -121,7 +146,9 @@ def run_episode(
     falls or a monitor says so. ``base_pos`` (x, y, z) defaults to the origin at the reference
     torso height. ``disturbances`` act on the robot (pushes, faults) between the controller
     and the simulator. Every physics step is checked for divergence before anything reads the
-    state (see :class:`RunResult`).
+    state (see :class:`RunResult`). A ``supervisor`` watches the controller; once it has
+    taken over, a body contact is no fall while the base is level and the trunk touches down
+    slowly (:func:`lying_down`): the robot lies down as commanded.
     """
     if duration <= 0:
         raise ValueError(f"duration must be > 0 s, got {duration}")
@@ -145,7 +172,7 @@ def run_episode(
     for dist_ in disturbances:
         dist_.reset(sim)
         meas = dist_.sense(sim, meas)
-    ctrl = MultiRateController(estimator, reference, law, policy, rates)
+    ctrl = MultiRateController(estimator, reference, law, policy, rates, supervisor)
     ctrl.reset(meas)
     for mon in monitors:
         mon.reset(sim, ctrl)
@@ -182,7 +209,7 @@ def run_episode(
             for mon in monitors:
                 done |= bool(mon.step(sim, ctrl))
             min_h = min(min_h, float(sim.data.qpos[2]))
-            if sim.fell():  # every step: a short trunk contact still ends the run
+            if sim.fell() and not lying_down(sim, supervisor):  # a short contact ends it too
                 fell = True
             if (i + 1) % dec == 0:
                 trace.append((sim.time, float(sim.data.qvel[0])))

@@ -35,7 +35,8 @@ class RunSetup:
     (``course.KEY=VALUE``) edit it. ``cmd_vel`` defaults to 2.2 m/s on a course and 0 on flat
     ground, ``duration`` to the course's time limit (flat: 10 s), ``sensor_noise`` to
     ``default`` with the EKF and ``none`` otherwise. ``pushes``, ``faults`` and ``perturb``
-    are the texts of ``--push``, ``--fault`` and ``--perturb``.
+    are the texts of ``--push``, ``--fault`` and ``--perturb``; ``supervisor`` names the
+    safety supervisor (``default`` or ``none``), whose record the summary then holds.
     """
 
     policy: str = "default"
@@ -61,6 +62,7 @@ class RunSetup:
     pushes: tuple[str, ...] = ()
     faults: tuple[str, ...] = ()
     perturb: str | None = None
+    supervisor: str = "none"
     #: record the run to this file (``.mp4``/``.gif``), with a progress bar or not
     video: str | None = None
     video_progress: bool = False
@@ -198,6 +200,13 @@ def run(setup: RunSetup) -> RunOutcome:
         from hiercontrol.evaluation.video import LiveViewer
 
         monitors.append(LiveViewer())
+    from hiercontrol.supervisor import make_supervisor
+
+    supervisor = make_supervisor(setup.supervisor, robot)
+    if supervisor is not None:
+        from hiercontrol.evaluation.supervision import SupervisorMonitor
+
+        monitors.append(SupervisorMonitor(supervisor))
 
     from hiercontrol.sim.faults import Faults, Pushes, parse_fault, parse_push
     from hiercontrol.sim.perturb import parse_perturbation
@@ -208,7 +217,7 @@ def run(setup: RunSetup) -> RunOutcome:
     perturbation = parse_perturbation(setup.perturb) if setup.perturb else None
     common: dict[str, Any] = dict(seed=setup.seed, rates=rates, sensors=sensors, monitors=monitors,
                   disturbances=disturbances, cmd_vy=setup.cmd_vy,
-                  cmd_yaw_rate=setup.cmd_yaw_rate)  # fmt: skip
+                  cmd_yaw_rate=setup.cmd_yaw_rate, supervisor=supervisor)  # fmt: skip
     course_run = None
     if on_course:
         from hiercontrol.evaluation.course_run import run_course

@@ -72,6 +72,7 @@ class Simulation:
             allowed[m.body(f"{leg}_foot").id] = allowed[m.body(f"{leg}_calf").id] = True
         self._bad_geom = (robot_body & ~allowed)[m.geom_bodyid]
         self._robot_geom = robot_body[m.geom_bodyid]
+        self._trunk_geom = (m.body_weldid == m.body_weldid[base])[m.geom_bodyid]
 
     @property
     def time(self) -> float:
@@ -148,6 +149,28 @@ class Simulation:
         reason = self.divergence()
         if reason is not None:
             raise SimulationDiverged(reason, float(self.data.time))
+
+    def body_contacts(self) -> list[str]:
+        """Names of the robot's bodies other than feet and calves that touch the world."""
+        m, d = self.model, self.data
+        out: list[str] = []
+        for g1, g2 in d.contact.geom[: d.ncon]:
+            for a, b in ((g1, g2), (g2, g1)):
+                name = m.body(m.geom_bodyid[a]).name
+                if self._bad_geom[a] and not self._robot_geom[b] and name not in out:
+                    out.append(name)
+        return out
+
+    def trunk_touches(self) -> bool:
+        """The trunk (the bodies welded to the base) touches the world."""
+        if self.data.ncon == 0:
+            return False
+        g = self.data.contact.geom[: self.data.ncon]
+        g1, g2 = g[:, 0], g[:, 1]
+        hit = (self._trunk_geom[g1] & ~self._robot_geom[g2]) | (
+            self._trunk_geom[g2] & ~self._robot_geom[g1]
+        )
+        return bool(hit.any())
 
     def fell(self) -> bool:
         """Any robot part other than a foot or calf touches the world."""
