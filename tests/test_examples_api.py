@@ -69,3 +69,14 @@ def test_custom_estimator_filters_the_velocity_the_policy_sees():
     assert gt["velocity_rms_error"] == 0.0  # ground truth is the truth
     assert 0.0 < lp["velocity_rms_error"] < 0.2  # the filter lags a little
     assert lp["vx_jitter"] < gt["vx_jitter"]  # and smooths
+
+
+def test_custom_supervisor_stops_the_robot_at_its_fence():
+    out, text = run_example("custom_supervisor.py")
+    rec = out["supervisor"]
+    assert "geofence tripped at t=" in text
+    assert rec["fired"] and rec["reason"] == "geofence" and rec["x"] >= 1.0
+    assert 0.7 < rec["time"] < 1.6  # about 1 m at 1 m/s, after the start-up
+    # the default safe mode took over: lying level and still before the 5 s time limit
+    assert not out["fell"] and out["sim_time"] < 5.0
+    assert rec["final_height"] < 0.12 and rec["final_tilt_deg"] < 10.0
