@@ -102,3 +102,14 @@ def test_reproduce_ablation_quick_prints_the_claims_table(tmp_path):
     assert set(out["hard"]) == {"a1_vi_lat20", "a1_vi_lat0", "a1_pd_lat20", "a1_pd_lat0"}
     assert text.count("| Fig. 11:") == 2 and "latency costs PD" in text
     assert all((tmp_path / "a" / n / "checkpoint.pt").is_file() for n in out["hard"])
+
+
+def test_custom_supervisor_stops_the_robot_at_its_fence():
+    out, text = run_example("custom_supervisor.py")
+    rec = out["supervisor"]
+    assert "geofence tripped at t=" in text
+    assert rec["fired"] and rec["reason"] == "geofence" and rec["x"] >= 1.0
+    assert 0.7 < rec["time"] < 1.6  # about 1 m at 1 m/s, after the start-up
+    # the default safe mode took over: lying level and still before the 5 s time limit
+    assert not out["fell"] and out["sim_time"] < 5.0
+    assert rec["final_height"] < 0.12 and rec["final_tilt_deg"] < 10.0
