@@ -85,6 +85,18 @@ class JointLaw(ABC):
         layout and constants. Exports write it as ``law_params`` (ONNX metadata, bundle)."""
         return {}
 
+    def torque_form(self) -> dict | None:
+        """How a deployment without hiercontrol computes :meth:`torque`: ``{"form": NAME,
+        **constants}``, NAME one of the bundle script's ``TORQUE_FORMS``
+        (``deploy/deploy_mujoco.py``). ``None``: the bundle refuses the law."""
+        return None
+
+    def form_params(self, params: LawParams) -> dict[str, Array]:
+        """The per-phase arrays (N, 2, 12) the torque form reads, from :meth:`decode`'s output;
+        numpy or torch like ``params``. The exported ONNX graph computes them (its law outputs)."""
+        return {"kp": params.kp, "kd": params.kd, "tau_ff": params.tau_ff,
+                "q_offset": params.q_offset}  # fmt: skip
+
     def encode_gains(self, gains: dict[str, float]) -> np.ndarray:
         """The action (action_dim,) whose decoded law has these gains (keys ``stance_kp``,
         ``stance_kd``, ``swing_kp``, ``swing_kd``); zeros for a law whose gains are fixed."""

@@ -8,9 +8,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from hiercontrol.interfaces import JointLaw
 from hiercontrol.joint_laws.pd_family import select
 from hiercontrol.joint_laws.variable_impedance import VariableImpedance
 from hiercontrol.types import LawParams, Reference
+from hiercontrol.xp import Array
 
 
 class CubicSpring(VariableImpedance):
@@ -41,3 +43,10 @@ class CubicSpring(VariableImpedance):
 
     def affine(self, ref: Reference, params: LawParams) -> None:
         return None
+
+    def torque_form(self) -> dict | None:
+        return {"form": "cubic-spring", "e0": self.e0}
+
+    def form_params(self, params: LawParams) -> dict[str, Array]:
+        # the offset sits inside the cubic term: it cannot be folded into the feed-forward
+        return JointLaw.form_params(self, params)

@@ -90,6 +90,15 @@ class PDFamilyLaw(JointLaw):
             bias += ref.tau_ff
         return AffineForm(kp=kp, kd=kd, bias=bias)
 
+    def torque_form(self) -> dict | None:
+        return {"form": "pd"}
+
+    def form_params(self, params: LawParams) -> dict[str, Array]:
+        """kp, kd and kp q_offset + tau_ff: the offset folded into the feed-forward, as
+        :meth:`torque` folds it, so the deployed law is eq. 2 without offsets."""
+        return {"kp": params.kp, "kd": params.kd,
+                "tau_ff": params.kp * params.q_offset + params.tau_ff}  # fmt: skip
+
 
 def both_phases(x: Array) -> Array:
     """(N, 12) -> (N, 2, 12): the same values for stance and swing; numpy or torch."""
