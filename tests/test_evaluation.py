@@ -96,9 +96,26 @@ def test_onnx_export_matches_torch_and_carries_metadata(tmp_path, capsys):
     assert meta["law"] == "variable-impedance" and meta["latency_ms"] == 20
     assert len(meta["joint_names"]) == 12 and meta["policy_hz"] == 50
     assert meta["law_params"]["kp0"] == 12.0 and len(meta["default_joint_pos"]) == 12
+    assert meta["torque_form"] == {"form": "pd"} and meta["law_outputs"] == ["kp", "kd", "tau_ff"]
+    assert rep["law_max_rel_diff"] < 1e-12  # the graph's decode against the law's, in numpy
     pol = OnnxPolicy(out)
     obs = np.zeros((3, 67))
     assert pol.act(obs).shape == (3, 72)
+    # the raw action of the file with law outputs is the one of the shipped file without them
+    shipped = OnnxPolicy(DEFAULT_POLICY.with_name("policy.onnx"))
+    assert "law_outputs" not in shipped.meta
+    obs = np.random.default_rng(0).normal(size=(256, 67))
+    np.testing.assert_array_equal(pol.act(obs), shipped.act(obs))
+    import onnxruntime as ort
+
+    law = load_deployment(str(out)).law
+    sess = ort.InferenceSession(str(out), providers=["CPUExecutionProvider"])
+    action, *outs = sess.run(None, {"obs": obs[:8].astype(np.float32)})
+    want = law.form_params(law.decode(action.astype(np.float64)))
+    for name, got in zip(meta["law_outputs"], outs, strict=True):
+        assert got.dtype == np.float64 and got.shape == (8, 2, 12)
+        np.testing.assert_allclose(got, want[name], rtol=1e-14, atol=0)
     with pytest.raises(ValueError, match="obs must have shape"):
         pol.act(np.zeros((1, 5)))
     assert main(["export", "--out", str(tmp_path / "p.bin")]) == 2
+

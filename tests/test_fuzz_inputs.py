@@ -496,6 +496,8 @@ def onnx_files(tmp_path_factory) -> dict[str, Path]:
         "joint_names": {"joint_names": ["a"] * 12},
         "joint_order": {"joint_names": "reversed"},
         "iteration": {"iteration": {"x": 1}},
+        "torque_form_list": {"torque_form": ["pd"]},
+        "law_outputs_str": {"law_outputs": "kp"},
     }
     model = onnx.load(str(src))
     names = [p.key for p in model.metadata_props]
@@ -526,7 +528,8 @@ def onnx_files(tmp_path_factory) -> dict[str, Path]:
 _ONNX_BAD = ["robot_spot", "robot_int", "law_nope", "law_pd", "action_dim_12", "action_dim_str",
              "action_dim_0", "obs_dim_40", "obs_layout", "producer", "latency_neg", "latency_str",
              "latency_nan", "latency_inf", "latency_huge", "reference_unknown", "reference_list",
-             "reference_bad_value", "joint_names", "joint_order", "iteration", "not_json",
+             "reference_bad_value", "joint_names", "joint_order", "iteration",
+             "torque_form_list", "law_outputs_str", "not_json",
              "truncated", "garbage", "empty", "ckpt_bytes"]  # fmt: skip
 
 

@@ -19,14 +19,21 @@ from hiercontrol.types import JOINT_KINDS, LEG_NAMES
 
 def read_metadata(path: str | Path) -> dict:
     """The metadata of an exported file, JSON-decoded."""
+    return _metadata(path, _load(path))
+
+
+def _load(path: str | Path):
     import onnx
 
     try:
-        model = onnx.load(str(path))
+        return onnx.load(str(path))
     except OSError:
         raise
     except Exception as e:  # protobuf's DecodeError and the like: a truncated or foreign file
         raise ValueError(f"{path}: not an ONNX file ({e})") from e
+
+
+def _metadata(path: str | Path, model) -> dict:
     meta = {}
     for p in model.metadata_props:
         try:
@@ -42,6 +49,7 @@ def read_metadata(path: str | Path) -> dict:
 _META_TYPES: dict[str, type | tuple[type, ...]] = {
     "robot": str, "law": str, "obs_dim": int, "action_dim": int, "latency_ms": (int, float),
     "reference": dict, "joint_names": list, "iteration": (int, type(None)),
+    "torque_form": (dict, type(None)), "law_outputs": list,
 }  # fmt: skip
 
 
@@ -68,12 +76,15 @@ def _check_metadata(path, meta: dict) -> None:
 
 class OnnxPolicy(Policy):
     """A policy exported by :func:`hiercontrol.deploy.export.export_onnx`, run by onnxruntime
-    (no torch needed)."""
+    (no torch needed). It reads the raw ``action``, which hiercontrol's law decodes; the graph's
+    law outputs (files from before them have none) are for deployments without hiercontrol."""
 
     def __init__(self, path: str | Path):
+        import onnx.utils
         import onnxruntime as ort
 
-        meta = read_metadata(path)
+        model = _load(path)
+        meta = _metadata(path, model)
         if meta.get("producer") != "hiercontrol":
             raise ValueError(f"{path}: not exported by hiercontrol (no producer metadata)")
         if [tuple(x) for x in meta.get("obs_layout", [])] != [tuple(x) for x in OBS_LAYOUT]:
@@ -82,7 +93,12 @@ class OnnxPolicy(Policy):
         self.obs_dim, self.action_dim = int(meta["obs_dim"]), int(meta["action_dim"])
         opts = ort.SessionOptions()
         opts.intra_op_num_threads = 1  # batch-1 inference: threads cost more than they give
-        self._sess = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+        if [o.name for o in model.graph.output] != ["action"]:
+            # onnxruntime computes every output: the law outputs would add a third to each call
+            model = onnx.utils.Extractor(model).extract_model(["obs"], ["action"])
+        self._sess = ort.InferenceSession(
+            model.SerializeToString(), opts, providers=["CPUExecutionProvider"]
+        )
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         if obs.ndim != 2 or obs.shape[1] != self.obs_dim:
