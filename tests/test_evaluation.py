@@ -119,3 +119,44 @@ def test_onnx_export_matches_torch_and_carries_metadata(tmp_path, capsys):
         pol.act(np.zeros((1, 5)))
     assert main(["export", "--out", str(tmp_path / "p.bin")]) == 2
 
+
+def test_exports_refuse_a_law_they_cannot_express_in_one_line(tmp_path, monkeypatch):
+    from hiercontrol.deploy.bundle import write_bundle
+    from hiercontrol.deploy.export import export_onnx, torque_form
+    from hiercontrol.joint_laws import LAWS, VariableImpedance
+
+    class Saturating(VariableImpedance):  # a new torque, the inherited torque form
+        def torque(self, q, qd, ref, params):
+            return np.tanh(super().torque(q, qd, ref, params))
+
+    class NoForm(VariableImpedance):
+        def torque_form(self):
+            return None
+
+    class BangBang(VariableImpedance):
+        def torque_form(self):
+            return {"form": "bang-bang"}
+
+        def torque(self, q, qd, ref, params):
+            return np.sign(super().torque(q, qd, ref, params))
+
+    inherited = r"overrides torque\(\) but not torque_form\(\): a deployment would run PDFamilyLaw"
+    unknown = "torque form 'bang-bang' is not one deploy_mujoco.py runs"
+    none = "NoForm has no torque form a deployment without hiercontrol runs"
+    for law, why in ((Saturating, inherited), (NoForm, none), (BangBang, unknown)):
+        monkeypatch.setitem(LAWS, "variable-impedance", law)  # the default checkpoint's law
+        with pytest.raises(ValueError, match=why) as e:
+            write_bundle(DEFAULT_POLICY, tmp_path / "bundle")
+        assert "\n" not in str(e.value) and not (tmp_path / "bundle").exists()
+
+    class NumpyOnly(VariableImpedance):  # a decode the exporter cannot trace
+        def decode(self, action):
+            return super().decode(action.astype(float))
+
+    monkeypatch.setitem(LAWS, "variable-impedance", NumpyOnly)
+    with pytest.raises(ValueError, match="its decode does not run on torch tensors.*astype"):
+        export_onnx(DEFAULT_POLICY, tmp_path / "p.onnx")
+    assert not list(tmp_path.iterdir())
+    lims = np.ones(12)
+    assert torque_form(LAWS["fixed-pd"](lims)) == {"form": "pd"}
+    assert torque_form(LAWS["cubic-spring"](lims, e0=0.2)) == {"form": "cubic-spring", "e0": 0.2}

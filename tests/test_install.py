@@ -117,61 +117,104 @@ class _Recorder:
         return {}
 
 
-def test_bundle_runs_standalone_and_matches_hiercontrol_run(tmp_path, capsys):
+#: a committed checkpoint per law; a law without one (cubic-spring, or one registered later)
+#: is trained for 2 iterations, so the parity below covers every law the bundle deploys
+COMMITTED = {"variable-impedance": "default", "fixed-pd": "trained/a1_pd_lat20_s1/checkpoint.pt"}
+
+
+def _checkpoint(law: str, tmp_path: Path) -> str:
+    if law in COMMITTED:
+        return COMMITTED[law] if law == "variable-impedance" else str(ROOT / COMMITTED[law])
+    from hiercontrol.training.config import TrainConfig
+    from hiercontrol.training.train import train
+
+    cfg = TrainConfig.model_validate({
+        "name": "tiny", "env": {"num_envs": 8, "nthread": 2, "law": law},
+        "runner": {"iterations": 2, "num_steps_per_env": 4, "save_interval": 1},
+        "ppo": {"num_mini_batches": 2, "num_learning_epochs": 1},
+    })  # fmt: skip
+    train(cfg, tmp_path / "run", progress=False)
+    return str(tmp_path / "run" / "checkpoint.pt")
+
+
+def _deploy_script(bundle: Path, tmp_path: Path, *args: str) -> subprocess.CompletedProcess:
+    """The bundle's script with hiercontrol, torch, pinocchio and the like unimportable."""
+    argv = [str(bundle / "deploy_mujoco.py"), *args]
+    proc = subprocess.run([sys.executable, "-c", BLOCK, *argv], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    return proc
+
+
+def _matches_hiercontrol_run(bundle, tmp_path, capsys, cmd: float, exact_until: int) -> None:
+    """The script's trajectory against ``run_episode`` with the same ONNX file, and its summary
+    against ``hiercontrol run --policy bundle/policy.onnx``."""
     import numpy as np
 
     from hiercontrol.cli import main
     from hiercontrol.deploy import load_deployment
+    from hiercontrol.estimators import GroundTruthEstimator
     from hiercontrol.evaluation.episode import run_episode
 
-    bundle = tmp_path / "bundle"
-    assert main(["export", "--bundle", str(bundle), "--json"]) == 0
+    dep = load_deployment(str(bundle / "policy.onnx"))
+    out = tmp_path / f"traj_{cmd}.npz"
+    proc = _deploy_script(bundle, tmp_path, "--cmd-vel", str(cmd), "--duration", "2",
+                          "--out", str(out))  # fmt: skip
+    got = np.load(out)
+    rec = _Recorder()
+    run_episode(dep.robot, GroundTruthEstimator(), dep.reference("auto", cmd), dep.law,
+                dep.policy, cmd, 2.0, rates=dep.rates, monitors=[rec])  # fmt: skip
+    base, q = np.array(rec.base), np.array(rec.q)
+    assert base.shape == got["base"].shape == (100, 7)
+    # identical (1e-9) while the reference is the same to the bit: the whole stand run,
+    # the first 0.4 s of the trot (then the tables' 1e-15 phase rounding grows through
+    # the contacts: stated tolerance 1 cm base position, 0.05 rad joints over 2 s)
+    np.testing.assert_allclose(got["base"][:exact_until], base[:exact_until], atol=1e-9)
+    np.testing.assert_allclose(got["q"][:exact_until], q[:exact_until], atol=1e-9)
+    np.testing.assert_allclose(got["base"][:, :3], base[:, :3], atol=0.01)
+    np.testing.assert_allclose(got["q"], q, atol=0.05)
+    summary = json.loads(proc.stdout)
+    argv = ["run", "--policy", str(bundle / "policy.onnx"), "--course", "flat",
+            "--cmd-vel", str(cmd), "--duration", "2", "--json"]  # fmt: skip
+    assert main(argv) == 0
+    run = json.loads(capsys.readouterr().out)
+    assert summary["distance"] == pytest.approx(run["distance"], abs=0.01)
+    assert summary["min_torso_height"] == pytest.approx(run["min_torso_height"], abs=0.01)
+
+
+def _laws() -> list[str]:
+    from hiercontrol.joint_laws import LAWS
+
+    return list(LAWS)
+
+
+@pytest.mark.parametrize("law", _laws())
+def test_bundle_runs_standalone_and_matches_hiercontrol_run(law, tmp_path, capsys):
+    from hiercontrol.cli import main
+    from hiercontrol.deploy.deploy_mujoco import TORQUE_FORMS
+
+    bundle, ckpt = tmp_path / "bundle", _checkpoint(law, tmp_path)
+    capsys.readouterr()  # training's output
+    assert main(["export", ckpt, "--bundle", str(bundle), "--json"]) == 0
     rep = json.loads(capsys.readouterr().out)
     want = ["deploy.yaml", "deploy_mujoco.py", "policy.onnx", "reference.npz", "robot.mjb"]
-    assert rep["files"] == want
+    assert rep["files"] == want and rep["law_max_rel_diff"] < 1e-12
     deploy = json.loads((bundle / "deploy.yaml").read_text())  # JSON: YAML too
+    assert deploy["law"] == law and deploy["torque_form"]["form"] in TORQUE_FORMS
+    assert deploy["law_outputs"][:3] == ["kp", "kd", "tau_ff"]
     assert deploy["rates"]["latency_steps"] == 20 and len(deploy["joint_names"]) == 12
-    assert deploy["law"] == "variable-impedance" and deploy["law_params"]["kp0"] == 12.0
     assert len(deploy["torque_limits"]) == 12 and len(deploy["stand_pose"]) == 12
+    # the trot exercises both parameter sets; the default law also stands, and runs paced
+    _matches_hiercontrol_run(bundle, tmp_path, capsys, 0.5, exact_until=20)
+    if law != "variable-impedance":
+        return
+    assert deploy["law_params"]["kp0"] == 12.0
     assert main(["export", "--bundle", str(bundle)]) == 2  # no silent replacement
     assert "--force" in capsys.readouterr().err
-
-    dep = load_deployment(str(bundle / "policy.onnx"))
-    for cmd, exact_until in ((0.0, 100), (0.5, 20)):
-        out = tmp_path / f"traj_{cmd}.npz"
-        argv = [str(bundle / "deploy_mujoco.py"), "--cmd-vel", str(cmd), "--duration", "2",
-                "--out", str(out)]  # fmt: skip
-        proc = subprocess.run([sys.executable, "-c", BLOCK, *argv], cwd=tmp_path,
-                              capture_output=True, text=True, timeout=120)  # fmt: skip
-        assert proc.returncode == 0, proc.stderr
-        got = np.load(out)
-        rec = _Recorder()
-        from hiercontrol.estimators import GroundTruthEstimator
-
-        run_episode(dep.robot, GroundTruthEstimator(), dep.reference("auto", cmd), dep.law,
-                    dep.policy, cmd, 2.0, rates=dep.rates, monitors=[rec])  # fmt: skip
-        base, q = np.array(rec.base), np.array(rec.q)
-        assert base.shape == got["base"].shape == (100, 7)
-        # identical (1e-9) while the reference is the same to the bit: the whole stand run,
-        # the first 0.4 s of the trot (then the tables' 1e-15 phase rounding grows through
-        # the contacts: stated tolerance 1 cm base position, 0.05 rad joints over 2 s)
-        np.testing.assert_allclose(got["base"][:exact_until], base[:exact_until], atol=1e-9)
-        np.testing.assert_allclose(got["q"][:exact_until], q[:exact_until], atol=1e-9)
-        np.testing.assert_allclose(got["base"][:, :3], base[:, :3], atol=0.01)
-        np.testing.assert_allclose(got["q"], q, atol=0.05)
-        summary = json.loads(proc.stdout)
-        argv = ["run", "--policy", str(bundle / "policy.onnx"), "--course", "flat",
-                "--cmd-vel", str(cmd), "--duration", "2", "--json"]  # fmt: skip
-        assert main(argv) == 0
-        run = json.loads(capsys.readouterr().out)
-        assert summary["distance"] == pytest.approx(run["distance"], abs=0.01)
-        assert summary["min_torso_height"] == pytest.approx(run["min_torso_height"], abs=0.01)
+    _matches_hiercontrol_run(bundle, tmp_path, capsys, 0.0, exact_until=100)
 
     # real time: wall-clock paced, the policy in its own thread; jitter reported
-    argv = [str(bundle / "deploy_mujoco.py"), "--cmd-vel", "0.5", "--duration", "1", "--realtime"]
-    proc = subprocess.run([sys.executable, "-c", BLOCK, *argv], cwd=tmp_path,
-                          capture_output=True, text=True, timeout=120)  # fmt: skip
-    assert proc.returncode == 0, proc.stderr
+    proc = _deploy_script(bundle, tmp_path, "--cmd-vel", "0.5", "--duration", "1", "--realtime")
     rt = json.loads(proc.stdout)
     assert rt["sim_time"] == pytest.approx(1.0, abs=2e-3) and rt["actions"] == 50
     assert rt["wall_time"] >= 0.99  # paced by the clock, not as fast as possible

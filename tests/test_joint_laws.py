@@ -5,6 +5,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from hiercontrol.joint_laws import (
+    LAWS,
     CubicSpring,
     FixedPD,
     ImpedanceScaling,
@@ -164,3 +165,21 @@ def test_each_law_describes_itself():
     assert not make_policy("baseline-gains", pd).act(np.zeros((1, 67))).any()
     with pytest.raises(ValueError, match="kp/kd set the fixed-pd law's gains"):
         load_deployment("nominal", law="cubic-spring", kd=1.0)
+
+
+@pytest.mark.parametrize("name", list(LAWS))
+def test_the_bundle_script_runs_each_laws_own_torque(name, rng):
+    """deploy_mujoco.py's torque form on the law's form_params (what the ONNX graph returns) is
+    the law's torque, to the bit: the script holds no decode and no law of its own."""
+    from hiercontrol.deploy import deploy_mujoco
+
+    law = make_law(name, LIMITS)
+    for _ in range(20):
+        ref = ref_sample(rng=rng, stance=tuple(rng.random(4) > 0.5))
+        ref.tau_ff = rng.uniform(-2, 2, (1, 12))
+        params = law.decode(rng.uniform(-1.2, 1.2, (1, law.action_dim)))
+        q, qd = ref.q + rng.normal(0, 0.2, (1, 12)), ref.qd + rng.normal(0, 2, (1, 12))
+        p = {k: v[0] for k, v in law.form_params(params).items()}
+        row = (ref.q[0], ref.qd[0], ref.stance[0], ref.tau_ff[0])
+        got = deploy_mujoco.torque(q[0], qd[0], row, p, law.torque_form(), LIMITS)
+        np.testing.assert_array_equal(got, law.torque(q, qd, ref, params)[0])

@@ -3,16 +3,20 @@
 ``hiercontrol export [CKPT] --bundle DIR`` writes
 
 * ``policy.onnx`` — the actor (:func:`hiercontrol.deploy.export.export_onnx`, with metadata);
-* ``deploy.yaml`` — joint order, the law and its constants, rates, latency, torque limits, the
-  stand pose, gait constants, the observation layout and the MuJoCo names the script reads
-  (written as JSON, which is YAML too, so the script parses it with the standard library);
+* ``deploy.yaml`` — joint order, the law and its constants, its torque form and the graph's law
+  outputs, rates, latency, torque limits, the stand pose, gait constants, the observation
+  layout and the MuJoCo names the script reads (written as JSON, which is YAML too, so the
+  script parses it with the standard library);
 * ``reference.npz`` — the reference per control tick over one gait period for each forward
   command of the reference grid (``trot_*``), and the stand pose (``stand_*``);
 * ``robot.mjb`` — the compiled MuJoCo model the evaluation runs (free base, floor, sensors,
   motors; MuJoCo's binary format, for the MuJoCo version in ``deploy.yaml``);
-* ``deploy_mujoco.py`` — a standalone loop (numpy, mujoco, onnxruntime only): the 1 kHz law
-  and the 50 Hz policy with the latency, on ``robot.mjb`` (``hiercontrol/deploy/deploy_mujoco.py``,
-  copied as it is).
+* ``deploy_mujoco.py`` — a standalone loop (numpy, mujoco, onnxruntime only): the 1 kHz torque
+  form and the 50 Hz policy with the latency, on ``robot.mjb``
+  (``hiercontrol/deploy/deploy_mujoco.py``, copied as it is).
+
+The law's decode is in the ONNX graph, so a law deploys when its torque form is one the script
+runs (``TORQUE_FORMS``); any other law is refused before anything is written.
 """
 
 from __future__ import annotations
@@ -67,14 +71,19 @@ def write_bundle(checkpoint: str | Path, out_dir: str | Path, check: bool = True
     import mujoco
 
     from hiercontrol.deploy.compose import load_deployment
-    from hiercontrol.deploy.export import export_onnx, portable_path
+    from hiercontrol.deploy.deploy_mujoco import TORQUE_FORMS
+    from hiercontrol.deploy.export import export_onnx, law_outputs, portable_path, torque_form
     from hiercontrol.policies.observation import OBS_LAYOUT
     from hiercontrol.sim import Simulation
     from hiercontrol.versions import versions
 
+    dep = load_deployment(str(checkpoint))
+    form = torque_form(dep.law)
+    if form["form"] not in TORQUE_FORMS:
+        raise ValueError(f"{type(dep.law).__name__}'s torque form {form['form']!r} is not one "
+                         f"{SCRIPT} runs ({', '.join(TORQUE_FORMS)})")  # fmt: skip
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    dep = load_deployment(str(checkpoint))
     report = export_onnx(checkpoint, out / "policy.onnx", check=check, dep=dep)
     rates = dep.rates
     sim = Simulation(dep.robot)
@@ -91,6 +100,8 @@ def write_bundle(checkpoint: str | Path, out_dir: str | Path, check: bool = True
         "joint_names": names,
         "law": dep.law_name,
         "law_params": dep.law.metadata(),
+        "torque_form": form,
+        "law_outputs": law_outputs(dep.law),
         "torque_limits": [float(x) for x in dep.robot.torque_limits],
         "rates": {
             "physics_hz": rates.physics_hz,

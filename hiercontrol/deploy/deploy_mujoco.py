@@ -5,12 +5,14 @@
 
 Reads ``deploy.yaml`` (JSON), ``policy.onnx``, ``reference.npz`` and ``robot.mjb`` from the
 folder it lives in (or ``--bundle DIR``). Every control tick (1 kHz): the state from the
-simulator's sensors, the reference of this tick, the joint law
-``tau = kp (q_ref + dq - q) + kd (qd_ref - qd) + tau_ff + tau_ref`` clamped to the torque limits,
-with the (kp, kd, tau_ff, dq) set of the leg's phase (stance / swing). Every policy tick (50 Hz):
-the 67-D observation, the ONNX policy, and the decoded law parameters, which act ``latency_ms``
-later (the very first action acts at once). This mirrors hiercontrol's ``MultiRateController``
-with the ground-truth estimator; on a real robot, replace ``read_state`` and ``apply_torque``.
+simulator's sensors, the reference of this tick, and the law's torque form (``torque_form`` of
+``deploy.yaml``, one of :data:`TORQUE_FORMS`; eq. 2 for the PD family:
+``tau = kp (q_ref - q) + kd (qd_ref - qd) + tau_ff + tau_ref``) clamped to the torque limits, on
+the parameter set of the leg's phase (stance / swing). Every policy tick (50 Hz): the 67-D
+observation and the ONNX graph, which holds hiercontrol's decode of the law and returns its
+parameters (``law_outputs``); they act ``latency_ms`` later (the very first ones at once). This
+mirrors hiercontrol's ``MultiRateController`` with the ground-truth estimator; on a real robot,
+replace ``read_state`` and ``apply_torque``.
 ``--realtime`` paces the 1 kHz loop by the wall clock and runs the policy in its own thread, as
 on a robot computer, and reports the tick jitter (lateness against each tick's deadline,
 overruns of a whole period) and how late the policy's actions came.
@@ -33,6 +35,39 @@ import onnxruntime as ort
 LEG_OF_JOINT = np.repeat(np.arange(4), 3)
 
 
+def pd(q, qd, ref, p: dict, form: dict) -> np.ndarray:
+    """Eq. 2: tau = kp (q_ref - q) + kd (qd_ref - qd) + tau_ff + tau_ref (offsets in tau_ff)."""
+    q_ref, qd_ref, _, tau_ref = ref
+    tau = p["kp"] * (q_ref - q)
+    tau += p["kd"] * (qd_ref - qd)
+    tau += p["tau_ff"]
+    tau += tau_ref
+    return tau
+
+
+def cubic_spring(q, qd, ref, p: dict, form: dict) -> np.ndarray:
+    """The cubic spring: tau = kp e (1 + (e / e0)^2) + kd (qd_ref - qd) + tau_ff + tau_ref,
+    e = q_ref + q_offset - q."""
+    q_ref, qd_ref, _, tau_ref = ref
+    e = q_ref + p["q_offset"] - q
+    tau = p["kp"] * e * (1.0 + (e / form["e0"]) ** 2) + p["kd"] * (qd_ref - qd) + p["tau_ff"]
+    tau += tau_ref
+    return tau
+
+
+#: the torque laws this script runs, by ``torque_form["form"]``; the parameters come decoded from
+#: the ONNX graph, so a law whose torque is one of these deploys with no code here
+TORQUE_FORMS = {"pd": pd, "cubic-spring": cubic_spring}
+
+
+def torque(q, qd, ref, params: dict, form: dict, limits: np.ndarray) -> np.ndarray:
+    """The torque form on the parameter set (index 0 stance, 1 swing) of each leg's phase."""
+    swing = ~ref[2][LEG_OF_JOINT]
+    p = {k: np.where(swing, v[1], v[0]) for k, v in params.items()}
+    tau = TORQUE_FORMS[form["form"]](q, qd, ref, p, form)
+    return np.minimum(np.maximum(tau, -limits), limits)
+
+
 class Bundle:
     """The bundle's files: config, reference tables, ONNX session; the law and observation."""
 
@@ -46,6 +81,9 @@ class Bundle:
             str(folder / "policy.onnx"), opts, providers=["CPUExecutionProvider"]
         )
         self.limits = np.asarray(self.cfg["torque_limits"], float)
+        self.form, self.outputs = self.cfg["torque_form"], self.cfg["law_outputs"]
+        if self.form["form"] not in TORQUE_FORMS:
+            raise SystemExit(f"torque form {self.form['form']!r} is not one this script runs")
         slices, i = {}, 0
         for name, size in self.cfg["obs_layout"]:
             slices[name] = slice(i, i + size)
@@ -79,29 +117,8 @@ class Bundle:
         return at
 
     # -- law ---------------------------------------------------------------------------------
-    def decode(self, action: np.ndarray) -> tuple[np.ndarray, ...]:
-        """Action (A,) -> per-phase (kp, kd, tau_ff, dq), each (2, 12)."""
-        p, a = self.cfg["law_params"], np.clip(action, -1.0, 1.0)
-        if self.cfg["law"] == "variable-impedance":
-            a = a.reshape(2, 3, 12)
-            kp = p["kp0"] * np.exp(p["alpha_p"] * a[:, 0])
-            kd = p["kd0"] * np.exp(p["alpha_d"] * a[:, 1])
-            return kp, kd, p["tau0"] * a[:, 2], np.zeros((2, 12))
-        if self.cfg["law"] == "fixed-pd":
-            full = np.ones((2, 12))
-            dq = np.repeat((p["offset_scale"] * a)[None], 2, axis=0)
-            return p["kp"] * full, p["kd"] * full, np.zeros((2, 12)), dq
-        raise SystemExit(f"law {self.cfg['law']!r} is not supported by this script")
-
-    def torque(self, q, qd, ref, params) -> np.ndarray:
-        q_ref, qd_ref, stance, tau_ref = ref
-        swing = ~stance[LEG_OF_JOINT]
-        kp, kd, tau_ff, dq = (np.where(swing, x[1], x[0]) for x in params)
-        tau = kp * (q_ref - q)
-        tau += kd * (qd_ref - qd)
-        tau += kp * dq + tau_ff
-        tau += tau_ref
-        return np.minimum(np.maximum(tau, -self.limits), self.limits)
+    def torque(self, q, qd, ref, params: dict) -> np.ndarray:
+        return torque(q, qd, ref, params, self.form, self.limits)
 
     # -- policy ------------------------------------------------------------------------------
     def observation(self, state: dict, ref, cmd_vel: float) -> np.ndarray:
@@ -126,9 +143,10 @@ class Bundle:
         obs[sl["stance_pairs"]] = stance[:2]
         return obs
 
-    def act(self, obs: np.ndarray) -> np.ndarray:
-        (out,) = self.sess.run(["action"], {"obs": obs[None].astype(np.float32)})
-        return out[0].astype(np.float64)
+    def act(self, obs: np.ndarray) -> dict:
+        """Observation (67,) -> the law's decoded parameters by name, each (2, 12)."""
+        out = self.sess.run(self.outputs, {"obs": obs[None].astype(np.float32)})
+        return {k: v[0] for k, v in zip(self.outputs, out, strict=True)}
 
 
 class MujocoRobot:
@@ -187,7 +205,8 @@ def run(bundle: Bundle, cmd_vel: float, duration: float, seed: int = 0, referenc
     robot = MujocoRobot(bundle)
     robot.reset(q0, (0.0, 0.0, bundle.cfg["gait"]["h_torso_ref"]))
     pending: deque = deque()
-    params, tau, fresh = None, np.zeros(12), True
+    params: dict = {}  # set at tick 0: the first action acts at once
+    tau, fresh = np.zeros(12), True
     x0 = float(robot.data.qpos[0])
     times, base, joints = [], [], []
     for i in range(round(duration * r["physics_hz"])):
@@ -196,7 +215,7 @@ def run(bundle: Bundle, cmd_vel: float, duration: float, seed: int = 0, referenc
             ref = ref_at(i // cdec)
             if i % pdec == 0:
                 obs = bundle.observation(state, ref, cmd_vel)
-                pending.append((i + (0 if fresh else lag), bundle.decode(bundle.act(obs))))
+                pending.append((i + (0 if fresh else lag), bundle.act(obs)))
                 fresh = False
             while pending and pending[0][0] <= i:
                 params = pending.popleft()[1]
@@ -237,13 +256,13 @@ def run_realtime(
         while (job := jobs.get()) is not None:
             due, obs = job
             t0 = time.perf_counter()
-            params = bundle.decode(bundle.act(obs))
+            params = bundle.act(obs)
             done.append((due, params, time.perf_counter() - t0))
 
     worker = threading.Thread(target=policy_loop, daemon=True)
     worker.start()
     state, ref = robot.read_state(), ref_at(0)
-    params = bundle.decode(bundle.act(bundle.observation(state, ref, cmd_vel)))
+    params = bundle.act(bundle.observation(state, ref, cmd_vel))
     steps = round(duration * r["physics_hz"])
     late, compute, lateness, overruns, waiting = 0, [], np.zeros(steps), 0, {}
     tau = np.zeros(12)
