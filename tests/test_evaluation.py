@@ -121,6 +121,8 @@ def test_onnx_export_matches_torch_and_carries_metadata(tmp_path, capsys):
     assert meta["law"] == "variable-impedance" and meta["latency_ms"] == 20
     assert len(meta["joint_names"]) == 12 and meta["policy_hz"] == 50
     assert meta["law_params"]["kp0"] == 12.0 and len(meta["default_joint_pos"]) == 12
+    assert meta["torque_form"] == {"form": "pd"} and meta["law_outputs"] == ["kp", "kd", "tau_ff"]
+    assert rep["law_max_rel_diff"] < 1e-12  # the graph's decode against the law's, in numpy
     pol = OnnxPolicy(out)
     obs = np.zeros((3, 67))
     assert pol.act(obs).shape == (3, 72)
@@ -130,6 +132,62 @@ def test_onnx_export_matches_torch_and_carries_metadata(tmp_path, capsys):
     np.testing.assert_allclose(pol.act(seen), torch_policy.act(seen), rtol=0, atol=1e-5)
     one_at_a_time = np.concatenate([pol.act(o[None]) for o in seen[:5]])
     np.testing.assert_allclose(one_at_a_time, torch_policy.act(seen[:5]), rtol=0, atol=1e-5)
+    # the raw action of the file with law outputs is the one of the shipped file without them
+    shipped = OnnxPolicy(DEFAULT_POLICY.with_name("policy.onnx"))
+    assert "law_outputs" not in shipped.meta
+    obs = np.random.default_rng(0).normal(size=(256, 67))
+    np.testing.assert_array_equal(pol.act(obs), shipped.act(obs))
+    import onnxruntime as ort
+
+    law = load_deployment(str(out)).law
+    sess = ort.InferenceSession(str(out), providers=["CPUExecutionProvider"])
+    action, *outs = sess.run(None, {"obs": obs[:8].astype(np.float32)})
+    want = law.form_params(law.decode(action.astype(np.float64)))
+    for name, got in zip(meta["law_outputs"], outs, strict=True):
+        assert got.dtype == np.float64 and got.shape == (8, 2, 12)
+        np.testing.assert_allclose(got, want[name], rtol=1e-14, atol=0)
     with pytest.raises(ValueError, match="obs must have shape"):
         pol.act(np.zeros((1, 5)))
     assert main(["export", "--out", str(tmp_path / "p.bin")]) == 2
+
+
+def test_exports_refuse_a_law_they_cannot_express_in_one_line(tmp_path, monkeypatch):
+    from hiercontrol.deploy.bundle import write_bundle
+    from hiercontrol.deploy.export import export_onnx, torque_form
+    from hiercontrol.joint_laws import LAWS, VariableImpedance
+
+    class Saturating(VariableImpedance):  # a new torque, the inherited torque form
+        def torque(self, q, qd, ref, params):
+            return np.tanh(super().torque(q, qd, ref, params))
+
+    class NoForm(VariableImpedance):
+        def torque_form(self):
+            return None
+
+    class BangBang(VariableImpedance):
+        def torque_form(self):
+            return {"form": "bang-bang"}
+
+        def torque(self, q, qd, ref, params):
+            return np.sign(super().torque(q, qd, ref, params))
+
+    inherited = r"overrides torque\(\) but not torque_form\(\): a deployment would run PDFamilyLaw"
+    unknown = "torque form 'bang-bang' is not one deploy_mujoco.py runs"
+    none = "NoForm has no torque form a deployment without hiercontrol runs"
+    for law, why in ((Saturating, inherited), (NoForm, none), (BangBang, unknown)):
+        monkeypatch.setitem(LAWS, "variable-impedance", law)  # the default checkpoint's law
+        with pytest.raises(ValueError, match=why) as e:
+            write_bundle(DEFAULT_POLICY, tmp_path / "bundle")
+        assert "\n" not in str(e.value) and not (tmp_path / "bundle").exists()
+
+    class NumpyOnly(VariableImpedance):  # a decode the exporter cannot trace
+        def decode(self, action):
+            return super().decode(action.astype(float))
+
+    monkeypatch.setitem(LAWS, "variable-impedance", NumpyOnly)
+    with pytest.raises(ValueError, match="its decode does not run on torch tensors.*astype"):
+        export_onnx(DEFAULT_POLICY, tmp_path / "p.onnx")
+    assert not list(tmp_path.iterdir())
+    lims = np.ones(12)
+    assert torque_form(LAWS["fixed-pd"](lims)) == {"form": "pd"}
+    assert torque_form(LAWS["cubic-spring"](lims, e0=0.2)) == {"form": "cubic-spring", "e0": 0.2}
