@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from hiercontrol import assets, deploy
@@ -149,7 +150,6 @@ def _deploy_script(bundle: Path, tmp_path: Path, *args: str) -> subprocess.Compl
 def _matches_hiercontrol_run(bundle, tmp_path, capsys, cmd: float, exact_until: int) -> None:
     """The script's trajectory against ``run_episode`` with the same ONNX file, and its summary
     against ``hiercontrol run --policy bundle/policy.onnx``."""
-    import numpy as np
 
     from hiercontrol.cli import main
     from hiercontrol.deploy import load_deployment
@@ -214,8 +214,12 @@ def test_bundle_runs_standalone_and_matches_hiercontrol_run(law, tmp_path, capsy
     _matches_hiercontrol_run(bundle, tmp_path, capsys, 0.0, exact_until=100)
 
     # real time: wall-clock paced, the policy in its own thread; jitter reported
-    proc = _deploy_script(bundle, tmp_path, "--cmd-vel", "0.5", "--duration", "1", "--realtime")
+    traj = tmp_path / "rt.npz"
+    proc = _deploy_script(bundle, tmp_path, "--cmd-vel", "0.5", "--duration", "1", "--realtime",
+                          "--out", str(traj))  # fmt: skip
     rt = json.loads(proc.stdout)
+    assert rt["out"] == str(traj) and len(np.load(traj)["t"]) == 50  # --out is honoured
+    assert rt["fell"] is False and rt["mean_forward_velocity"] > 0.2
     assert rt["sim_time"] == pytest.approx(1.0, abs=2e-3) and rt["actions"] == 50
     assert rt["wall_time"] >= 0.99  # paced by the clock, not as fast as possible
     assert rt["tick_lateness_median_us"] >= 0 and rt["tick_lateness_p99_us"] >= 0

@@ -167,6 +167,22 @@ class MujocoRobot:
         self.s_q = span(mj["joint_pos_sensors"][0], 12)
         self.s_qd = span(mj["joint_vel_sensors"][0], 12)
         self.s_v, self.s_g = span(mj["base_lin_vel_sensor"]), span(mj["gravity_sensor"])
+        # a fall: a robot part other than a foot or a calf touches the world (the library's rule)
+        root = m.body_rootid[m.body("base").id]
+        robot_body = np.array([m.body_rootid[b] == root and b != 0 for b in range(m.nbody)])
+        allowed = np.array([m.body(b).name.endswith(("_foot", "_calf")) for b in range(m.nbody)])
+        self.bad_geom = (robot_body & ~allowed)[m.geom_bodyid]
+        self.robot_geom = robot_body[m.geom_bodyid]
+
+    def fell(self) -> bool:
+        n = self.data.ncon
+        if n == 0:
+            return False
+        g = self.data.contact.geom[:n]
+        hit = (self.bad_geom[g[:, 0]] & ~self.robot_geom[g[:, 1]]) | (
+            self.bad_geom[g[:, 1]] & ~self.robot_geom[g[:, 0]]
+        )
+        return bool(hit.any())
 
     def reset(self, q: np.ndarray, base_pos) -> None:
         mujoco.mj_resetData(self.model, self.data)
@@ -209,6 +225,7 @@ def run(bundle: Bundle, cmd_vel: float, duration: float, seed: int = 0, referenc
     tau, fresh = np.zeros(12), True
     x0 = float(robot.data.qpos[0])
     times, base, joints = [], [], []
+    fell = False
     for i in range(round(duration * r["physics_hz"])):
         if i % cdec == 0:
             state = robot.read_state()
@@ -221,12 +238,25 @@ def run(bundle: Bundle, cmd_vel: float, duration: float, seed: int = 0, referenc
                 params = pending.popleft()[1]
             tau = bundle.torque(state["q"], state["qd"], ref, params)
         robot.apply_torque(tau)
-        if (i + 1) % pdec == 0:
+        fell = robot.fell()
+        if (i + 1) % pdec == 0 or fell:
             d = robot.data
             times.append(d.time)
             base.append(d.qpos[:7].copy())
             joints.append(d.qpos[robot.qpos_adr].copy())
-    return {"t": np.array(times), "base": np.array(base), "q": np.array(joints), "x0": x0}
+        if fell:
+            break
+    return {"t": np.array(times), "base": np.array(base), "q": np.array(joints), "x0": x0,
+            "fell": fell}  # fmt: skip
+
+
+def summary(res: dict) -> dict:
+    """What a run did: time, distance, mean forward velocity, lowest torso height, fall."""
+    t = float(res["t"][-1]) if len(res["t"]) else 0.0
+    dist = float(res["base"][-1, 0] - res["x0"]) if len(res["t"]) else 0.0
+    return {"sim_time": t, "distance": dist, "mean_forward_velocity": dist / t if t else 0.0,
+            "min_torso_height": float(res["base"][:, 2].min()) if len(res["t"]) else None,
+            "fell": bool(res["fell"])}  # fmt: skip
 
 
 def run_realtime(
@@ -266,6 +296,8 @@ def run_realtime(
     steps = round(duration * r["physics_hz"])
     late, compute, lateness, overruns, waiting = 0, [], np.zeros(steps), 0, {}
     tau = np.zeros(12)
+    x0, fell = float(robot.data.qpos[0]), False
+    times, base, joints = [], [], []
     start = time.perf_counter()
     for i in range(steps):
         deadline = start + i * dt
@@ -289,14 +321,25 @@ def run_realtime(
             late += sum(1 for due in waiting if due == i)  # due now, not there yet
             tau = bundle.torque(state["q"], state["qd"], ref, params)
         robot.apply_torque(tau)
+        fell = robot.fell()
+        if (i + 1) % pdec == 0 or fell:
+            d = robot.data
+            times.append(d.time)
+            base.append(d.qpos[:7].copy())
+            joints.append(d.qpos[robot.qpos_adr].copy())
+        if fell:
+            lateness = lateness[: i + 1]
+            break
+    wall = time.perf_counter() - start
     jobs.put(None)
     worker.join(timeout=1.0)
     us = 1e6
+    traj = {"t": np.array(times), "base": np.array(base), "q": np.array(joints), "x0": x0,
+            "fell": fell}  # fmt: skip
     return {
-        "sim_time": float(robot.data.time),
-        "wall_time": time.perf_counter() - start,
-        "distance": float(robot.data.qpos[0]),
-        "min_torso_height": float(robot.data.qpos[2]),
+        **summary(traj),
+        "trajectory": traj,
+        "wall_time": wall,
         "tick_lateness_median_us": float(np.median(lateness) * us),
         "tick_lateness_p99_us": float(np.percentile(lateness, 99) * us),
         "overruns": int(overruns),
@@ -320,18 +363,17 @@ def main(argv=None) -> int:
         "--realtime", action="store_true", help="wall-clock paced, policy in its own thread"
     )
     args = p.parse_args(argv)
+    bundle = Bundle(Path(args.bundle))
     if args.realtime:
-        out = run_realtime(
-            Bundle(Path(args.bundle)), args.cmd_vel, args.duration, args.seed, args.reference
-        )
-        print(json.dumps(out))
-        return 0
-    res = run(Bundle(Path(args.bundle)), args.cmd_vel, args.duration, args.seed, args.reference)
+        out = run_realtime(bundle, args.cmd_vel, args.duration, args.seed, args.reference)
+        res = out.pop("trajectory")
+    else:
+        res = run(bundle, args.cmd_vel, args.duration, args.seed, args.reference)
+        out = summary(res)
     if args.out:
         np.savez(args.out, **res)
-    dist = float(res["base"][-1, 0] - res["x0"]) if len(res["t"]) else 0.0
-    print(json.dumps({"sim_time": float(res["t"][-1]), "distance": dist,
-                      "min_torso_height": float(res["base"][:, 2].min())}))  # fmt: skip
+        out["out"] = args.out
+    print(json.dumps(out))
     return 0
 
 
