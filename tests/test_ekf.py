@@ -3,6 +3,7 @@
 import dataclasses
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from hiercontrol.controller import MultiRateController
@@ -13,11 +14,13 @@ from hiercontrol.estimators import (
     make_estimator,
 )
 from hiercontrol.estimators.ekf import FAULTS
+from hiercontrol.estimators.ekf_math import leg_chains, legs_one
 from hiercontrol.estimators.metrics import EstimatorErrorMonitor
 from hiercontrol.evaluation.episode import run_episode
 from hiercontrol.joint_laws import make_law
 from hiercontrol.policies import NominalPolicy
 from hiercontrol.references import StandReference, TrotReference
+from hiercontrol.robots import load_robot
 from hiercontrol.sim import Simulation
 from hiercontrol.sim.sensors import SensorModel, SensorNoiseConfig
 from hiercontrol.types import Command, Measurement, RobotState
@@ -117,6 +120,33 @@ def test_kinematics_match_pinocchio_frames(a1, rng):
     dq = raw[:, 18:30] * eps
     fd = (a1.foot_positions(raw[:, 6:18] + dq) - a1.foot_positions(raw[:, 6:18] - dq)) / (2 * eps)
     np.testing.assert_allclose(twist[..., :3], fd + np.cross(omega[:, None], fk), atol=1e-7)
+
+
+@pytest.mark.parametrize("name", ["a1", "go1"])
+def test_closed_form_leg_kinematics_match_pinocchio(name, rng):
+    robot = load_robot(name)
+    est = EKFEstimator(robot)
+    assert est._chains is not None  # both robots' legs are hip about x, thigh and calf about y
+    raw = np.zeros((1, 34))
+    for _ in range(20):
+        raw[0, 6:18] = rng.uniform(robot.q_lower, robot.q_upper)
+        raw[0, 18:30] = 5.0 * rng.standard_normal(12)
+        omega = rng.standard_normal(3)
+        fk, twist = est._kinematics(raw, omega[None])
+        pos, vel, omg = legs_one(est._chains, raw[0].tolist(), *omega)
+        np.testing.assert_allclose(pos, fk[0], rtol=0, atol=1e-14)
+        np.testing.assert_allclose(vel, twist[0, :, :3], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(omg, twist[0, :, 3:], rtol=0, atol=1e-12)
+
+
+def test_leg_chains_refuse_other_kinematics(a1):
+    model = pin.Model(a1.pin_model)
+    names = a1.joint_names
+    fids = [model.getFrameId(f) for f in a1.foot_names]
+    assert leg_chains(model, fids, lambda j: 6 + names.index(j)) is not None
+    thigh = model.getJointId("FL_thigh_joint")
+    model.jointPlacements[thigh] = pin.SE3(pin.rpy.rpyToMatrix(0.1, 0.0, 0.0), np.zeros(3))
+    assert leg_chains(model, fids, lambda j: 6 + names.index(j)) is None
 
 
 def test_covariance_is_symmetric_positive_definite(a1, streams):

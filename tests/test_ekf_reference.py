@@ -30,9 +30,12 @@ def recorded():
         return dict(f)
 
 
-@pytest.mark.parametrize("run", ["batch", "single"])
+@pytest.mark.parametrize("run", ["batch", "single", "single_pinocchio"])
 @pytest.mark.parametrize("name", list(mk.CONFIGS))
-def test_ekf_reproduces_the_recorded_run(a1, recorded, name, run):
+def test_ekf_reproduces_the_recorded_run(a1, recorded, name, run, monkeypatch):
+    if run == "single_pinocchio":  # a batch of one on legs without the closed form
+        monkeypatch.setattr("hiercontrol.estimators.ekf.leg_chains", lambda *args: None)
+        run = "single"
     inputs = {k[3:]: v for k, v in recorded.items() if k.startswith("in_")}
     n = inputs["gyro"].shape[1]
     if run == "batch":
