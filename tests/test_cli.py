@@ -29,6 +29,7 @@ def test_bench_control_json(capsys):
     ):
         assert out[key] > 0
     assert out["tick_p99_us"] >= out["tick_median_us"]
+    assert "baseline" not in out  # the ground truth is its own baseline
 
 
 def test_bench_rejects_too_few_ticks(capsys):

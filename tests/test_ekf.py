@@ -345,5 +345,11 @@ def test_bench_control_names_and_runs_the_ekf():
 
     res = bench_control(estimator="ekf")
     assert res["estimator"] == "ekf" and res["tick_median_us"] > 0
+    # the ground-truth tick timed beside it, and the ratios of the two
+    assert res["baseline"] == "ground-truth" and res["baseline_tick_p99_us"] > 0
+    ratio = res["tick_p99_us"] / res["baseline_tick_p99_us"]
+    assert res["tick_p99_to_baseline_ratio"] == pytest.approx(ratio, rel=1e-2)
+    assert res["tick_p99_ratio_target_met"] == (ratio <= res["tick_p99_ratio_target"] + 1e-3)
+    assert res["tick_cpu_p99_us"] > 0 and res["baseline_controller_policy_step_median_us"] > 0
     with pytest.raises(ValueError, match="unknown estimator"):
         bench_control(estimator="nope")
