@@ -167,6 +167,8 @@ class EKFEstimator(StateEstimator):
         self._pred_one = np.empty((2, 6, 6))  # the next step's prediction F P F^T + Q
         self._pred_flat = self._pred_one.reshape(72)
         self._pht_one = self._pred_one[:, :, 1:]  # P H^T
+        self._gain = np.empty((2, 6, 8))
+        self._gain_cov, self._gain_x = self._gain[:, :, :6], self._gain[:, :, 6:]
         stance_var, swing_var = self._foot_var
         self._foot_var_by_ticks = {  # contact ticks in the window -> the foot's process noise
             m: [k * stance_var + (m - k) * swing_var for k in range(m + 1)] for m in self._steps
@@ -604,9 +606,9 @@ class EKFEstimator(StateEstimator):
         if solved is None:
             cov[:] = pred
         else:
-            gain = self._pht_one @ solved  # P H^T S^-1 [H P | y]
-            np.subtract(pred, gain[:, :, :6], out=cov)
-            dxh, dxv = gain[:, :, 6:].tolist()
+            np.matmul(self._pht_one, solved, out=self._gain)  # P H^T S^-1 [H P | y]
+            np.subtract(pred, self._gain_cov, out=cov)
+            dxh, dxv = self._gain_x.tolist()
             for k in range(6):
                 (a, b), (c, _) = dxh[k], dxv[k]
                 xs[3 * k] += a
@@ -634,9 +636,9 @@ class EKFEstimator(StateEstimator):
         """Finish the last update of a batch of one: P = (P + P^T) / 2 (rounding drifts it
         from symmetric), as :meth:`_filter` does at once."""
         if self._x.shape[0] == 1 and self._asym:
-            cov = self._cov[0]
-            cov += cov.transpose(0, 2, 1)
-            cov *= 0.5
+            cov, tmp = self._cov[0], self._cov_tmp  # in place, numpy would copy the transpose
+            np.add(cov, cov.transpose(0, 2, 1), out=tmp)
+            np.multiply(tmp, 0.5, out=cov)
             self._asym = False
 
     def _predict_one(self, m: int) -> None:
