@@ -148,7 +148,7 @@ def evaluate_course(spec: CourseEval, workers: int = 1, progress: bool = False) 
         if why == "fell" and r.get("fall"):
             why = f"fell ({r['fall']['cause']})"
         rec.update(meets_floor=met, miss=why, ended_in=where(r) if not met else None)
-        for k in ("fall", "estimator_velocity_rmse", "estimator_height_rmse"):
+        for k in ("fall", "drift", "estimator_velocity_rmse", "estimator_height_rmse"):
             if k in r:
                 rec[k] = r[k]
         rec["segments"] = [{k: s.get(k) for k in ("name", "passed", "mean_forward_velocity")}
