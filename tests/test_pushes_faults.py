@@ -76,9 +76,9 @@ def test_parsers_and_ranges_name_the_field():
     assert parse_fault("imu_dropout@2").joint is None
     with pytest.raises(ValueError, match="kind must be one of"):
         parse_fault("jammed:FR_calf@1")
-    with pytest.raises(ValidationError, match="joint"):
+    with pytest.raises(ValueError, match="--fault 'locked@1': fault: .*needs a joint"):
         parse_fault("locked@1")
-    with pytest.raises(ValidationError, match="scale"):
+    with pytest.raises(ValueError, match=r"VALUE \(torque_limit=F: F is a factor"):
         parse_fault("torque_limit=2:FR_calf@1")
     with pytest.raises(ValueError, match="expected one of FR_hip"):
         Faults([Fault(kind="free", joint="XX_calf")]).reset(Simulation(load_robot("a1")))

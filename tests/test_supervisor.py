@@ -313,3 +313,31 @@ def test_config_errors_name_the_field_and_its_range(a1):
         SafeModeConfig(crouch_s=0.5, ramp_s=0.6)
     with pytest.raises(ValueError, match=r"safe_mode.lying_pose: -3 rad is outside FR_calf_joint"):
         DefaultSupervisor(a1, SupervisorConfig(safe_mode=SafeModeConfig(lying_pose=(0, 1.2, -3))))
+
+
+def test_the_ekf_innovation_of_one_robot_is_the_batched_one(a1):
+    """The batch-of-one filter step reports the same innovation as the batched step."""
+    from hiercontrol.estimators import EKFEstimator
+    from hiercontrol.sim import Simulation
+    from hiercontrol.types import Reference
+
+    q0 = np.tile([0.0, 0.8, -1.5], 4)
+    meas = Simulation(a1).reset(q0, np.array([0.0, 0.0, 0.3]))
+    one, both = EKFEstimator(a1, contacts="reference"), EKFEstimator(a1, contacts="reference")
+    arrays = [f.name for f in dataclasses.fields(meas)
+              if isinstance(getattr(meas, f.name), np.ndarray)]  # fmt: skip
+    pair = dataclasses.replace(meas, **{k: np.concatenate([getattr(meas, k)] * 2) for k in arrays})
+    ref1 = Reference(q=q0[None], qd=np.zeros((1, 12)), stance=np.ones((1, 4), bool),
+                     phase=np.zeros((1, 4)))  # fmt: skip
+    ref2 = Reference(q=np.stack([q0] * 2), qd=np.zeros((2, 12)), stance=np.ones((2, 4), bool),
+                     phase=np.zeros((2, 4)))  # fmt: skip
+    one.reset(meas)
+    both.reset(pair)
+    for i in range(40):
+        push = [[3.0 * (i > 20), 0.0, 0.0]]
+        m1 = dataclasses.replace(meas, accel=meas.accel + push)
+        m2 = dataclasses.replace(pair, accel=pair.accel + push)
+        one.update(m1, ref1)
+        both.update(m2, ref2)
+        np.testing.assert_allclose(one.innovation, both.innovation[:1], rtol=1e-9, atol=1e-9)
+    assert one.innovation[0] > 0

@@ -154,6 +154,7 @@ class EKFEstimator(StateEstimator):
         # the last update's innovations and S^-1 [H P | y], for :attr:`innovation`
         self._nis: np.ndarray | None = None
         self._nis_terms: tuple[np.ndarray, np.ndarray] = (np.zeros((0, 4, 5)), np.zeros(0))
+        self._nis_one: tuple[list, np.ndarray | None] | None = None
 
     def _init_one(self) -> None:
         """Constants and buffers of the batch-of-one path (:meth:`_update_one`)."""
@@ -210,6 +211,10 @@ class EKFEstimator(StateEstimator):
     def innovation(self) -> np.ndarray:
         """(N,) normalised innovation squared y^T S^-1 y of the last filter step's kinematic
         measurements (about their count, 15, when the noise model holds; 0 before the first)."""
+        if self._nis is None and self._nis_one is not None:
+            y_one, sy = self._nis_one  # batch of one: y as [x, z, y, 0] x 5, S^-1 y (2, 5, 2)
+            y = np.array(y_one + _ZEROS5).reshape(2, 2, 5).transpose(1, 2, 0)
+            self._nis = np.array([0.0 if sy is None else float((y * sy).sum())])
         if self._nis is None:
             ypad, solved = self._nis_terms
             n = ypad.shape[0]
@@ -261,7 +266,7 @@ class EKFEstimator(StateEstimator):
         self._x = np.zeros((n, 6, 3))  # (p, v, r_1..r_4) x axes
         self._one = n == 1
         self._cov = np.zeros((n, 2, 6, 6))
-        self._nis = np.zeros(n)
+        self._nis, self._nis_one = np.zeros(n), None
         self._calls = 0
         self._flagged = False
         # the window's sums, accumulated tick by tick: contact ticks per leg, IMU readings
@@ -429,7 +434,7 @@ class EKFEstimator(StateEstimator):
         elif self._since_contact.any():
             self._since_contact[:] = 0
         solved, failed = kalman_solve(cov, rvar, ypad)  # S^-1 [H P | y], (N, 2, 5, 8)
-        self._nis, self._nis_terms = None, (ypad, solved)  # summed only when someone reads it
+        self._nis, self._nis_terms, self._nis_one = None, (ypad, solved), None  # summed when read
         pht = cov[:, :, :, 1:]  # P H^T
         dx = pht @ solved[..., 6:]  # (N, 2, 6, 2): x and y in the horizontal block, z
         x[:, :, :2] += dx[:, 0]
@@ -624,6 +629,9 @@ class EKFEstimator(StateEstimator):
         # innovations x of the velocity and the four feet, then z, then y (then 0 for z's)
         ys = [y_v[0], *y_feet[0::3], y_v[2], *y_feet[2::3], y_v[1], *y_feet[1::3]]
         solved = self._solve_one(pred, var_h, var_v, var_f, ys + _ZEROS5)
+        # kept for :attr:`innovation`, summed only when someone reads it (a copy: the solver's
+        # buffer is reused next step)
+        self._nis, self._nis_one = None, (ys, None if solved is None else solved[..., 6:].copy())
         cov = self._cov[0]
         if solved is None:
             cov[:] = pred

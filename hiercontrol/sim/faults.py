@@ -114,9 +114,10 @@ def parse_fault(text: str) -> Fault:
         return Fault(**kw)
     except ValidationError as e:
         err = e.errors()[0]
-        field = {"scale": "VALUE (torque_limit=F: F is a factor of the joint's limit, 0 to 1)",
-                 "time": "T (s, 0 to 600)", "duration": "DUR (s, > 0, at most 600)"}.get(
-                     str(err["loc"][0]), str(err["loc"][0]))  # fmt: skip
+        loc = str(err["loc"][0]) if err["loc"] else "fault"  # a model check names no field
+        names = {"scale": "VALUE (torque_limit=F: F is a factor of the joint's limit, 0 to 1)",
+                 "time": "T (s, 0 to 600)", "duration": "DUR (s, > 0, at most 600)"}  # fmt: skip
+        field = names.get(loc, loc)
         raise ValueError(f"--fault {text!r}: {field}: {err['msg']}") from None
 
 
