@@ -7,6 +7,7 @@ from collections import deque
 import numpy as np
 
 from hiercontrol.interfaces import (
+    AsyncPolicy,
     JointLaw,
     Policy,
     ReferenceGenerator,
@@ -31,6 +32,11 @@ class MultiRateController:
 
     An optional ``supervisor`` sees every physics step (measurement, estimate, the law's
     torques, the policy's age) and may replace the torques; without one nothing changes.
+
+    An :class:`~hiercontrol.interfaces.AsyncPolicy` is never waited for: its observations are
+    handed over and its actions enter the delay line at the first control tick after they are
+    done. One done after its due step acts at once and counts in :attr:`late_actions`; the
+    policy's age runs from the step an action came back.
     """
 
     def __init__(
@@ -54,6 +60,8 @@ class MultiRateController:
         self.period, self.stance_ratio, self.h_torso_ref = reference.gait
         self.rates = rates or Rates()
         self.supervisor = supervisor
+        self._async = policy if isinstance(policy, AsyncPolicy) else None
+        self.late_actions = 0
         self._step = 0
         self.params: LawParams | None = None
         self._fresh = True
@@ -83,6 +91,7 @@ class MultiRateController:
         self.params = self.law.nominal(meas.num_envs)
         self._fresh = True
         self._delivered = 0  # the step the policy last delivered an action
+        self.late_actions = 0
         self._t = np.zeros(meas.num_envs)
         self._tau = np.zeros((meas.num_envs, 12))  # step 0 is a control step: replaced at once
         self.state = self.ref = self.last_obs = self.last_action = None
@@ -103,11 +112,13 @@ class MultiRateController:
             self._t.fill(i * r.physics_dt)
             self.state = state = self.estimator.update(meas, self.ref)
             self.ref = ref = self.reference.query(self._t, command)
+            if self._async is not None:  # before the policy tick: a collected one frees it
+                for action, due in self._async.collect():
+                    self._deliver(action, due)
             if i % r.policy_decimation == 0 and self.policy.ready():
                 lag = 0 if self._fresh else r.latency_steps
                 self._run_policy(state, ref, command, activate_at=i + lag)
                 self._fresh = False
-                self._delivered = i
             while self._pending and self._pending[0][0] <= i:
                 self.params = self._pending.popleft()[1]
             self._tau = self.law.torque(state.q, state.qd, ref, self.params)
@@ -131,6 +142,14 @@ class MultiRateController:
         obs = build_observation(
             state, ref, command, self.period, self.stance_ratio, self.h_torso_ref
         )
-        action = self.policy.act(obs)
-        self.last_obs, self.last_action = obs, action
-        self._pending.append((activate_at, self.law.decode(action)))
+        self.last_obs = obs
+        if self._async is not None and not self._fresh:
+            self._async.submit(obs, activate_at)
+        else:
+            self._deliver(self.policy.act(obs), activate_at)
+
+    def _deliver(self, action: np.ndarray, due: int) -> None:
+        self.last_action = action
+        self._pending.append((due, self.law.decode(action)))
+        self._delivered = self._step  # within step() the step being run, between them the next
+        self.late_actions += due < self._step

@@ -4,6 +4,7 @@ class over batched numpy arrays."""
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -137,6 +138,26 @@ class Policy(ABC):
         """False while the policy cannot deliver an action (an asynchronous inference still
         busy): the controller then skips this policy tick and keeps the active parameters."""
         return True
+
+
+class AsyncPolicy(Policy):
+    """A policy whose inference runs beside the control loop (its own thread, another
+    processor), so that a control tick never waits for it.
+
+    At a policy tick the controller hands the observation over with :meth:`submit` (when
+    :meth:`ready`); at every control tick it takes the finished actions back with
+    :meth:`collect` into its delay line. :meth:`act` stays synchronous: the first action after
+    a reset acts at once, as in training.
+    """
+
+    @abstractmethod
+    def submit(self, obs: np.ndarray, due: int) -> None:
+        """Start inferring the action of ``obs``, due at physics step ``due``; returns at once."""
+
+    @abstractmethod
+    def collect(self) -> Sequence[tuple[np.ndarray, int]]:
+        """The (action, due step) pairs finished since the last call, oldest first; returns at
+        once (empty while none is done)."""
 
 
 @dataclass
