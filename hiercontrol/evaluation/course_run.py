@@ -8,7 +8,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from hiercontrol.controller import MultiRateController, Rates
-from hiercontrol.evaluation.episode import Disturbance, Monitor, RunResult, SensorHook, run_episode
+from hiercontrol.evaluation.episode import (
+    Disturbance,
+    Monitor,
+    Pacer,
+    RunResult,
+    SensorHook,
+    run_episode,
+)
 from hiercontrol.interfaces import (
     JointLaw,
     Policy,
@@ -150,11 +157,12 @@ def run_course(
     cmd_vy: float = 0.0,
     cmd_yaw_rate: float = 0.0,
     supervisor: Supervisor | None = None,
+    pacer: Pacer | None = None,
 ) -> CourseRun:
     """Spawn at x = 0 and run until the finish line, a fall or ``duration`` (default:
     :func:`time_limit`). ``monitors`` run beside the course's own (video, estimator error);
     ``disturbances`` (pushes, faults) and ``perturbation`` (model error) act on the robot;
-    ``supervisor`` watches the controller (see
+    ``supervisor`` watches the controller and ``pacer`` holds it to a clock (see
     :func:`~hiercontrol.evaluation.episode.run_episode`)."""
     cfg = cfg or CourseConfig()
     sim, course = course_simulation(robot, cfg, perturbation)
@@ -176,6 +184,7 @@ def run_course(
         cmd_vy=cmd_vy,
         cmd_yaw_rate=cmd_yaw_rate,
         supervisor=supervisor,
+        pacer=pacer,
     )
     return CourseRun(res, course, cfg)
 

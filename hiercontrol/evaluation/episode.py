@@ -69,6 +69,20 @@ class Monitor(Protocol):
     def summary(self) -> dict: ...
 
 
+class Pacer(Protocol):
+    """Holds the loop to a clock (:class:`hiercontrol.evaluation.realtime.RealtimeRun`):
+    ``wait`` before each physics step, ``done`` after the step's work (controller, simulator,
+    sensors, monitors); ``reset`` and ``summary`` as a :class:`Monitor`'s."""
+
+    def reset(self, sim: Simulation, ctrl: MultiRateController) -> None: ...
+
+    def wait(self, tick: int) -> None: ...
+
+    def done(self, tick: int) -> None: ...
+
+    def summary(self) -> dict: ...
+
+
 @dataclass
 class RunResult:
     """Summary of one run; ``mean_forward_velocity`` is the x displacement over the run time.
@@ -134,6 +148,7 @@ def run_episode(
     cmd_vy: float = 0.0,
     cmd_yaw_rate: float = 0.0,
     supervisor: Supervisor | None = None,
+    pacer: Pacer | None = None,
 ) -> RunResult:
     """Stand the robot on the reference pose at t=0 and run the controller for ``duration`` s.
 
@@ -148,7 +163,8 @@ def run_episode(
     and the simulator. Every physics step is checked for divergence before anything reads the
     state (see :class:`RunResult`). A ``supervisor`` watches the controller; once it has
     taken over, a body contact is no fall while the base is level and the trunk touches down
-    slowly (:func:`lying_down`): the robot lies down as commanded.
+    slowly (:func:`lying_down`): the robot lies down as commanded. A ``pacer`` holds every
+    step to its clock (a real-time run) and adds its summary.
     """
     if duration <= 0:
         raise ValueError(f"duration must be > 0 s, got {duration}")
@@ -176,6 +192,8 @@ def run_episode(
     ctrl.reset(meas)
     for mon in monitors:
         mon.reset(sim, ctrl)
+    if pacer is not None:
+        pacer.reset(sim, ctrl)
 
     steps = round(duration * rates.physics_hz)
     x0 = float(sim.data.qpos[0])
@@ -187,6 +205,8 @@ def run_episode(
     t_last = sim.time
     try:
         for i in range(steps):
+            if pacer is not None:
+                pacer.wait(i)
             if cmd_yaw_rate:
                 command.yaw[0] = cmd_yaw_rate * i / rates.physics_hz
             tau = ctrl.step(meas, command)
@@ -213,6 +233,8 @@ def run_episode(
                 fell = True
             if (i + 1) % dec == 0:
                 trace.append((sim.time, float(sim.data.qvel[0])))
+            if pacer is not None:
+                pacer.done(i)
             if fell or done:
                 break
     except BaseException:
@@ -224,7 +246,9 @@ def run_episode(
     wall = time.perf_counter() - wall0
     t = t_last
     dist = float(sim.data.qpos[0]) - x0 if not diverged else float("nan")
-    reporters: list[Monitor | Disturbance] = [*monitors, *disturbances]
+    reporters: list[Monitor | Disturbance | Pacer] = [*monitors, *disturbances]
+    if pacer is not None:
+        reporters.append(pacer)
     return RunResult(
         mean_forward_velocity=float("nan") if diverged else (dist / t if t > 0 else 0.0),
         distance=dist,
