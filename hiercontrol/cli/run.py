@@ -129,6 +129,12 @@ def add(sub) -> None:
         help="default: watch every tick for sensor, estimator, policy and torque faults and "
         "falls, and stop the robot safely (docs/robustness.md)",
     )
+    p.add_argument(
+        "--realtime",
+        action="store_true",
+        help="hold the 1 kHz loop to the wall clock, the policy in its own thread; reports "
+        "tick lateness, overruns, late actions (docs/evaluation.md)",
+    )
     p.add_argument("--perturb", metavar="FIELD=V[,...]",
                    help="model error, e.g. joint_damping=2,motor_strength=0.8 "
                    "(docs/robustness.md)")  # fmt: skip
@@ -197,6 +203,7 @@ def setup_from_args(args) -> RunSetup:
         video=str(output_file(args.video, "run", "run.mp4")) if args.video else None,
         video_progress=sys.stderr.isatty(),
         viewer=args.viewer,
+        realtime=args.realtime,
     )
 
 
@@ -215,13 +222,19 @@ def main(args) -> int:
         path = output_file(args.plot, "run", "course_velocity.png")
         out["plot"] = plot_velocity(outcome.course_run, str(path), out["cmd_vel"])
     failed = args.strict and bool(out.get("fell") or out.get("diverged"))
-    if args.json or not outcome.on_course:
-        emit(out, args.json)
+    if args.json:
+        emit(out, True)
         return 1 if failed else 0
-    from hiercontrol.evaluation.course_run import format_table
-
-    head = {k: v for k, v in out.items() if k != "segments"}
+    head = {k: v for k, v in out.items() if k not in ("segments", "realtime")}
     emit(head, False)
-    print()
-    print(format_table(out))
+    if "realtime" in out:
+        from hiercontrol.evaluation.realtime import format_summary
+
+        print()
+        print(format_summary(out["realtime"]))
+    if outcome.on_course:
+        from hiercontrol.evaluation.course_run import format_table
+
+        print()
+        print(format_table(out))
     return 1 if failed else 0

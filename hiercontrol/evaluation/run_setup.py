@@ -10,10 +10,12 @@ Heavy modules load inside :func:`run`, so importing this one stays cheap for the
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # the CLI imports this module before it needs the robots
+    from hiercontrol.evaluation.realtime import RealtimeConfig
     from hiercontrol.robots.model import TorqueLimits
 
 COURSES = ("paper", "flat", "uneven")
@@ -37,6 +39,9 @@ class RunSetup:
     ``default`` with the EKF and ``none`` otherwise. ``pushes``, ``faults`` and ``perturb``
     are the texts of ``--push``, ``--fault`` and ``--perturb``; ``supervisor`` names the
     safety supervisor (``default`` or ``none``), whose record the summary then holds.
+    ``realtime`` holds the loop to the wall clock with the policy in its own thread
+    (:mod:`hiercontrol.evaluation.realtime`, tuned by ``realtime_config``) and adds its
+    ``realtime`` record.
     """
 
     policy: str = "default"
@@ -68,6 +73,8 @@ class RunSetup:
     video_progress: bool = False
     #: open MuJoCo's viewer (needs a display)
     viewer: bool = False
+    realtime: bool = False
+    realtime_config: RealtimeConfig | None = None
 
 
 @dataclass
@@ -211,6 +218,12 @@ def run(setup: RunSetup) -> RunOutcome:
 
         monitors.append(SupervisorMonitor(supervisor))
 
+    pacer = None
+    if setup.realtime:
+        from hiercontrol.evaluation.realtime import RealtimeRun
+
+        pacer = RealtimeRun(policy, supervisor, duration, rates, setup.realtime_config)
+        policy, supervisor = pacer.policy, pacer.supervisor  # the monitor keeps the original
     from hiercontrol.sim.faults import Faults, Pushes, parse_fault, parse_push
     from hiercontrol.sim.perturb import parse_perturbation
 
@@ -220,22 +233,24 @@ def run(setup: RunSetup) -> RunOutcome:
     perturbation = parse_perturbation(setup.perturb) if setup.perturb else None
     common: dict[str, Any] = dict(seed=setup.seed, rates=rates, sensors=sensors, monitors=monitors,
                   disturbances=disturbances, cmd_vy=setup.cmd_vy,
-                  cmd_yaw_rate=setup.cmd_yaw_rate, supervisor=supervisor)  # fmt: skip
+                  cmd_yaw_rate=setup.cmd_yaw_rate, supervisor=supervisor,
+                  pacer=pacer)  # fmt: skip
     course_run = None
-    if on_course:
-        from hiercontrol.evaluation.course_run import run_course
+    with pacer if pacer is not None else contextlib.nullcontext():
+        if on_course:
+            from hiercontrol.evaluation.course_run import run_course
 
-        course_run = run_course(robot, estimator, reference, law, policy, cmd, course_cfg,
-                                duration, perturbation=perturbation, **common)  # fmt: skip
-        res = course_run.result
-    else:
-        from hiercontrol.sim.single import Simulation
+            course_run = run_course(robot, estimator, reference, law, policy, cmd, course_cfg,
+                                    duration, perturbation=perturbation, **common)  # fmt: skip
+            res = course_run.result
+        else:
+            from hiercontrol.sim.single import Simulation
 
-        sim = Simulation(robot)
-        if perturbation is not None:
-            perturbation.apply(sim)
-        res = run_episode(robot, estimator, reference, law, policy, cmd, duration, sim=sim,
-                          **common)  # fmt: skip
+            sim = Simulation(robot)
+            if perturbation is not None:
+                perturbation.apply(sim)
+            res = run_episode(robot, estimator, reference, law, policy, cmd, duration, sim=sim,
+                              **common)  # fmt: skip
     out = {
         "robot": robot.name,
         "law": dep.law_name,

@@ -1,0 +1,231 @@
+"""The real-time runner (``hiercontrol run --realtime``): the 1 kHz loop on wall-clock time, the
+policy in its own thread.
+
+:class:`RealtimeRun` is the episode loop's :class:`~hiercontrol.evaluation.episode.Pacer`:
+before each physics step it sleeps until ``spin_us`` before the step's deadline (every 1 ms from
+the start), then spins on ``time.perf_counter_ns`` to it; the simulation plays the robot. The
+policy runs in a :class:`~hiercontrol.policies.threaded.ThreadedPolicy`, which the controller
+hands each policy tick's observation and never waits for (see
+:class:`~hiercontrol.controller.MultiRateController`). While the loop runs, the two threads are
+pinned to different cores, the garbage collector is frozen and off, and torch keeps one thread
+(each a :class:`RealtimeConfig` field; docs/evaluation.md says what each buys).
+
+Tick 0 is not timed: the first action is inferred in it synchronously, as in training, and the
+clock starts at tick 1.
+"""
+
+from __future__ import annotations
+
+import gc
+import math
+import os
+import sys
+import time
+from typing import Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from hiercontrol.controller import MultiRateController
+from hiercontrol.interfaces import Policy, Supervisor, SupervisorInput
+from hiercontrol.policies.threaded import ThreadedPolicy
+from hiercontrol.rates import Rates
+from hiercontrol.sim.single import Simulation
+from hiercontrol.types import Measurement
+
+
+class RealtimeConfig(BaseModel):
+    """How :class:`RealtimeRun` keeps time."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    spin_us: float = Field(
+        200.0, ge=0, le=1000, description="sleep until this long before a deadline, then spin, µs"
+    )
+    pin: bool = Field(True, description="the 1 kHz and the policy thread on different cores")
+    gc: Literal["off", "freeze", "on"] = Field(
+        "off", description="off: collected, frozen and disabled in the loop; freeze: only frozen"
+    )
+    torch_threads: int | None = Field(
+        1, ge=1, le=64, description="torch's intra-op threads in the policy thread (None: torch's)"
+    )
+    switch_interval_us: float | None = Field(
+        None, gt=0, le=100000, description="the GIL's switch interval in the loop (None: Python's)"
+    )
+
+
+class TimedSupervisor(Supervisor):
+    """``supervisor`` with the cost of each of its steps recorded (ns, by tick)."""
+
+    def __init__(self, supervisor: Supervisor, steps: int):
+        self.inner, self.ns = supervisor, np.zeros(steps, np.int64)
+
+    def reset(self, meas: Measurement, rates: Rates) -> None:
+        self.inner.reset(meas, rates)
+
+    def step(self, tick: SupervisorInput) -> np.ndarray:
+        t0 = time.perf_counter_ns()
+        tau = self.inner.step(tick)
+        self.ns[tick.tick] = time.perf_counter_ns() - t0
+        return tau
+
+    @property
+    def tripped(self) -> np.ndarray:
+        return self.inner.tripped
+
+    def record(self, env: int = 0) -> dict:
+        return self.inner.record(env)
+
+    def __getattr__(self, name: str):  # a supervisor's own extras (DefaultSupervisor.phase)
+        return getattr(self.inner, name)
+
+
+def _us(ns: np.ndarray) -> dict[str, float | None]:
+    if ns.size == 0:
+        return {"p50": None, "p99": None, "max": None}
+    p50, p99 = np.percentile(ns, (50, 99)) / 1000.0
+    return {"p50": round(float(p50), 2), "p99": round(float(p99), 2),
+            "max": round(float(ns.max()) / 1000.0, 2)}  # fmt: skip
+
+
+class RealtimeRun:
+    """One real-time run of ``duration`` s: pass :attr:`policy` and :attr:`supervisor` to the
+    episode loop in place of the originals and the run itself as its ``pacer``, inside
+    ``with run:`` (which starts the policy thread and sets affinity, GC and switch interval
+    for the loop, restoring them after)."""
+
+    def __init__(
+        self,
+        policy: Policy,
+        supervisor: Supervisor | None,
+        duration: float,
+        rates: Rates,
+        config: RealtimeConfig | None = None,
+    ):
+        self.config = cfg = config or RealtimeConfig()
+        steps = round(duration * rates.physics_hz)
+        cpus = sorted(os.sched_getaffinity(0))
+        pin = cfg.pin and len(cpus) > 1
+        self.loop_cpu: int | None = cpus[0] if pin else None
+        self.policy_cpu: int | None = cpus[-1] if pin else None
+        self.policy = ThreadedPolicy(policy, self.policy_cpu, cfg.torch_threads)
+        self.supervisor = None if supervisor is None else TimedSupervisor(supervisor, steps)
+        self.period_ns = round(rates.physics_dt * 1e9)
+        self.spin_ns = round(cfg.spin_us * 1000.0)
+        self.lateness = np.zeros(steps, np.int64)
+        self.work = np.zeros(steps, np.int64)
+        self.ticks = 0  # the last tick timed
+        self.ctrl: MultiRateController | None = None
+        self.loadavg: tuple[float, float, float] | None = None
+        self._start = self._t0 = 0
+
+    def __enter__(self) -> RealtimeRun:
+        self.loadavg = os.getloadavg()
+        self._saved = (os.sched_getaffinity(0), sys.getswitchinterval(), gc.isenabled())
+        if self.loop_cpu is not None:
+            os.sched_setaffinity(0, {self.loop_cpu})  # 0: this thread, the 1 kHz one
+        self.policy.start()
+        if self.config.switch_interval_us is not None:
+            sys.setswitchinterval(self.config.switch_interval_us * 1e-6)
+        if self.config.gc != "on":
+            gc.collect()
+            gc.freeze()  # what exists now is never scanned again
+        if self.config.gc == "off":
+            gc.disable()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        affinity, interval, enabled = self._saved
+        if enabled:
+            gc.enable()
+        gc.unfreeze()
+        sys.setswitchinterval(interval)
+        os.sched_setaffinity(0, affinity)
+        self.policy.close()
+
+    # -- Pacer -----------------------------------------------------------------------------
+    def reset(self, sim: Simulation, ctrl: MultiRateController) -> None:
+        self.ctrl = ctrl
+
+    def wait(self, tick: int) -> None:
+        if tick == 0:
+            return
+        clock = time.perf_counter_ns
+        if tick == 1:
+            self._start = clock()
+        deadline = self._start + (tick - 1) * self.period_ns
+        left = deadline - clock()
+        if left > self.spin_ns:
+            time.sleep((left - self.spin_ns) * 1e-9)
+        while (now := clock()) < deadline:
+            pass
+        self.lateness[tick] = now - deadline
+        self._t0 = now
+
+    def done(self, tick: int) -> None:
+        if tick:
+            self.work[tick] = time.perf_counter_ns() - self._t0
+            self.ticks = tick
+
+    def summary(self) -> dict:
+        """``realtime``: the loop's timing (µs), the actions, the supervisor's cost."""
+        n, period = self.ticks, self.period_ns
+        us = period / 1000.0
+        late, work = self.lateness[1 : n + 1], self.work[1 : n + 1]
+        pol, ctrl, cfg = self.policy, self.ctrl, self.config
+        lat, wrk = _us(late), _us(work)
+        sup = _us(self.supervisor.ns[1 : n + 1]) if self.supervisor is not None else None
+        inf, turn = _us(np.array(pol.inference_ns)), _us(np.array(pol.turnaround_ns))
+        return {"realtime": {
+            "ticks": n,
+            "period_us": us,
+            "tick_lateness_p50_us": lat["p50"],
+            "tick_lateness_p99_us": lat["p99"],
+            "tick_lateness_max_us": lat["max"],
+            "tick_work_p50_us": wrk["p50"],
+            "tick_work_p99_us": wrk["p99"],
+            "tick_work_max_us": wrk["max"],
+            "overruns": int((work > period).sum()),
+            # the benchmark-style figure: the share of the period the loop's slow ticks use
+            "work_p99_to_period": None if wrk["p99"] is None else round(wrk["p99"] / us, 4),
+            "actions": len(pol.inference_ns) + 1,  # and the first, inferred at tick 0
+            "late_actions": None if ctrl is None else ctrl.late_actions,
+            "skipped_policy_ticks": pol.skipped,
+            "policy_inference_p50_us": inf["p50"],
+            "policy_inference_p99_us": inf["p99"],
+            "policy_inference_max_us": inf["max"],
+            "policy_turnaround_p50_us": turn["p50"],
+            "policy_turnaround_p99_us": turn["p99"],
+            "policy_turnaround_max_us": turn["max"],
+            "supervisor_p50_us": None if sup is None else sup["p50"],
+            "supervisor_p99_us": None if sup is None else sup["p99"],
+            "loadavg_1min": None if self.loadavg is None else round(self.loadavg[0], 2),
+            "loop_cpu": self.loop_cpu,
+            "policy_cpu": self.policy_cpu,
+            **cfg.model_dump(),
+        }}  # fmt: skip
+
+
+def format_summary(rt: dict) -> str:
+    """The ``realtime`` record as a few lines for people."""
+
+    def f(key: str) -> str:
+        v = rt.get(key)
+        return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:g}"
+
+    return "\n".join([
+        f"real time: {rt['ticks']} ticks of {f('period_us')} µs on the wall clock "
+        f"(load {f('loadavg_1min')} at the start)",
+        f"  tick lateness  p50 {f('tick_lateness_p50_us')}  p99 {f('tick_lateness_p99_us')}  "
+        f"max {f('tick_lateness_max_us')} µs",
+        f"  tick work      p50 {f('tick_work_p50_us')}  p99 {f('tick_work_p99_us')}  "
+        f"max {f('tick_work_max_us')} µs, overruns {rt['overruns']}",
+        f"  supervisor     p50 {f('supervisor_p50_us')}  p99 {f('supervisor_p99_us')} µs per tick",
+        f"  policy thread  inference p50 {f('policy_inference_p50_us')}  p99 "
+        f"{f('policy_inference_p99_us')}  max {f('policy_inference_max_us')} µs; "
+        f"{rt['actions']} actions, {rt['late_actions']} late, {rt['skipped_policy_ticks']} "
+        "policy ticks skipped (busy)",
+    ])  # fmt: skip
+
+
+__all__ = ["RealtimeConfig", "RealtimeRun", "TimedSupervisor", "format_summary"]
