@@ -1,0 +1,189 @@
+"""The real-time runner: the policy in its own thread never holds up the 1 kHz loop; late
+actions are counted; a stalled policy trips the supervisor; ``run --realtime`` reports it all.
+
+No timing target is asserted (the numbers are the machine's, and other work shares it): the
+policies here are slowed in ticks of the loop, not in seconds, so the counts are exact.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from collections.abc import Callable
+
+import numpy as np
+import pytest
+from pydantic import ValidationError
+
+from hiercontrol.interfaces import Policy
+
+RT_FIELDS = ("ticks", "tick_lateness_p50_us", "tick_lateness_p99_us", "tick_lateness_max_us",
+             "tick_work_p50_us", "tick_work_p99_us", "tick_work_max_us", "overruns",
+             "actions", "late_actions", "skipped_policy_ticks", "policy_inference_p50_us",
+             "policy_inference_p99_us", "policy_inference_max_us", "supervisor_p50_us",
+             "supervisor_p99_us", "loadavg_1min")  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def dep():
+    from hiercontrol.deploy import load_deployment
+
+    return load_deployment("default")
+
+
+class TickSlow(Policy):
+    """The shipped policy, whose every inference lasts ``ticks`` of the loop (it waits for the
+    controller's step count); from ``stall_at`` on it never returns until :attr:`release`."""
+
+    def __init__(self, policy: Policy, ticks: int, stall_at: int | None = None):
+        self.policy, self.ticks, self.stall_at = policy, ticks, stall_at
+        self.obs_dim, self.action_dim = policy.obs_dim, policy.action_dim
+        self.now: Callable[[], int | None] = lambda: None  # the loop's step count, once running
+        self.release = threading.Event()
+        self.spans: list[tuple[int, int]] = []  # (first, last) step seen during an inference
+
+    def act(self, obs):
+        action = self.policy.act(obs)
+        if threading.current_thread() is threading.main_thread():
+            return action  # the first action, inferred synchronously at tick 0
+        start = self.now()
+        if start is None:
+            return action  # the thread's warm-up
+        if self.stall_at is not None and start >= self.stall_at:
+            self.release.wait(30.0)
+            return action
+        give_up = time.monotonic() + 30.0
+        while (self.now() or 0) < start + self.ticks:
+            if time.monotonic() > give_up:
+                raise AssertionError("the loop stopped ticking while the policy ran")
+            time.sleep(1e-4)
+        self.spans.append((start, self.now() or 0))
+        return action
+
+
+def realtime_episode(dep, policy: TickSlow, duration: float, rates=None, config=None):
+    from hiercontrol.estimators import GroundTruthEstimator
+    from hiercontrol.evaluation.episode import run_episode
+    from hiercontrol.evaluation.realtime import RealtimeRun
+    from hiercontrol.evaluation.supervision import SupervisorMonitor
+    from hiercontrol.supervisor import DefaultSupervisor
+
+    rates = rates or dep.rates
+    supervisor = DefaultSupervisor(dep.robot, config)
+    rt = RealtimeRun(policy, supervisor, duration, rates)
+    policy.now = lambda: rt.ctrl.step_count if rt.ctrl is not None else None
+    try:
+        with rt:
+            res = run_episode(dep.robot, GroundTruthEstimator(), dep.reference("trot", 1.0),
+                              dep.law, rt.policy, 1.0, duration, rates=rates,
+                              monitors=[SupervisorMonitor(supervisor)],
+                              supervisor=rt.supervisor, pacer=rt)  # fmt: skip
+            policy.release.set()  # before the thread is joined
+    finally:
+        policy.release.set()
+    return res, rt
+
+
+def test_a_slow_policy_never_holds_up_the_loop_and_its_late_actions_are_counted(dep):
+    from hiercontrol.rates import Rates
+    from hiercontrol.supervisor import SupervisorConfig
+
+    rates = Rates(latency_s=0.005)  # due 5 ticks after the observation, done 8 after it
+    slow = TickSlow(dep.policy, ticks=8)
+    # a loaded machine may hold the policy thread up for some ticks more: no trip for that here
+    config = SupervisorConfig(policy_periods=5)
+    res, rt = realtime_episode(dep, slow, 1.0, rates, config)
+    out = res.extra["realtime"]
+    assert res.sim_time == pytest.approx(1.0) and not res.fell
+    assert out["ticks"] == 999
+    # the loop went on ticking through every inference (8 ticks each: had it waited for one,
+    # that inference would never have ended)
+    assert len(slow.spans) >= 40 and all(b - a >= 8 for a, b in slow.spans)
+    # each due 5 ticks after its observation and done 8 after: all late but the synchronous
+    # first; each back before the next policy tick, unless load held the thread up
+    assert out["actions"] + out["skipped_policy_ticks"] == 50 and out["actions"] >= 40
+    assert out["late_actions"] == out["actions"] - 1
+    assert not res.extra["supervisor"]["fired"]
+    assert rt.policy.turnaround_ns and min(rt.policy.turnaround_ns) > 0
+
+
+def test_a_stalled_policy_trips_the_policy_age_detector_two_periods_on(dep):
+    stall = TickSlow(dep.policy, ticks=1, stall_at=300)
+    res, rt = realtime_episode(dep, stall, 1.0)
+    rec, out = res.extra["supervisor"], res.extra["realtime"]
+    # the last action: observed at 280, back a tick or so later; at 300 the policy stalls
+    assert rec["fired"] and rec["reason"] == "policy"
+    assert "no action for 40 ticks (2.0 policy periods)" in rec["detail"]
+    assert 320 < rec["tick"] <= 360  # later than 340 only if load held the thread up
+    assert out["ticks"] == 999  # the loop ran on, the safe mode in charge
+    assert out["skipped_policy_ticks"] >= 30  # ticks 320 ... 980, the stalled one still busy
+    assert out["late_actions"] == 0
+
+
+def test_a_failing_policy_thread_is_an_error_in_the_loop(dep):
+    from hiercontrol.policies.threaded import ThreadedPolicy
+
+    class Fails(Policy):
+        obs_dim, action_dim = dep.policy.obs_dim, dep.policy.action_dim
+
+        def act(self, obs):
+            if obs.any():
+                raise FloatingPointError("bad weights")
+            return np.zeros((1, self.action_dim))
+
+    with ThreadedPolicy(Fails()) as tp:  # the warm-up's zeros pass
+        tp.submit(np.ones((1, tp.obs_dim)), due=20)
+        give_up = time.monotonic() + 10.0
+        while tp._error is None and time.monotonic() < give_up:
+            time.sleep(1e-3)
+        with pytest.raises(RuntimeError, match="policy thread failed") as err:
+            tp.collect()
+        assert isinstance(err.value.__cause__, FloatingPointError)
+
+
+def test_config_errors_name_the_field_and_range():
+    from hiercontrol.evaluation.realtime import RealtimeConfig
+    from hiercontrol.overrides import format_validation_error
+
+    with pytest.raises(ValidationError) as err:
+        RealtimeConfig(spin_us=2000)
+    msg = format_validation_error(err.value)
+    assert msg.startswith("spin_us: ") and "1000" in msg and "\n" not in msg
+    with pytest.raises(ValidationError, match="gc"):
+        RealtimeConfig(gc="sometimes")
+
+
+def test_cli_realtime_run_reports_the_loop_with_ekf_and_supervisor(capsys):
+    from hiercontrol.cli import main
+
+    rc = main(["run", "--realtime", "--course", "flat", "--cmd-vel", "1.0", "--duration", "2",
+               "--estimator", "ekf", "--supervisor", "default", "--json"])  # fmt: skip
+    assert rc == 0
+    run = json.loads(capsys.readouterr().out)
+    rt = run["realtime"]
+    assert set(RT_FIELDS) <= set(rt) and "cpu" in run["versions"]
+    assert run["sim_time"] == pytest.approx(2.0) and not run["fell"]
+    assert rt["ticks"] == 1999 and 0 <= rt["overruns"] <= rt["ticks"]
+    if run["supervisor"]["fired"]:  # only a loaded machine's starved policy thread trips it
+        assert run["supervisor"]["reason"] == "policy" and rt["skipped_policy_ticks"] > 0
+    else:
+        assert run["mean_forward_velocity"] > 0.5
+    # the last one may still be in flight at the end
+    assert rt["actions"] + rt["skipped_policy_ticks"] in (99, 100)
+    assert 0 <= rt["late_actions"] <= rt["actions"]
+    for what in ("tick_lateness", "tick_work", "policy_inference"):
+        p50, p99, top = (rt[f"{what}_{q}_us"] for q in ("p50", "p99", "max"))
+        assert 0 <= p50 <= p99 <= top
+    assert 0 < rt["supervisor_p50_us"] <= rt["supervisor_p99_us"]
+    assert rt["tick_work_p50_us"] > rt["supervisor_p50_us"]  # the supervisor is part of a tick
+    assert run["wall_time"] >= 1.99  # held to the wall clock (no upper bound: load)
+
+
+def test_cli_realtime_prints_its_block(capsys):
+    from hiercontrol.cli import main
+
+    assert main(["run", "--realtime", "--course", "flat", "--duration", "0.3"]) == 0
+    out = capsys.readouterr().out
+    assert "real time: 299 ticks of 1000 µs" in out
+    assert "tick lateness  p50" in out and "overruns" in out and "late" in out
