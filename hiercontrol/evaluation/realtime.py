@@ -7,8 +7,10 @@ the start), then spins on ``time.perf_counter_ns`` to it; the simulation plays t
 policy runs in a :class:`~hiercontrol.policies.threaded.ThreadedPolicy`, which the controller
 hands each policy tick's observation and never waits for (see
 :class:`~hiercontrol.controller.MultiRateController`). While the loop runs, the two threads are
-pinned to different cores, the garbage collector is frozen and off, and torch keeps one thread
-(each a :class:`RealtimeConfig` field; docs/evaluation.md says what each buys).
+pinned to different cores, the garbage collector is frozen and off, torch keeps one thread and
+a thread waiting for the GIL gets it within 200 µs (Python's default: 5 ms), so a loop that
+is behind cannot starve the policy thread (each a :class:`RealtimeConfig` field;
+docs/evaluation.md says what each buys).
 
 Tick 0 is not timed: the first action is inferred in it synchronously, as in training, and the
 clock starts at tick 1.
@@ -50,7 +52,7 @@ class RealtimeConfig(BaseModel):
         1, ge=1, le=64, description="torch's intra-op threads in the policy thread (None: torch's)"
     )
     switch_interval_us: float | None = Field(
-        None, gt=0, le=100000, description="the GIL's switch interval in the loop (None: Python's)"
+        200.0, gt=0, le=100000, description="the GIL's switch interval in the loop (None: Python's)"
     )
 
 
