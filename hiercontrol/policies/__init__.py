@@ -3,5 +3,7 @@
 from hiercontrol.policies.mlp import MLPPolicy
 from hiercontrol.policies.nominal import NominalPolicy
 from hiercontrol.policies.observation import OBS_DIM, OBS_LAYOUT, build_observation, obs_slices
+from hiercontrol.policies.threaded import ThreadedPolicy
 
-__all__ = ["OBS_DIM", "OBS_LAYOUT", "MLPPolicy", "NominalPolicy", "build_observation", "obs_slices"]
+__all__ = ["OBS_DIM", "OBS_LAYOUT", "MLPPolicy", "NominalPolicy", "ThreadedPolicy",
+           "build_observation", "obs_slices"]  # fmt: skip
