@@ -26,6 +26,8 @@ VARIANTS: dict[str, dict] = {
     "no_pin": {"pin": False},
     "torch_threads_default": {"torch_threads": None},
     "switch_interval_python": {"switch_interval_us": None},
+    # beyond the default: what a robot computer adds (root only here)
+    "fifo": {"fifo_priority": 50},
 }
 
 

@@ -54,6 +54,13 @@ class RealtimeConfig(BaseModel):
     switch_interval_us: float | None = Field(
         200.0, gt=0, le=100000, description="the GIL's switch interval in the loop (None: Python's)"
     )
+    fifo_priority: int | None = Field(
+        None,
+        ge=2,
+        le=99,
+        description="SCHED_FIFO priority of the 1 kHz thread (the policy "
+        "thread's one less; Linux, needs CAP_SYS_NICE); None: the normal scheduler",
+    )
 
 
 class TimedSupervisor(Supervisor):
@@ -93,8 +100,8 @@ def _us(ns: np.ndarray) -> dict[str, float | None]:
 class RealtimeRun:
     """One real-time run of ``duration`` s: pass :attr:`policy` and :attr:`supervisor` to the
     episode loop in place of the originals and the run itself as its ``pacer``, inside
-    ``with run:`` (which starts the policy thread and sets affinity, GC and switch interval
-    for the loop, restoring them after)."""
+    ``with run:`` (which starts the policy thread and sets the loop's affinity, scheduler, GC
+    and switch interval, restoring them after)."""
 
     def __init__(
         self,
@@ -110,7 +117,8 @@ class RealtimeRun:
         pin = cfg.pin and len(cpus) > 1
         self.loop_cpu: int | None = cpus[0] if pin else None
         self.policy_cpu: int | None = cpus[-1] if pin else None
-        self.policy = ThreadedPolicy(policy, self.policy_cpu, cfg.torch_threads)
+        fifo = None if cfg.fifo_priority is None else cfg.fifo_priority - 1
+        self.policy = ThreadedPolicy(policy, self.policy_cpu, cfg.torch_threads, fifo_priority=fifo)
         self.supervisor = None if supervisor is None else TimedSupervisor(supervisor, steps)
         self.period_ns = round(rates.physics_dt * 1e9)
         self.spin_ns = round(cfg.spin_us * 1000.0)
@@ -122,18 +130,29 @@ class RealtimeRun:
         self._start = self._t0 = 0
 
     def __enter__(self) -> RealtimeRun:
+        cfg = self.config
         self.loadavg = os.getloadavg()
         self._saved = (os.sched_getaffinity(0), sys.getswitchinterval(), gc.isenabled())
-        if self.loop_cpu is not None:
-            os.sched_setaffinity(0, {self.loop_cpu})  # 0: this thread, the 1 kHz one
-        self.policy.start()
-        if self.config.switch_interval_us is not None:
-            sys.setswitchinterval(self.config.switch_interval_us * 1e-6)
-        if self.config.gc != "on":
-            gc.collect()
-            gc.freeze()  # what exists now is never scanned again
-        if self.config.gc == "off":
-            gc.disable()
+        try:
+            if self.loop_cpu is not None:
+                os.sched_setaffinity(0, {self.loop_cpu})  # 0: this thread, the 1 kHz one
+            if cfg.fifo_priority is not None:
+                try:
+                    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(cfg.fifo_priority))
+                except PermissionError as e:
+                    raise ValueError("fifo_priority needs CAP_SYS_NICE (root, or a raised "
+                                     "RLIMIT_RTPRIO)") from e  # fmt: skip
+            self.policy.start()
+            if cfg.switch_interval_us is not None:
+                sys.setswitchinterval(cfg.switch_interval_us * 1e-6)
+            if cfg.gc != "on":
+                gc.collect()
+                gc.freeze()  # what exists now is never scanned again
+            if cfg.gc == "off":
+                gc.disable()
+        except BaseException:
+            self.__exit__()
+            raise
         return self
 
     def __exit__(self, *exc) -> None:
@@ -142,6 +161,8 @@ class RealtimeRun:
             gc.enable()
         gc.unfreeze()
         sys.setswitchinterval(interval)
+        if self.config.fifo_priority is not None:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
         os.sched_setaffinity(0, affinity)
         self.policy.close()
 

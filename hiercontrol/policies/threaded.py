@@ -25,8 +25,9 @@ class ThreadedPolicy(AsyncPolicy):
     GIL). :meth:`ready` is false from a submit until its action is collected, and counts those
     refusals in :attr:`skipped`. An exception in the worker is raised by the next
     :meth:`collect`. ``cpu`` pins the worker to that core; ``torch_threads`` caps torch's
-    intra-op threads (one thread avoids a pool's wake-up cost at batch 1). Use it as a context
-    manager, or :meth:`start` and :meth:`close`.
+    intra-op threads (one thread avoids a pool's wake-up cost at batch 1); ``fifo_priority``
+    runs it under ``SCHED_FIFO`` (Linux, needs CAP_SYS_NICE). Use it as a context manager, or
+    :meth:`start` and :meth:`close`.
 
     Per collected action it records the inference time and the turnaround (hand-over to done),
     in ns: :attr:`inference_ns`, :attr:`turnaround_ns`.
@@ -38,8 +39,10 @@ class ThreadedPolicy(AsyncPolicy):
         cpu: int | None = None,
         torch_threads: int | None = 1,
         warmup: int = 50,
+        fifo_priority: int | None = None,
     ):
         self.policy, self.cpu, self.torch_threads, self.warmup = policy, cpu, torch_threads, warmup
+        self.fifo_priority = fifo_priority
         self.obs_dim, self.action_dim = policy.obs_dim, policy.action_dim
         self._jobs: queue.SimpleQueue = queue.SimpleQueue()
         self._done: deque = deque()
@@ -58,6 +61,9 @@ class ThreadedPolicy(AsyncPolicy):
             self._thread = threading.Thread(target=self._serve, name="policy", daemon=True)
             self._thread.start()
             self._warm.wait()
+            if self._error is not None:
+                self.close()
+                raise RuntimeError("the policy thread failed to start") from self._error
         return self
 
     def close(self, timeout: float = 1.0) -> None:
@@ -114,6 +120,8 @@ class ThreadedPolicy(AsyncPolicy):
         try:
             if self.cpu is not None:
                 os.sched_setaffinity(0, {self.cpu})  # 0: this thread
+            if self.fifo_priority is not None:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.fifo_priority))
             if self.torch_threads is not None:
                 import torch
 
