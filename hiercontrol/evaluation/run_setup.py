@@ -203,13 +203,10 @@ def run(setup: RunSetup) -> RunOutcome:
         from hiercontrol.evaluation.video import LiveViewer
 
         monitors.append(LiveViewer())
-    from hiercontrol.supervisor import make_supervisor
+    from hiercontrol.evaluation.supervision import supervision
 
-    supervisor = make_supervisor(setup.supervisor, robot)
-    if supervisor is not None:
-        from hiercontrol.evaluation.supervision import SupervisorMonitor
-
-        monitors.append(SupervisorMonitor(supervisor))
+    supervisor, watch = supervision(setup.supervisor, robot)
+    monitors += watch
 
     from hiercontrol.sim.faults import Faults, Pushes, parse_fault, parse_push
     from hiercontrol.sim.perturb import parse_perturbation

@@ -8,6 +8,7 @@ import math
 
 from hiercontrol.controller import MultiRateController
 from hiercontrol.interfaces import Supervisor
+from hiercontrol.robots.model import Robot
 from hiercontrol.sim.single import Simulation
 
 #: a tripped run ends once the safe mode is at rest and the base this still, m/s ...
@@ -63,3 +64,13 @@ class SupervisorMonitor:
                 "final_tilt_deg": round(self.end.get("tilt_deg", math.nan), 2),
             }
         return {"supervisor": rec}
+
+
+def supervision(name: str, robot: Robot) -> tuple[Supervisor | None, list[SupervisorMonitor]]:
+    """The supervisor named ``name`` (``default`` or ``none``, see
+    :func:`~hiercontrol.supervisor.make_supervisor`) and the monitor that records it and ends a
+    tripped run at rest; ``(None, [])`` for ``none``. One per run: both keep its state."""
+    from hiercontrol.supervisor import make_supervisor
+
+    supervisor = make_supervisor(name, robot)
+    return supervisor, [] if supervisor is None else [SupervisorMonitor(supervisor)]
