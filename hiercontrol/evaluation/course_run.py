@@ -150,12 +150,13 @@ def run_course(
     cmd_vy: float = 0.0,
     cmd_yaw_rate: float = 0.0,
     supervisor: Supervisor | None = None,
+    after_fall_s: float = 0.0,
 ) -> CourseRun:
     """Spawn at x = 0 and run until the finish line, a fall or ``duration`` (default:
     :func:`time_limit`). ``monitors`` run beside the course's own (video, estimator error);
     ``disturbances`` (pushes, faults) and ``perturbation`` (model error) act on the robot;
-    ``supervisor`` watches the controller (see
-    :func:`~hiercontrol.evaluation.episode.run_episode`)."""
+    ``supervisor`` watches the controller and ``after_fall_s`` follows a fall for some monitors
+    (see :func:`~hiercontrol.evaluation.episode.run_episode`)."""
     cfg = cfg or CourseConfig()
     sim, course = course_simulation(robot, cfg, perturbation)
     mon = CourseMonitor(course)
@@ -176,6 +177,7 @@ def run_course(
         cmd_vy=cmd_vy,
         cmd_yaw_rate=cmd_yaw_rate,
         supervisor=supervisor,
+        after_fall_s=after_fall_s,
     )
     return CourseRun(res, course, cfg)
 

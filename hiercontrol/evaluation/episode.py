@@ -69,6 +69,29 @@ class Monitor(Protocol):
     def summary(self) -> dict: ...
 
 
+def _advance(
+    sim: Simulation,
+    ctrl: MultiRateController,
+    meas: Measurement,
+    command: Command,
+    disturbances: Sequence[Disturbance],
+    sensors: SensorHook | None,
+) -> Measurement:
+    """One physics step of the closed loop; the next measurement the controller sees. Raises
+    :class:`SimulationDiverged` before anything reads a state that is not physics."""
+    tau = ctrl.step(meas, command)
+    for dist_ in disturbances:
+        tau = dist_.apply(sim, tau)
+    sim.step(tau)
+    sim.check_diverged()
+    meas = sim.measure()
+    if sensors is not None:
+        meas = sensors(meas)
+    for dist_ in disturbances:
+        meas = dist_.sense(sim, meas)
+    return meas
+
+
 @dataclass
 class RunResult:
     """Summary of one run; ``mean_forward_velocity`` is the x displacement over the run time.
@@ -134,6 +157,7 @@ def run_episode(
     cmd_vy: float = 0.0,
     cmd_yaw_rate: float = 0.0,
     supervisor: Supervisor | None = None,
+    after_fall_s: float = 0.0,
 ) -> RunResult:
     """Stand the robot on the reference pose at t=0 and run the controller for ``duration`` s.
 
@@ -149,6 +173,11 @@ def run_episode(
     state (see :class:`RunResult`). A ``supervisor`` watches the controller; once it has
     taken over, a body contact is no fall while the base is level and the trunk touches down
     slowly (:func:`lying_down`): the robot lies down as commanded.
+
+    ``after_fall_s``: after a fall (not a divergence) the loop goes on for this long, the
+    controller still in charge, for the monitors whose ``after_fall`` is True alone (how the
+    robot hits the ground after its first forbidden contact); their summaries are taken at its
+    end, the result and every other summary at the fall.
     """
     if duration <= 0:
         raise ValueError(f"duration must be > 0 s, got {duration}")
@@ -189,22 +218,13 @@ def run_episode(
         for i in range(steps):
             if cmd_yaw_rate:
                 command.yaw[0] = cmd_yaw_rate * i / rates.physics_hz
-            tau = ctrl.step(meas, command)
-            for dist_ in disturbances:
-                tau = dist_.apply(sim, tau)
-            sim.step(tau)
             try:  # every step, before anyone reads the state: MuJoCo may have reset it
-                sim.check_diverged()
+                meas = _advance(sim, ctrl, meas, command, disturbances, sensors)
             except SimulationDiverged as e:
                 diverged = fell = True
                 div_step, div_reason = i + 1, e.reason
                 break
             t_last = sim.time
-            meas = sim.measure()
-            if sensors is not None:
-                meas = sensors(meas)
-            for dist_ in disturbances:
-                meas = dist_.sense(sim, meas)
             done = False
             for mon in monitors:
                 done |= bool(mon.step(sim, ctrl))
@@ -225,6 +245,20 @@ def run_episode(
     t = t_last
     dist = float(sim.data.qpos[0]) - x0 if not diverged else float("nan")
     reporters: list[Monitor | Disturbance] = [*monitors, *disturbances]
+    extra = {k: v for obj in reporters for k, v in obj.summary().items()}
+    followers = [m for m in monitors if getattr(m, "after_fall", False)]
+    if fell and not diverged and after_fall_s > 0 and followers:
+        for _ in range(round(after_fall_s * rates.physics_hz)):
+            if cmd_yaw_rate:
+                command.yaw[0] = cmd_yaw_rate * sim.time
+            try:
+                meas = _advance(sim, ctrl, meas, command, disturbances, sensors)
+            except SimulationDiverged:
+                break  # the fall is the outcome; what was seen until here stands
+            for mon in followers:
+                mon.step(sim, ctrl)
+        for mon in followers:
+            extra.update(mon.summary())
     return RunResult(
         mean_forward_velocity=float("nan") if diverged else (dist / t if t > 0 else 0.0),
         distance=dist,
@@ -237,5 +271,5 @@ def run_episode(
         diverged_step=div_step,
         diverged_reason=div_reason,
         trace=trace,
-        extra={k: v for obj in reporters for k, v in obj.summary().items()},
+        extra=extra,
     )
