@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from hiercontrol.cli.common import ESTIMATORS, LAWS, choice, emit, strict_json
+from hiercontrol.cli.common import ESTIMATORS, LAWS, SUPERVISORS, choice, emit, strict_json
 
 
 def _floats(text: str) -> tuple[float, ...]:
@@ -60,6 +60,9 @@ def _common(p, velocities: str, heights: str) -> None:
     r.add_argument("--perturb", metavar="FIELD=V[,...]",
                    help="model error: joint_damping, frictionloss, armature, motor_strength, "
                    "solref_timeconst, solref_dampratio, cone, impratio, mass_scale")  # fmt: skip
+    r.add_argument("--supervisor", default="none", type=choice("supervisor", SUPERVISORS),
+                   choices=SUPERVISORS, help="the safety supervisor in every episode, as in "
+                   "`run`; cells add its trips, false alarms and detection latency")  # fmt: skip
 
 
 def add(sub) -> None:
@@ -154,6 +157,7 @@ def main(args) -> int:
         pushes=tuple(pushes),
         faults=tuple(parse_fault(t) for t in args.fault),
         perturbation=parse_perturbation(args.perturb) if args.perturb else None,
+        supervisor=args.supervisor,
     )
     if args.eval == "velocity" and len(spec.heights) != 1:
         raise ValueError(f"eval velocity takes one --heights value, got {spec.heights}")
@@ -174,7 +178,9 @@ def main(args) -> int:
     head = (("cmd_vel", 8), ("height", 7), ("success", 8), ("no fall", 8), ("diverged", 8),
             ("velocity", 16))  # fmt: skip
     surv = spec.disturbance_window() is not None
+    sup = spec.supervisor != "none"
     extra = f" {'up@onset':>8} {'survived':>8}" if surv else ""
+    extra += f" {'stopped':>8} {'fell':>8} {'fired':>6} {'false':>6}" if sup else ""
     print(" ".join(f"{k:>{w}}" for k, w in head) + f" {'episodes':>8}" + extra)
 
     def pct(x):
@@ -184,6 +190,10 @@ def main(args) -> int:
         vel = "-" if c["mean_velocity"] is None else (
             f"{c['mean_velocity']:.2f} +- {c['std_velocity']:.2f}")  # fmt: skip
         tail = f" {pct(c['up_at_onset_rate']):>8} {pct(c['survival_rate']):>8}" if surv else ""
+        if sup:  # the controlled stops, the uncontrolled falls, the trips and false alarms
+            o, sv = c["outcomes"], c["supervisor"]
+            tail += (f" {pct(o['controlled stop']):>8} {pct(o['uncontrolled fall']):>8}"
+                     f" {sv['fired']:>6} {sv['false_alarms']:>6}")  # fmt: skip
         print(
             f"{c['cmd_vel']:>8.2f} {c['height']:>7.3f} {c['success_rate']:>8.0%} "
             f"{c['no_fall_rate']:>8.0%} {c['diverged_rate']:>8.0%} {vel:>16} {c['episodes']:>8}"

@@ -22,6 +22,15 @@ over the other episodes (null when all diverged). With ``pushes``/``faults`` (se
 every episode of the grid gets them; ``up_at_onset_rate`` is the share of (non-diverged)
 episodes still up when the first disturbance starts and ``survival_rate`` the share of those
 still up ``SURVIVAL_WINDOW`` s after the last one started (a push: ended), or that finished.
+
+**Supervision and impacts.** ``supervisor`` (``default`` or ``none``) watches every episode as
+in ``hiercontrol run --supervisor``. Every episode, with a supervisor or not, records its
+ground impacts (:class:`~hiercontrol.evaluation.impacts.ImpactMonitor`, followed
+``AFTER_FALL`` s past a fall) and its outcome (:func:`~hiercontrol.evaluation.impacts.outcome`:
+no fall, controlled stop, uncontrolled fall); a cell adds the outcomes' rates, the impacts'
+max and median over the episodes in which that part touched, and with a supervisor how often
+it fired, why, its false alarms (fired on a cell with no push, fault or model error, or before
+the first disturbance) and its detection latency (trip time minus the first onset).
 """
 
 from __future__ import annotations
@@ -30,16 +39,22 @@ import csv
 import os
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from hiercontrol.evaluation.impacts import OUTCOMES, outcome, trunk_hip_speed
 from hiercontrol.sim.faults import Fault, Push
 from hiercontrol.sim.perturb import ModelPerturbation
+from hiercontrol.supervisor import SUPERVISORS
 
 RUN_UP = 1.5
 EVAL_SEED0 = 10_000
 SURVIVAL_WINDOW = 1.0  # s after the last disturbance's onset (a push's end)
+#: a fallen episode's impacts are followed this long past the fall, s (a body tipping over
+#: from standing reaches the ground in about 0.3 s)
+AFTER_FALL = 1.0
 
 
 class GridSpec(BaseModel):
@@ -61,6 +76,12 @@ class GridSpec(BaseModel):
     pushes: tuple[Push, ...] = ()
     faults: tuple[Fault, ...] = ()
     perturbation: ModelPerturbation | None = None
+    supervisor: str = "none"
+
+    def disturbed(self) -> bool:
+        """A push with a force, a fault or a model error acts on every episode."""
+        return any(p.force > 0 for p in self.pushes) or bool(self.faults) or (
+            self.perturbation is not None)  # fmt: skip
 
     def disturbance_window(self) -> tuple[float, float] | None:
         """(first onset, the time survival is judged at), or None without disturbances."""
@@ -76,6 +97,13 @@ class GridSpec(BaseModel):
         bad = [x for x in v if not 0 < x <= 3.0]
         if bad:
             raise ValueError(f"velocities must be in (0, 3] m/s (the reference's range), got {bad}")
+        return v
+
+    @field_validator("supervisor")
+    @classmethod
+    def _sup(cls, v: str) -> str:
+        if v not in SUPERVISORS:
+            raise ValueError(f"supervisor must be one of {', '.join(SUPERVISORS)}, got {v!r}")
         return v
 
     @field_validator("heights")
@@ -102,6 +130,17 @@ class Episode:
     diverged: bool = False
     diverged_step: int | None = None
     diverged_reason: str | None = None
+    #: one of ``impacts.OUTCOMES``
+    outcome: str | None = None
+    #: the ImpactMonitor's summary: per part, the fastest impact or None
+    impacts: dict | None = None
+    #: the supervisor's record (None without one)
+    supervisor: dict | None = None
+
+    def judged(self) -> str:
+        """The outcome, classified from the fields when it was not recorded."""
+        fired = bool(self.supervisor and self.supervisor.get("fired"))
+        return self.outcome or outcome(self.fell, fired, self.impacts, self.diverged)
 
 
 def uneven_course(height: float, length: float = 10.0, seed: int = EVAL_SEED0):
@@ -139,11 +178,14 @@ def run_one(spec: GridSpec, cmd_vel: float, height: float, episode: int) -> Epis
     """One episode of the grid (same arguments, same result)."""
     from hiercontrol.estimators import GroundTruthEstimator
     from hiercontrol.evaluation.course_run import run_course
+    from hiercontrol.evaluation.impacts import ImpactMonitor
+    from hiercontrol.evaluation.supervision import supervision
     from hiercontrol.sim.faults import Faults, Pushes
 
     dep = _deployment(spec)
     seed = spec.seed0 + episode
     cfg = uneven_course(height, spec.length, seed)
+    supervisor, watch = supervision(spec.supervisor, dep.robot)
     run = run_course(
         dep.robot,
         GroundTruthEstimator(),
@@ -156,10 +198,15 @@ def run_one(spec: GridSpec, cmd_vel: float, height: float, episode: int) -> Epis
         rates=dep.rates,
         disturbances=[d for d in (Pushes(spec.pushes), Faults(spec.faults)) if d.summary()],
         perturbation=spec.perturbation,
+        monitors=[ImpactMonitor(), *watch],
+        supervisor=supervisor,
+        after_fall_s=AFTER_FALL,
     )
     r = run.result
     seg = r.extra["segments"][0]
     v = seg["mean_forward_velocity"]
+    rec = r.extra.get("supervisor")
+    fired = bool(rec and rec["fired"])
     return Episode(
         cmd_vel=cmd_vel,
         height=height,
@@ -172,6 +219,9 @@ def run_one(spec: GridSpec, cmd_vel: float, height: float, episode: int) -> Epis
         diverged=r.diverged,
         diverged_step=r.diverged_step,
         diverged_reason=r.diverged_reason,
+        outcome=outcome(r.fell, fired, r.extra.get("impacts"), r.diverged),
+        impacts=r.extra.get("impacts"),
+        supervisor=rec,
     )
 
 
@@ -238,7 +288,7 @@ def run_grid(spec: GridSpec, workers: int = 1, progress: bool = False) -> dict:
 def cell_stats(sel: list[Episode], v: float, h: float, spec: GridSpec) -> dict:
     """One cell's rates and velocity statistics (the latter over non-diverged episodes)."""
     vel = np.array([e.velocity for e in sel if not e.diverged], dtype=float)
-    cell = {
+    cell: dict[str, Any] = {
         "cmd_vel": v,
         "height": h,
         "success_rate": round(float(np.mean([e.success for e in sel])), 4),
@@ -257,7 +307,53 @@ def cell_stats(sel: list[Episode], v: float, h: float, spec: GridSpec) -> dict:
         alive = [e for e in up if not e.fell or e.sim_time >= t_check]
         cell["up_at_onset_rate"] = round(len(up) / len(ok), 4) if ok else None
         cell["survival_rate"] = round(len(alive) / len(up), 4) if up else None
+    judged = [e.judged() for e in sel]
+    cell["outcomes"] = {k: round(judged.count(k) / len(sel), 4) for k in OUTCOMES}
+    cell["impacts"] = impact_stats(sel)
+    if spec.supervisor != "none":
+        cell["supervisor"] = supervisor_stats(sel, spec)
     return cell
+
+
+def _spread(x: list[float], digits: int = 4) -> dict:
+    """``n``, ``max`` and ``median`` of ``x`` (null when empty)."""
+    return {"n": len(x), "max": round(float(np.max(x)), digits) if x else None,
+            "median": round(float(np.median(x)), digits) if x else None}  # fmt: skip
+
+
+def impact_stats(sel: list[Episode]) -> dict:
+    """Per part (the trunk and hips together, the thighs, the shanks): the fastest impact's
+    ``max`` and ``median`` over the ``n`` episodes in which that part touched the ground."""
+    imp = [e.impacts or {} for e in sel]
+    speeds = {
+        "trunk_hip": [v for i in imp if (v := trunk_hip_speed(i)) is not None],
+        **{k: [p["speed"] for i in imp if (p := i.get(k)) is not None] for k in ("thigh", "shank")},
+    }
+    return {k: _spread(v) for k, v in speeds.items()}
+
+
+def supervisor_stats(sel: list[Episode], spec: GridSpec) -> dict:
+    """How often the supervisor fired (``fired``, by ``reasons``), its ``false_alarms`` (fired
+    on a cell with no push, fault or model error, or before the first push or fault started;
+    a model error acts from the start, so there a trip is never called false) and its detection
+    ``latency_ms`` after the first push's or fault's onset (``n``, ``max``, ``median``; every
+    value in ``latencies_ms``)."""
+    recs = [e.supervisor for e in sel if e.supervisor and e.supervisor.get("fired")]
+    reasons: dict[str, int] = {}
+    for r in recs:
+        reasons[r["reason"]] = reasons.get(r["reason"], 0) + 1
+    window = spec.disturbance_window()
+    lat: list[float] = []
+    if not spec.disturbed():
+        false = len(recs)
+    elif window is None:  # model error alone
+        false = 0
+    else:
+        times = [r["time"] - window[0] for r in recs]
+        false = sum(dt < -1e-9 for dt in times)
+        lat = sorted(round(1000 * dt, 3) for dt in times if dt >= -1e-9)
+    return {"fired": len(recs), "reasons": reasons, "false_alarms": false,
+            "latency_ms": _spread(lat, 3), "latencies_ms": lat}  # fmt: skip
 
 
 def write_csv(result: dict, path: str) -> str:
