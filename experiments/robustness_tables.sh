@@ -16,6 +16,7 @@ EPISODES=${EPISODES:-20}
 POLICY=${POLICY:-default}
 mkdir -p "$OUT"
 what=${1:-all}
+source experiments/_robustness_rows.sh
 grid() {  # grid NAME EPISODES ARGS...: flat episodes at the given command(s)
   local name=$1 n=$2; shift 2
   if [[ ${RESUME:-0} == 1 && -s $OUT/$name.json ]]; then return; fi  # RESUME=1: skip done ones
@@ -72,8 +73,8 @@ fi
 if [[ $what == pushes || $what == all ]]; then
   # a push of F newtons for 0.1 s at t = 2.0 s; survival judged 1 s after it ends
   grid push_0 "$EPISODES" --velocities 1.0,2.2 --push-force 0
-  for f in 50 100 150; do
-    for d in 0 90 180; do
+  for f in "${PUSH_FORCES[@]}"; do
+    for d in "${PUSH_DIRECTIONS[@]}"; do
       grid "push_${f}_${d}" "$EPISODES" --velocities 1.0,2.2 --push-force "$f" --push-direction "$d"
     done
   done
@@ -81,23 +82,17 @@ fi
 
 if [[ $what == faults || $what == all ]]; then
   # one fault from t = 2.0 s at 1.0 m/s; survival judged 1 s after the onset
-  for spec in torque_limit=0.5:FR_thigh torque_limit=0.5:FR_calf locked:FR_calf locked:FR_thigh \
-      free:FR_calf free:FR_hip encoder_stuck:FR_calf encoder_dropout:FR_calf \
-      "encoder_dropout:FR_calf@2.0+0.1" "imu_dropout@2.0+0.1" "imu_dropout@2.0+1.0"; do
-    [[ $spec == *@* ]] || spec="$spec@2.0"
-    name=$(echo "$spec" | tr ':=@+' '____')
-    grid "fault_$name" "$EPISODES" --velocities 1.0 --fault "$spec"
+  for spec in "${FAULT_SPECS[@]}"; do
+    spec=$(fault_at "$spec")
+    grid "$(row_name fault "$spec")" "$EPISODES" --velocities 1.0 --fault "$spec"
   done
 fi
 
 if [[ $what == model || $what == all ]]; then
   # model error, one quantity at a time, at 1.0 m/s (docs/robustness.md: the ranges)
   grid model_nominal "$EPISODES" --velocities 1.0
-  for p in joint_damping=0.5 joint_damping=2 frictionloss=0.2 frictionloss=0.5 \
-      armature=0.003 armature=0.03 motor_strength=0.7 motor_strength=1.3 \
-      solref_timeconst=0.005 solref_timeconst=0.05 solref_dampratio=0.5 \
-      cone=elliptic,impratio=10 mass_scale=0.8 mass_scale=1.2; do
-    grid "model_$(echo "$p" | tr '=,' '__')" "$EPISODES" --velocities 1.0 --perturb "$p"
+  for p in "${MODEL_PERTURBS[@]}"; do
+    grid "$(row_name model "$p")" "$EPISODES" --velocities 1.0 --perturb "$p"
   done
 fi
 
