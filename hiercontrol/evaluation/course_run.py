@@ -158,12 +158,13 @@ def run_course(
     cmd_yaw_rate: float = 0.0,
     supervisor: Supervisor | None = None,
     pacer: Pacer | None = None,
+    after_fall_s: float = 0.0,
 ) -> CourseRun:
     """Spawn at x = 0 and run until the finish line, a fall or ``duration`` (default:
     :func:`time_limit`). ``monitors`` run beside the course's own (video, estimator error);
     ``disturbances`` (pushes, faults) and ``perturbation`` (model error) act on the robot;
-    ``supervisor`` watches the controller and ``pacer`` holds it to a clock (see
-    :func:`~hiercontrol.evaluation.episode.run_episode`)."""
+    ``supervisor`` watches the controller, ``pacer`` holds it to a clock and ``after_fall_s``
+    follows a fall for some monitors (see :func:`~hiercontrol.evaluation.episode.run_episode`)."""
     cfg = cfg or CourseConfig()
     sim, course = course_simulation(robot, cfg, perturbation)
     mon = CourseMonitor(course)
@@ -185,6 +186,7 @@ def run_course(
         cmd_yaw_rate=cmd_yaw_rate,
         supervisor=supervisor,
         pacer=pacer,
+        after_fall_s=after_fall_s,
     )
     return CourseRun(res, course, cfg)
 

@@ -210,13 +210,10 @@ def run(setup: RunSetup) -> RunOutcome:
         from hiercontrol.evaluation.video import LiveViewer
 
         monitors.append(LiveViewer())
-    from hiercontrol.supervisor import make_supervisor
+    from hiercontrol.evaluation.supervision import supervision
 
-    supervisor = make_supervisor(setup.supervisor, robot)
-    if supervisor is not None:
-        from hiercontrol.evaluation.supervision import SupervisorMonitor
-
-        monitors.append(SupervisorMonitor(supervisor))
+    supervisor, watch = supervision(setup.supervisor, robot)
+    monitors += watch
 
     pacer = None
     if setup.realtime:
