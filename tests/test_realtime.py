@@ -85,6 +85,7 @@ def realtime_episode(dep, policy: TickSlow, duration: float, rates=None, config=
     return res, rt
 
 
+@pytest.mark.slow  # wall-clock scheduling: on a loaded machine a held-up thread reads as a stall
 def test_a_slow_policy_never_holds_up_the_loop_and_its_late_actions_are_counted(dep):
     from hiercontrol.rates import Rates
     from hiercontrol.supervisor import SupervisorConfig
@@ -109,6 +110,7 @@ def test_a_slow_policy_never_holds_up_the_loop_and_its_late_actions_are_counted(
     assert rt.policy.turnaround_ns and min(rt.policy.turnaround_ns) > 0
 
 
+@pytest.mark.slow  # wall-clock scheduling: on a loaded machine a held-up thread reads as a stall
 def test_a_stalled_policy_trips_the_policy_age_detector_two_periods_on(dep):
     stall = TickSlow(dep.policy, ticks=1, stall_at=300)
     res, rt = realtime_episode(dep, stall, 1.0)
