@@ -208,6 +208,26 @@ class MujocoRobot:
         mujoco.mj_step1(self.model, self.data)
 
 
+class Trajectory:
+    """Base pose and joint angles at every policy tick (and at a fall), from the start's x."""
+
+    def __init__(self, robot: MujocoRobot):
+        self.x0 = float(robot.data.qpos[0])
+        self.t: list[float] = []
+        self.base: list[np.ndarray] = []
+        self.q: list[np.ndarray] = []
+
+    def record(self, robot: MujocoRobot) -> None:
+        d = robot.data
+        self.t.append(d.time)
+        self.base.append(d.qpos[:7].copy())
+        self.q.append(d.qpos[robot.qpos_adr].copy())
+
+    def arrays(self, fell: bool) -> dict:
+        return {"t": np.array(self.t), "base": np.array(self.base), "q": np.array(self.q),
+                "x0": self.x0, "fell": fell}  # fmt: skip
+
+
 def run(bundle: Bundle, cmd_vel: float, duration: float, seed: int = 0, reference: str = "auto"):
     """Run ``duration`` s; returns the base position and joint angles at every policy tick."""
     r = bundle.cfg["rates"]
@@ -223,9 +243,7 @@ def run(bundle: Bundle, cmd_vel: float, duration: float, seed: int = 0, referenc
     pending: deque = deque()
     params: dict = {}  # set at tick 0: the first action acts at once
     tau, fresh = np.zeros(12), True
-    x0 = float(robot.data.qpos[0])
-    times, base, joints = [], [], []
-    fell = False
+    traj, fell = Trajectory(robot), False
     for i in range(round(duration * r["physics_hz"])):
         if i % cdec == 0:
             state = robot.read_state()
@@ -240,14 +258,10 @@ def run(bundle: Bundle, cmd_vel: float, duration: float, seed: int = 0, referenc
         robot.apply_torque(tau)
         fell = robot.fell()
         if (i + 1) % pdec == 0 or fell:
-            d = robot.data
-            times.append(d.time)
-            base.append(d.qpos[:7].copy())
-            joints.append(d.qpos[robot.qpos_adr].copy())
+            traj.record(robot)
         if fell:
             break
-    return {"t": np.array(times), "base": np.array(base), "q": np.array(joints), "x0": x0,
-            "fell": fell}  # fmt: skip
+    return traj.arrays(fell)
 
 
 def summary(res: dict) -> dict:
@@ -296,8 +310,7 @@ def run_realtime(
     steps = round(duration * r["physics_hz"])
     late, compute, lateness, overruns, waiting = 0, [], np.zeros(steps), 0, {}
     tau = np.zeros(12)
-    x0, fell = float(robot.data.qpos[0]), False
-    times, base, joints = [], [], []
+    traj, fell = Trajectory(robot), False
     start = time.perf_counter()
     for i in range(steps):
         deadline = start + i * dt
@@ -323,10 +336,7 @@ def run_realtime(
         robot.apply_torque(tau)
         fell = robot.fell()
         if (i + 1) % pdec == 0 or fell:
-            d = robot.data
-            times.append(d.time)
-            base.append(d.qpos[:7].copy())
-            joints.append(d.qpos[robot.qpos_adr].copy())
+            traj.record(robot)
         if fell:
             lateness = lateness[: i + 1]
             break
@@ -334,11 +344,10 @@ def run_realtime(
     jobs.put(None)
     worker.join(timeout=1.0)
     us = 1e6
-    traj = {"t": np.array(times), "base": np.array(base), "q": np.array(joints), "x0": x0,
-            "fell": fell}  # fmt: skip
+    rec = traj.arrays(fell)
     return {
-        **summary(traj),
-        "trajectory": traj,
+        **summary(rec),
+        "trajectory": rec,
         "wall_time": wall,
         "tick_lateness_median_us": float(np.median(lateness) * us),
         "tick_lateness_p99_us": float(np.percentile(lateness, 99) * us),
