@@ -2,8 +2,10 @@
 
 Each variant is a fresh process running ``hiercontrol run --realtime`` (flat ground, 1 m/s,
 EKF with the default sensor noise, the default supervisor) through the library with one
-:class:`~hiercontrol.evaluation.realtime.RealtimeConfig` field changed; one JSON line per
-variant (the run's summary, ``variant``, versions) goes to ``--out``.
+:class:`~hiercontrol.evaluation.realtime.RealtimeConfig` field changed, or (``onnx``) the
+default policy exported to ONNX, whose onnxruntime call takes the GIL once per inference where
+torch's modules take it at every layer; one JSON line per variant (the run's summary,
+``variant``, versions) goes to ``--out``.
 
     .venv/bin/python experiments/realtime_tricks.py --duration 30 --out FILE.jsonl [VARIANT ...]
 """
@@ -26,20 +28,32 @@ VARIANTS: dict[str, dict] = {
     "no_pin": {"pin": False},
     "torch_threads_default": {"torch_threads": None},
     "switch_interval_python": {"switch_interval_us": None},
-    # beyond the default: what a robot computer adds (root only here)
+    # beyond the defaults: what a robot computer adds (root only here), another policy runtime
     "fifo": {"fifo_priority": 50},
+    "onnx": {"policy": "onnx"},
 }
 
 
-def run_one(variant: str, duration: float) -> dict:
+def _onnx_policy() -> str:
+    """The default policy exported to ONNX (once per process tree, in a temporary folder)."""
+    import tempfile
+
+    path = Path(tempfile.mkdtemp(prefix="realtime_tricks_")) / "default.onnx"
+    subprocess.run([sys.executable, "-m", "hiercontrol.cli", "export", "--out", str(path)],
+                   check=True, capture_output=True)  # fmt: skip
+    return str(path)
+
+
+def run_one(variant: str, duration: float, policy: str = "default") -> dict:
     from hiercontrol.cli.common import strict_json
     from hiercontrol.evaluation.realtime import RealtimeConfig
     from hiercontrol.evaluation.run_setup import RunSetup, run
     from hiercontrol.versions import versions
 
-    setup = RunSetup(course="flat", cmd_vel=1.0, duration=duration, estimator="ekf",
-                     supervisor="default", realtime=True,
-                     realtime_config=RealtimeConfig(**VARIANTS[variant]))  # fmt: skip
+    fields = {k: v for k, v in VARIANTS[variant].items() if k != "policy"}
+    setup = RunSetup(policy=policy, course="flat", cmd_vel=1.0, duration=duration,
+                     estimator="ekf", supervisor="default", realtime=True,
+                     realtime_config=RealtimeConfig(**fields))  # fmt: skip
     out = run(setup).summary
     return strict_json({"variant": variant, **out, "versions": versions()})
 
@@ -50,15 +64,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--duration", type=float, default=30.0, help="simulated (= wall) seconds")
     p.add_argument("--out", help="append the JSON lines to this file")
     p.add_argument("--one", help=argparse.SUPPRESS)  # a child process: run this variant
+    p.add_argument("--policy", default="default", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.one:
-        print(json.dumps(run_one(args.one, args.duration)))
+        print(json.dumps(run_one(args.one, args.duration, args.policy)))
         return 0
     unknown = set(args.variants) - set(VARIANTS)
     if unknown:
         p.error(f"unknown variant {sorted(unknown)[0]!r}; available: {', '.join(VARIANTS)}")
     for v in args.variants or VARIANTS:
         cmd = [sys.executable, __file__, "--one", v, "--duration", str(args.duration)]
+        if VARIANTS[v].get("policy") == "onnx":
+            cmd += ["--policy", _onnx_policy()]
         line = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout.strip()
         rt = json.loads(line)["realtime"]
         print(f"{v:>22}: lateness p50/p99/max {rt['tick_lateness_p50_us']}/"
