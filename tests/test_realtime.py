@@ -187,3 +187,18 @@ def test_cli_realtime_prints_its_block(capsys):
     out = capsys.readouterr().out
     assert "real time: 299 ticks of 1000 µs" in out
     assert "tick lateness  p50" in out and "overruns" in out and "late" in out
+
+
+def test_without_late_actions_a_realtime_run_is_the_offline_run():
+    from hiercontrol.evaluation.run_setup import RunSetup, run
+
+    setup = dict(course="flat", cmd_vel=1.0, duration=1.0, supervisor="default")
+    offline = run(RunSetup(**setup)).summary
+    rt = run(RunSetup(**setup, realtime=True)).summary
+    timing = ("wall_time", "real_time_factor", "realtime")
+    if rt["realtime"]["late_actions"] or rt["realtime"]["skipped_policy_ticks"]:
+        pytest.skip("a loaded machine made an action late: the runs differ by design")
+    # each action is due 20 ticks after its observation, so when it comes back is invisible
+    assert {k: v for k, v in rt.items() if k not in timing} == {
+        k: v for k, v in offline.items() if k not in timing
+    }
