@@ -13,7 +13,9 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 source experiments/_checkpoint.sh
 HC=${HC:-.venv/bin/hiercontrol}
-START=trained/default/checkpoint.pt
+# the start with its optimiser state, as the `on` arm began from it (the archived
+# trained/a1_vi_lat20_s1 has none, and a fresh Adam would make the arms unequal)
+START=runs/actuator/start.pt
 ON=(env.randomization.joint_damping=[0,2.5] env.randomization.frictionloss=[0,0.3]
     env.randomization.armature=[0.005,0.02] env.randomization.motor_strength=[0.9,1.1]
     env.randomization.solref_timeconst=[0.015,0.05])
@@ -24,6 +26,8 @@ case $arm in off) extra=() ;; on) extra=("${ON[@]}") ;;
   *) echo "unknown arm $arm: off or on" >&2; exit 2 ;; esac
 run=runs/actuator/$arm
 if [[ $what == train ]]; then
+  mkdir -p runs/actuator
+  [[ -f $START ]] || git show 178cbff:trained/seeds/a1_vi_lat20_s1/checkpoint.pt > "$START"
   resume=$START
   [[ -f $run/checkpoint.pt ]] && resume=$run/checkpoint.pt
   left=$((last - $(checkpoint_iter "$resume")))
