@@ -163,6 +163,7 @@ def test_cli_realtime_run_reports_the_loop_with_ekf_and_supervisor(capsys):
     run = json.loads(capsys.readouterr().out)
     rt = run["realtime"]
     assert set(RT_FIELDS) <= set(rt) and "cpu" in run["versions"]
+    assert "estimator_velocity_rmse" not in run and "drift" not in run  # offline monitors
     assert run["sim_time"] == pytest.approx(2.0) and not run["fell"]
     assert rt["ticks"] == 1999 and 0 <= rt["overruns"] <= rt["ticks"]
     if run["supervisor"]["fired"]:  # only a loaded machine's starved policy thread trips it
@@ -190,11 +191,14 @@ def test_cli_realtime_prints_its_block(capsys):
 
 
 def test_without_late_actions_a_realtime_run_is_the_offline_run():
+    from hiercontrol.evaluation.realtime import RealtimeConfig
     from hiercontrol.evaluation.run_setup import RunSetup, run
 
-    setup = dict(course="flat", cmd_vel=1.0, duration=1.0, supervisor="default")
+    setup = dict(course="flat", cmd_vel=1.0, duration=1.0, estimator="ekf", supervisor="default")
     offline = run(RunSetup(**setup)).summary
-    rt = run(RunSetup(**setup, realtime=True)).summary
+    # the traced policy's actions too; with the offline monitors, for all the keys
+    config = RealtimeConfig(diagnostics=True)
+    rt = run(RunSetup(**setup, realtime=True, realtime_config=config)).summary
     timing = ("wall_time", "real_time_factor", "realtime")
     if rt["realtime"]["late_actions"] or rt["realtime"]["skipped_policy_ticks"]:
         pytest.skip("a loaded machine made an action late: the runs differ by design")
@@ -202,3 +206,10 @@ def test_without_late_actions_a_realtime_run_is_the_offline_run():
     assert {k: v for k, v in rt.items() if k not in timing} == {
         k: v for k, v in offline.items() if k not in timing
     }
+
+
+def test_the_traced_policy_acts_as_the_policy_bit_for_bit(dep, rng):
+    traced = dep.policy.traced()
+    obs = rng.normal(0.0, 3.0, (64, dep.policy.obs_dim))
+    assert np.array_equal(traced.act(obs), dep.policy.act(obs))
+    assert traced.obs_dim == dep.policy.obs_dim and traced.action_dim == dep.policy.action_dim

@@ -1,9 +1,9 @@
 """Policies and the Table 1 observation builder."""
 
-from hiercontrol.policies.mlp import MLPPolicy
+from hiercontrol.policies.mlp import MLPPolicy, TracedMLPPolicy
 from hiercontrol.policies.nominal import NominalPolicy
 from hiercontrol.policies.observation import OBS_DIM, OBS_LAYOUT, build_observation, obs_slices
 from hiercontrol.policies.threaded import ThreadedPolicy
 
 __all__ = ["OBS_DIM", "OBS_LAYOUT", "MLPPolicy", "NominalPolicy", "ThreadedPolicy",
-           "build_observation", "obs_slices"]  # fmt: skip
+           "TracedMLPPolicy", "build_observation", "obs_slices"]  # fmt: skip

@@ -6,6 +6,7 @@ rsl-rl checkpoint's ``actor_state_dict`` loads as it is.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 
 import numpy as np
@@ -42,13 +43,20 @@ class MLPPolicy(Policy, torch.nn.Module):
         return torch.clamp(self.mlp(self.obs_normalizer(obs)), -1.0, 1.0)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
+        return self._act(self.forward, obs)
+
+    def _act(self, forward, obs: np.ndarray) -> np.ndarray:
         if obs.ndim != 2 or obs.shape[1] != self.obs_dim:
             raise ValueError(
                 f"MLPPolicy.act: obs must have shape (N, {self.obs_dim}), got {obs.shape}"
             )
         with torch.no_grad():
-            out = self.forward(torch.from_numpy(obs.astype(np.float32, copy=False)))
+            out = forward(torch.from_numpy(obs.astype(np.float32, copy=False)))
         return out.numpy().astype(np.float64)
+
+    def traced(self) -> TracedMLPPolicy:
+        """This policy, its forward pass traced by TorchScript (:class:`TracedMLPPolicy`)."""
+        return TracedMLPPolicy(self)
 
     def load_actor_state_dict(self, state: dict) -> None:
         """Load an rsl-rl ``MLPModel`` state dict (the distribution's std is not needed)."""
@@ -79,3 +87,25 @@ class MLPPolicy(Policy, torch.nn.Module):
         policy = cls(action_dim, **kwargs)
         policy.load_actor_state_dict(ckpt["actor_state_dict"])
         return policy
+
+
+class TracedMLPPolicy(Policy):
+    """An :class:`MLPPolicy` whose forward pass runs as a TorchScript trace: the same kernels and
+    the same actions, bit for bit, in one call into C++. That call takes Python's GIL once per
+    inference where the modules take it at every layer, so a policy thread beside a 1 kHz loop
+    neither waits for the loop's GIL nor takes it from the loop between layers (and at batch 1
+    it is about twice as fast). It shares the weights of the policy it traced."""
+
+    def __init__(self, policy: MLPPolicy):
+        self.policy, self.obs_dim, self.action_dim = policy, policy.obs_dim, policy.action_dim
+        with torch.no_grad(), warnings.catch_warnings():
+            # TorchScript is deprecated in this torch (2.13), yet still the one way to a forward
+            # pass without Python between the layers that keeps eager's kernels (and actions)
+            warnings.simplefilter("ignore", DeprecationWarning)
+            self._forward = torch.jit.trace(policy, torch.zeros(1, policy.obs_dim))
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        return self.policy._act(self._forward, obs)
+
+    def reset(self, env_ids: np.ndarray | None = None) -> None:
+        self.policy.reset(env_ids)
