@@ -28,6 +28,8 @@ VARIANTS: dict[str, dict] = {
     "no_pin": {"pin": False},
     "torch_threads_default": {"torch_threads": None},
     "switch_interval_python": {"switch_interval_us": None},
+    "eager_policy": {"trace_policy": False},
+    "diagnostics": {"diagnostics": True},
     # beyond the defaults: what a robot computer adds (root only here), another policy runtime
     "fifo": {"fifo_priority": 50},
     "onnx": {"policy": "onnx"},

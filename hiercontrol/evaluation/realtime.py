@@ -7,10 +7,12 @@ the start), then spins on ``time.perf_counter_ns`` to it; the simulation plays t
 policy runs in a :class:`~hiercontrol.policies.threaded.ThreadedPolicy`, which the controller
 hands each policy tick's observation and never waits for (see
 :class:`~hiercontrol.controller.MultiRateController`). While the loop runs, the two threads are
-pinned to different cores, the garbage collector is frozen and off, torch keeps one thread and
-a thread waiting for the GIL gets it within 200 µs (Python's default: 5 ms), so a loop that
-is behind cannot starve the policy thread (each a :class:`RealtimeConfig` field;
-docs/evaluation.md says what each buys).
+pinned to different cores, the garbage collector is frozen and off, torch keeps one thread, an
+MLP policy runs as a TorchScript trace (it takes the GIL once per inference, not at every layer)
+and a thread waiting for the GIL gets it within 200 µs (Python's default: 5 ms), so a loop that
+is behind cannot starve the policy thread. The offline monitors (fall cause, estimator error:
+about 170 µs of each tick here) stay out of the loop. Each is a :class:`RealtimeConfig` field;
+docs/evaluation.md says what each buys.
 
 Tick 0 is not timed: the first action is inferred in it synchronously, as in training, and the
 clock starts at tick 1.
@@ -30,6 +32,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from hiercontrol.controller import MultiRateController
 from hiercontrol.interfaces import Policy, Supervisor, SupervisorInput
+from hiercontrol.policies.mlp import MLPPolicy
 from hiercontrol.policies.threaded import ThreadedPolicy
 from hiercontrol.rates import Rates
 from hiercontrol.sim.single import Simulation
@@ -53,6 +56,14 @@ class RealtimeConfig(BaseModel):
     )
     switch_interval_us: float | None = Field(
         200.0, gt=0, le=100000, description="the GIL's switch interval in the loop (None: Python's)"
+    )
+    trace_policy: bool = Field(
+        True,
+        description="an MLPPolicy's forward pass traced (TorchScript: one GIL take per "
+        "inference, the same actions)",
+    )
+    diagnostics: bool = Field(
+        False, description="the offline monitors (fall cause, estimator error) in the loop"
     )
     fifo_priority: int | None = Field(
         None,
@@ -117,6 +128,8 @@ class RealtimeRun:
         pin = cfg.pin and len(cpus) > 1
         self.loop_cpu: int | None = cpus[0] if pin else None
         self.policy_cpu: int | None = cpus[-1] if pin else None
+        if cfg.trace_policy and isinstance(policy, MLPPolicy):
+            policy = policy.traced()
         fifo = None if cfg.fifo_priority is None else cfg.fifo_priority - 1
         self.policy = ThreadedPolicy(policy, self.policy_cpu, cfg.torch_threads, fifo_priority=fifo)
         self.supervisor = None if supervisor is None else TimedSupervisor(supervisor, steps)

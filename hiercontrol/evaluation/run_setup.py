@@ -41,7 +41,8 @@ class RunSetup:
     safety supervisor (``default`` or ``none``), whose record the summary then holds.
     ``realtime`` holds the loop to the wall clock with the policy in its own thread
     (:mod:`hiercontrol.evaluation.realtime`, tuned by ``realtime_config``) and adds its
-    ``realtime`` record.
+    ``realtime`` record; the fall cause and the estimator's error are left out then, unless
+    ``realtime_config.diagnostics``.
     """
 
     policy: str = "default"
@@ -191,8 +192,16 @@ def run(setup: RunSetup) -> RunOutcome:
         sensors = SensorModel(SensorNoiseConfig.default())
     from hiercontrol.evaluation.fall_cause import FallCause
 
-    monitors: list[Monitor] = [StuckMonitor(float(reference.gait[2])), FallCause()]
-    if setup.estimator != "ground-truth" or sensors is not None:
+    rt_config = None
+    if setup.realtime:
+        from hiercontrol.evaluation.realtime import RealtimeConfig
+
+        rt_config = setup.realtime_config or RealtimeConfig()
+    offline = rt_config is None or rt_config.diagnostics  # the lab's instruments, not a robot's
+    monitors: list[Monitor] = [StuckMonitor(float(reference.gait[2]))]
+    if offline:
+        monitors.append(FallCause())
+    if offline and (setup.estimator != "ground-truth" or sensors is not None):
         from hiercontrol.estimators.metrics import EstimatorErrorMonitor
 
         monitors.append(EstimatorErrorMonitor())
@@ -219,10 +228,10 @@ def run(setup: RunSetup) -> RunOutcome:
         monitors.append(SupervisorMonitor(supervisor))
 
     pacer = None
-    if setup.realtime:
+    if rt_config is not None:
         from hiercontrol.evaluation.realtime import RealtimeRun
 
-        pacer = RealtimeRun(policy, supervisor, duration, rates, setup.realtime_config)
+        pacer = RealtimeRun(policy, supervisor, duration, rates, rt_config)
         policy, supervisor = pacer.policy, pacer.supervisor  # the monitor keeps the original
     from hiercontrol.sim.faults import Faults, Pushes, parse_fault, parse_push
     from hiercontrol.sim.perturb import parse_perturbation
