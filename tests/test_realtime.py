@@ -166,6 +166,8 @@ def test_cli_realtime_run_reports_the_loop_with_ekf_and_supervisor(capsys):
     assert "estimator_velocity_rmse" not in run and "drift" not in run  # offline monitors
     assert run["sim_time"] == pytest.approx(2.0) and not run["fell"]
     assert rt["ticks"] == 1999 and 0 <= rt["overruns"] <= rt["ticks"]
+    assert sum(rt["overruns_by_phase"]) == rt["overruns"] and len(rt["overruns_by_phase"]) == 20
+    assert len(rt["tick_work_p50_by_phase_us"]) == 20
     if run["supervisor"]["fired"]:  # only a loaded machine's starved policy thread trips it
         assert run["supervisor"]["reason"] == "policy" and rt["skipped_policy_ticks"] > 0
     else:

@@ -134,6 +134,7 @@ class RealtimeRun:
         self.policy = ThreadedPolicy(policy, self.policy_cpu, cfg.torch_threads, fifo_priority=fifo)
         self.supervisor = None if supervisor is None else TimedSupervisor(supervisor, steps)
         self.period_ns = round(rates.physics_dt * 1e9)
+        self.decimation = rates.policy_decimation
         self.spin_ns = round(cfg.spin_us * 1000.0)
         self.lateness = np.zeros(steps, np.int64)
         self.work = np.zeros(steps, np.int64)
@@ -212,6 +213,11 @@ class RealtimeRun:
         lat, wrk = _us(late), _us(work)
         sup = _us(self.supervisor.ns[1 : n + 1]) if self.supervisor is not None else None
         inf, turn = _us(np.array(pol.inference_ns)), _us(np.array(pol.turnaround_ns))
+        # by the tick's place in the policy period (0: the policy tick): where the work piles up
+        phase = np.arange(1, n + 1) % self.decimation
+        by_phase = [round(float(np.median(work[phase == k])) / 1000.0, 1) if (phase == k).any()
+                    else None for k in range(self.decimation)]  # fmt: skip
+        over = np.bincount(phase[work > period], minlength=self.decimation)
         return {"realtime": {
             "ticks": n,
             "period_us": us,
@@ -222,6 +228,8 @@ class RealtimeRun:
             "tick_work_p99_us": wrk["p99"],
             "tick_work_max_us": wrk["max"],
             "overruns": int((work > period).sum()),
+            "tick_work_p50_by_phase_us": by_phase,
+            "overruns_by_phase": [int(v) for v in over],
             # the benchmark-style figure: the share of the period the loop's slow ticks use
             "work_p99_to_period": None if wrk["p99"] is None else round(wrk["p99"] / us, 4),
             "actions": len(pol.inference_ns) + 1,  # and the first, inferred at tick 0
@@ -256,6 +264,8 @@ def format_summary(rt: dict) -> str:
         f"max {f('tick_lateness_max_us')} µs",
         f"  tick work      p50 {f('tick_work_p50_us')}  p99 {f('tick_work_p99_us')}  "
         f"max {f('tick_work_max_us')} µs, overruns {rt['overruns']}",
+        "  overruns by tick of the policy period (0: the policy tick): "
+        + (", ".join(f"{k}: {v}" for k, v in enumerate(rt["overruns_by_phase"]) if v) or "none"),
         f"  supervisor     p50 {f('supervisor_p50_us')}  p99 {f('supervisor_p99_us')} µs per tick",
         f"  policy thread  inference p50 {f('policy_inference_p50_us')}  p99 "
         f"{f('policy_inference_p99_us')}  max {f('policy_inference_max_us')} µs; "
