@@ -7,10 +7,12 @@ the start), then spins on ``time.perf_counter_ns`` to it; the simulation plays t
 policy runs in a :class:`~hiercontrol.policies.threaded.ThreadedPolicy`, which the controller
 hands each policy tick's observation and never waits for (see
 :class:`~hiercontrol.controller.MultiRateController`). While the loop runs, the two threads are
-pinned to different cores, the garbage collector is frozen and off, torch keeps one thread and
-a thread waiting for the GIL gets it within 200 µs (Python's default: 5 ms), so a loop that
-is behind cannot starve the policy thread (each a :class:`RealtimeConfig` field;
-docs/evaluation.md says what each buys).
+pinned to different cores, the garbage collector is frozen and off, torch keeps one thread, an
+MLP policy runs as a TorchScript trace (it takes the GIL once per inference, not at every layer)
+and a thread waiting for the GIL gets it within 200 µs (Python's default: 5 ms), so a loop that
+is behind cannot starve the policy thread. The offline monitors (fall cause, estimator error:
+about 170 µs of each tick here) stay out of the loop. Each is a :class:`RealtimeConfig` field;
+docs/evaluation.md says what each buys.
 
 Tick 0 is not timed: the first action is inferred in it synchronously, as in training, and the
 clock starts at tick 1.
@@ -30,6 +32,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from hiercontrol.controller import MultiRateController
 from hiercontrol.interfaces import Policy, Supervisor, SupervisorInput
+from hiercontrol.policies.mlp import MLPPolicy
 from hiercontrol.policies.threaded import ThreadedPolicy
 from hiercontrol.rates import Rates
 from hiercontrol.sim.single import Simulation
@@ -53,6 +56,14 @@ class RealtimeConfig(BaseModel):
     )
     switch_interval_us: float | None = Field(
         200.0, gt=0, le=100000, description="the GIL's switch interval in the loop (None: Python's)"
+    )
+    trace_policy: bool = Field(
+        True,
+        description="an MLPPolicy's forward pass traced (TorchScript: one GIL take per "
+        "inference, the same actions)",
+    )
+    diagnostics: bool = Field(
+        False, description="the offline monitors (fall cause, estimator error) in the loop"
     )
     fifo_priority: int | None = Field(
         None,
@@ -117,10 +128,13 @@ class RealtimeRun:
         pin = cfg.pin and len(cpus) > 1
         self.loop_cpu: int | None = cpus[0] if pin else None
         self.policy_cpu: int | None = cpus[-1] if pin else None
+        if cfg.trace_policy and isinstance(policy, MLPPolicy):
+            policy = policy.traced()
         fifo = None if cfg.fifo_priority is None else cfg.fifo_priority - 1
         self.policy = ThreadedPolicy(policy, self.policy_cpu, cfg.torch_threads, fifo_priority=fifo)
         self.supervisor = None if supervisor is None else TimedSupervisor(supervisor, steps)
         self.period_ns = round(rates.physics_dt * 1e9)
+        self.decimation = rates.policy_decimation
         self.spin_ns = round(cfg.spin_us * 1000.0)
         self.lateness = np.zeros(steps, np.int64)
         self.work = np.zeros(steps, np.int64)
@@ -199,6 +213,11 @@ class RealtimeRun:
         lat, wrk = _us(late), _us(work)
         sup = _us(self.supervisor.ns[1 : n + 1]) if self.supervisor is not None else None
         inf, turn = _us(np.array(pol.inference_ns)), _us(np.array(pol.turnaround_ns))
+        # by the tick's place in the policy period (0: the policy tick): where the work piles up
+        phase = np.arange(1, n + 1) % self.decimation
+        by_phase = [round(float(np.median(work[phase == k])) / 1000.0, 1) if (phase == k).any()
+                    else None for k in range(self.decimation)]  # fmt: skip
+        over = np.bincount(phase[work > period], minlength=self.decimation)
         return {"realtime": {
             "ticks": n,
             "period_us": us,
@@ -209,6 +228,8 @@ class RealtimeRun:
             "tick_work_p99_us": wrk["p99"],
             "tick_work_max_us": wrk["max"],
             "overruns": int((work > period).sum()),
+            "tick_work_p50_by_phase_us": by_phase,
+            "overruns_by_phase": [int(v) for v in over],
             # the benchmark-style figure: the share of the period the loop's slow ticks use
             "work_p99_to_period": None if wrk["p99"] is None else round(wrk["p99"] / us, 4),
             "actions": len(pol.inference_ns) + 1,  # and the first, inferred at tick 0
@@ -243,6 +264,8 @@ def format_summary(rt: dict) -> str:
         f"max {f('tick_lateness_max_us')} µs",
         f"  tick work      p50 {f('tick_work_p50_us')}  p99 {f('tick_work_p99_us')}  "
         f"max {f('tick_work_max_us')} µs, overruns {rt['overruns']}",
+        "  overruns by tick of the policy period (0: the policy tick): "
+        + (", ".join(f"{k}: {v}" for k, v in enumerate(rt["overruns_by_phase"]) if v) or "none"),
         f"  supervisor     p50 {f('supervisor_p50_us')}  p99 {f('supervisor_p99_us')} µs per tick",
         f"  policy thread  inference p50 {f('policy_inference_p50_us')}  p99 "
         f"{f('policy_inference_p99_us')}  max {f('policy_inference_max_us')} µs; "
