@@ -9,6 +9,11 @@
 #                                                     # 1100: 350 more, 1.0 simulated day);
 #                                                     # resumes its own run if stopped, then
 #                                                     # its checkpoint -> trained/actuator_ab/ARM
+#   bash experiments/actuator_ab.sh eval ARM [PART]   # ARM off|on|base (base: the shipped default)
+#                                                     # -> docs/results/actuator_ab/ARM/; PART one of
+#                                                     # course perturbed model flat cell ekf fast
+#                                                     # (default: all, each skipped once written)
+#   .venv/bin/python experiments/actuator_tables.py   # the A/B tables of docs/training.md
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source experiments/_checkpoint.sh
@@ -23,7 +28,8 @@ what=${1:?train}
 arm=${2:?off or on}
 last=${3:-1100}
 case $arm in off) extra=() ;; on) extra=("${ON[@]}") ;;
-  *) echo "unknown arm $arm: off or on" >&2; exit 2 ;; esac
+  base) [[ $what == eval ]] || { echo "base is the shipped default: eval only" >&2; exit 2; } ;;
+  *) echo "unknown arm $arm: off or on (or base, for eval)" >&2; exit 2 ;; esac
 run=runs/actuator/$arm
 if [[ $what == train ]]; then
   mkdir -p runs/actuator
@@ -37,7 +43,58 @@ if [[ $what == train ]]; then
   fi
   require_iter "$run/checkpoint.pt" "$last"
   mkdir -p "trained/actuator_ab/$arm"
-  cp "$run"/{checkpoint.pt,metrics.csv,config.yaml} "trained/actuator_ab/$arm/"
+  cp "$run"/{metrics.csv,config.yaml} "trained/actuator_ab/$arm/"
+  # archived: no optimiser state (the run keeps it for a resume)
+  ${PY:-.venv/bin/python} -c "import sys; from hiercontrol.checkpoint import archive; archive(*sys.argv[1:])" \
+    "$run/checkpoint.pt" "trained/actuator_ab/$arm/checkpoint.pt"
+elif [[ $what == eval ]]; then
+  ck=trained/actuator_ab/$arm/checkpoint.pt
+  [[ $arm == base ]] && ck=default
+  out=docs/results/actuator_ab/$arm
+  part=${3:-all}
+  mkdir -p "$out"
+  W=${WORKERS:-1}
+  todo() { [[ ($part == all || $part == "$1") && ! -s $out/$2 ]]; }  # written once: rerun = rm
+  # the course floor as a rate on 50 starts no choice has seen (ground truth, nominal model)
+  if todo course course_gt_100-149.json; then
+    $HC eval course --policy "$ck" --starts 100-149 --workers "$W" --out "$out/course_gt_100-149.json"
+  fi
+  # the course on an actuator: damping 1 Nms/rad and friction loss 0.1 Nm on every leg joint
+  if todo perturbed course_damped_100-119.json; then
+    $HC eval course --policy "$ck" --starts 100-119 --workers "$W" \
+      --perturb joint_damping=1,frictionloss=0.1 --out "$out/course_damped_100-119.json"
+  fi
+  # the model-error table at 2.0 m/s: flat ground, 10 m, 10 episodes a row (seeds 10000 + i)
+  for p in nominal joint_damping=1 joint_damping=2 frictionloss=0.2 joint_damping=2,frictionloss=0.2 \
+    armature=0.03 solref_timeconst=0.03 solref_timeconst=0.05; do
+    f=model_2.0_$(echo "$p" | tr '=,' '__').json
+    pert=(--perturb "$p"); [[ $p == nominal ]] && pert=()
+    if todo model "$f"; then
+      $HC eval grid --policy "$ck" --velocities 2.0 --heights 0 --length 10 --episodes 10 \
+        --workers "$W" "${pert[@]}" --json > "$out/$f"
+    fi
+  done
+  # no regression: flat ground at 1.0 / 2.0 / 2.2 m/s (seed 7, 10 s) and the 6 cm cell at 2.2 m/s
+  if todo flat flat.jsonl; then
+    for v in 1.0 2.0 2.2; do
+      $HC run --policy "$ck" --course flat --cmd-vel $v --duration 10 --seed 7 --json --no-plot
+    done > "$out/flat.jsonl"
+  fi
+  if todo cell cell_2.2_0.06.json; then
+    $HC eval grid --policy "$ck" --velocities 2.2 --heights 0.06 --episodes 50 --workers "$W" \
+      --json > "$out/cell_2.2_0.06.json"
+  fi
+  # on the estimator, as a robot runs it: EKF with sensor noise, every segment >= 1.6 m/s,
+  # never more than 1.0 m sideways
+  if todo ekf course_ekf_100-119.json; then
+    $HC eval course --policy "$ck" --starts 100-119 --estimator ekf --per-segment --floor 1.6 \
+      --lateral-bound 1.0 --workers "$W" --out "$out/course_ekf_100-119.json"
+  fi
+  # beyond the paper: the course at 2.5 m/s from four starts (the target: mean >= 2.2 from 3 of 4)
+  if todo fast course_2.5_100-103.json; then
+    $HC eval course --policy "$ck" --starts 100-103 --cmd-vel 2.5 --floor 2.2 --workers "$W" \
+      --out "$out/course_2.5_100-103.json"
+  fi
 else
-  echo "train, not $what" >&2; exit 2
+  echo "train or eval, not $what" >&2; exit 2
 fi

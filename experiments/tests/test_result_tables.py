@@ -350,3 +350,32 @@ def test_finetune_table_rows_and_z_against_the_paper_arm(tmp_path, monkeypatch):
     assert paper.endswith("| 1.50 m/s, 5.0 cm; >= 2 m/s: 2 envs at 3.0 cm |")
     # the fast envs: 2, at 3.0 cm, one capped below 10 cm (caps 5 and 10: 7.5), the other at 4 cm
     assert "| paper | 2 | 3.0 cm | 50% | 7.5 cm | 4.0 cm | 4.0 cm |" in lines
+
+
+def _course_eval(ok: int, n: int, falls: list[tuple[str, str, str]]) -> dict:
+    runs = [{"fell": True, "mean_forward_velocity": 1.0, "ended_in": seg,
+             "fall": {"cause": cause, "body": body}} for seg, cause, body in falls]  # fmt: skip
+    runs += [{"fell": False, "mean_forward_velocity": 2.3, "ended_in": None}] * (n - len(runs))
+    return {"meets_floor": ok, "n": n, "rate": ok / n, "interval": [ok / n - 0.1, ok / n + 0.1],
+            "floor": 2.2, "runs": runs}  # fmt: skip
+
+
+def test_actuator_tables_read_the_arms(tmp_path):
+    on = tmp_path / "on"
+    on.mkdir()
+    falls = [("stairs", "toe catch", "FL_hip"), ("stairs", "foot slip", "trunk"),
+             ("slippery", "foot slip", "RR_thigh")]  # fmt: skip
+    (on / "course_gt_100-149.json").write_text(json.dumps(_course_eval(40, 50, falls)))
+    (on / "course_2.5_100-103.json").write_text(json.dumps(_course_eval(3, 4, falls[:1])))
+    cell = {"mean_velocity": 1.9, "no_fall_rate": 0.8, "episodes": 10, "success_rate": 0.8}
+    (on / "model_2.0_joint_damping_2.json").write_text(json.dumps({"cells": [cell]}))
+    proc = subprocess.run([sys.executable, str(ROOT / "experiments" / "actuator_tables.py"),
+                           str(tmp_path)], capture_output=True, text=True, check=True)  # fmt: skip
+    lines = proc.stdout.splitlines()
+    target = next(x for x in lines if x.startswith("| on |") and "%" in x)
+    assert "40/50 = 80 % [70, 90]" in target and "| 3/4 (1.00f, 2.30, 2.30, 2.30) |" in target
+    assert "| damping 2 | - | - | 1.90 (2 fell) |" in lines
+    falls_row = [x for x in lines if x.startswith("| on | 3/50 |")][0]
+    assert "stairs 2, slippery 1" in falls_row and "foot slip 2, toe catch 1" in falls_row
+    assert "hip 1" in falls_row and "trunk 1" in falls_row and "thigh 1" in falls_row
+    assert "| base | - | - | - | - |" in lines
