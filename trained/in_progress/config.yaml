@@ -1,5 +1,5 @@
 # hiercontrol: 0.1.0
-# commit: 124daf1df52427043f9b291bf1c3ba2b09f373fb
+# commit: b87a4d7b4794c0a8e93efa38e4ac7052c1ec22b2
 # mujoco: 4.0.1
 # pin: 4.1.0
 # example-robot-data: 6.0.0
@@ -86,21 +86,11 @@ env:
     mass_scale:
     - 0.6
     - 1.4
-    joint_damping:
-    - 0.0
-    - 2.5
-    frictionloss:
-    - 0.0
-    - 0.3
-    armature:
-    - 0.005
-    - 0.02
-    motor_strength:
-    - 0.9
-    - 1.1
-    solref_timeconst:
-    - 0.015
-    - 0.05
+    joint_damping: null
+    frictionloss: null
+    armature: null
+    motor_strength: null
+    solref_timeconst: null
     enabled: true
   reward:
     lin:
