@@ -25,13 +25,10 @@ from hiercontrol.interfaces import (
 )
 from hiercontrol.robots import Robot
 from hiercontrol.sim.single import Simulation, SimulationDiverged
+from hiercontrol.supervisor.safe_mode import LYING_TILT_DEG as LYING_TILT_DEG  # re-exported
+from hiercontrol.supervisor.safe_mode import LYING_TOUCHDOWN_SPEED as LYING_TOUCHDOWN_SPEED
+from hiercontrol.supervisor.safe_mode import lying_down as _lying
 from hiercontrol.types import Command, Measurement
-
-#: After a supervisor took over, a body contact is the lying-down its safe mode commands, not a
-#: fall, while the trunk touches down slower than this (a free fall from standing: 2.4 m/s) ...
-LYING_TOUCHDOWN_SPEED = 0.5  # m/s
-#: ... and the base is less tilted than this
-LYING_TILT_DEG = 30.0
 
 
 class SensorHook(Protocol):
@@ -142,14 +139,13 @@ class RunResult:
 
 def lying_down(sim: Simulation, supervisor: Supervisor | None) -> bool:
     """The supervisor has taken over, the base is level and the trunk, if it touches, comes
-    down slowly (legs and hips touching are how a robot lies)."""
+    down slowly (the safe mode's rule, :func:`hiercontrol.supervisor.safe_mode.lying_down`,
+    which a bundle's script runs too)."""
     if supervisor is None or not supervisor.tripped[0]:
         return False
     x, y = sim.data.qpos[4:6]
     cos_tilt = 1.0 - 2.0 * (x * x + y * y)  # the body z axis's world z component
-    if cos_tilt <= np.cos(np.radians(LYING_TILT_DEG)):
-        return False
-    return -float(sim.data.qvel[2]) < LYING_TOUCHDOWN_SPEED or not sim.trunk_touches()
+    return _lying(cos_tilt, -float(sim.data.qvel[2]), sim.trunk_touches())
 
 
 def run_episode(

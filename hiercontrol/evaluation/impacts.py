@@ -23,7 +23,7 @@ import numpy as np
 #: the watched parts, in the order of the summary
 PARTS = ("trunk", "hip", "thigh", "shank")
 #: a trunk or hip body hitting the ground faster than this is an uncontrolled fall, m/s (the
-#: supervised run's own line between lying down and falling, ``episode.LYING_TOUCHDOWN_SPEED``)
+#: supervised run's own line between lying down and falling, ``safe_mode.LYING_TOUCHDOWN_SPEED``)
 HARD_IMPACT = 0.5
 OUTCOMES = ("no fall", "controlled stop", "uncontrolled fall", "diverged")
 

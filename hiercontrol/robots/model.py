@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib.metadata
 import xml.etree.ElementTree as ET
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -121,6 +122,21 @@ class Robot:
             for k, fid in enumerate(frames):
                 out[n, k] = data.oMf[fid].translation
         return out
+
+    def foot_kinematics(self) -> Callable[[np.ndarray], list[np.ndarray]]:
+        """A function of canonical joint positions (12,) to the four foot positions (3,) in the
+        trunk frame (:meth:`foot_positions` for one configuration, with its own Pinocchio data
+        made once: the supervisor's fall detector calls it at the control rate)."""
+        model = self.pin_model
+        data, qp = model.createData(), pin.neutral(model)
+        frames, idx = [model.getFrameId(f) for f in self.foot_names], self.pin_from_canonical
+
+        def feet(q: np.ndarray) -> list[np.ndarray]:
+            qp[7:] = q[idx]
+            pin.framesForwardKinematics(model, data, qp)
+            return [data.oMf[f].translation for f in frames]
+
+        return feet
 
     @cached_property
     def joint_mirror(self) -> tuple[np.ndarray, np.ndarray]:

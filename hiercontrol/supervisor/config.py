@@ -6,6 +6,8 @@ from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from hiercontrol.supervisor.schema import SCHEMA_VERSION, ramp_fits
+
 
 class SafeModeConfig(BaseModel):
     """The safe mode: a damped stop (joint damping only), then a crouch to ``lying_pose`` under a
@@ -25,11 +27,9 @@ class SafeModeConfig(BaseModel):
 
     @model_validator(mode="after")
     def _ramp_fits(self) -> SafeModeConfig:
-        if self.ramp_s > self.crouch_s:
-            raise ValueError(
-                f"ramp_s must be <= crouch_s={self.crouch_s} (the stiffness ramps up during the "
-                f"crouch), got {self.ramp_s}"
-            )
+        why = ramp_fits(self.ramp_s, self.crouch_s)  # the rule a bundle checks too
+        if why is not None:
+            raise ValueError(why)
         return self
 
 
@@ -81,4 +81,4 @@ class SupervisorConfig(BaseModel):
     safe_mode: SafeModeConfig = Field(default_factory=SafeModeConfig)
 
 
-__all__ = ["SafeModeConfig", "SupervisorConfig"]
+__all__ = ["SCHEMA_VERSION", "SafeModeConfig", "SupervisorConfig"]

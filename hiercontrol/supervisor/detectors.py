@@ -1,21 +1,23 @@
 """Detectors of the controller's own signals (the policy's age, non-finite values, a fall in
 progress, torque saturation) and :data:`DETECTORS`, the default supervisor's list; the
-sensors' detectors are in :mod:`hiercontrol.supervisor.sensors`."""
+sensors' detectors are in :mod:`hiercontrol.supervisor.sensors` (numpy only: a bundle carries
+this file, see :mod:`hiercontrol.supervisor.detector`)."""
 
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pinocchio as pin
 
-from hiercontrol.interfaces import SupervisorInput
-from hiercontrol.rates import Rates
-from hiercontrol.robots.model import Robot
-from hiercontrol.supervisor.config import SupervisorConfig
-from hiercontrol.supervisor.detector import Detector, joint_label
-from hiercontrol.supervisor.sensors import Encoders, EstimatorGate, GatedEstimator, Imu
-from hiercontrol.types import Measurement
+from .detector import Detector, SupervisedRobot, joint_label
+from .sensors import Encoders, EstimatorGate, GatedEstimator, Imu
+
+if TYPE_CHECKING:
+    from hiercontrol.interfaces import SupervisorInput
+    from hiercontrol.rates import Rates
+    from hiercontrol.supervisor.config import SupervisorConfig
+    from hiercontrol.types import Measurement
 
 
 class PolicyAge(Detector):
@@ -81,18 +83,15 @@ _PARAM_NAMES = ("params.kp", "params.kd", "params.tau_ff", "params.q_offset")
 
 class Fall(Detector):
     """A fall in progress: tilt past ``max_tilt_deg``, roll-pitch rate past ``max_tilt_rate``,
-    or torso height over its lowest foot (along gravity, from the joint kinematics; refreshed
-    every :data:`HEIGHT_EVERY` ticks, a collapse being slower) under ``min_height``."""
+    or torso height over its lowest foot (along gravity, from the joint kinematics,
+    ``robot.foot_kinematics()``; refreshed every :data:`HEIGHT_EVERY` ticks, a collapse being
+    slower) under ``min_height``."""
 
     name = "fall"
 
-    def __init__(self, robot: Robot, config: SupervisorConfig):
+    def __init__(self, robot: SupervisedRobot, config: SupervisorConfig):
         super().__init__(robot, config)
-        self._model = robot.pin_model
-        self._data = self._model.createData()
-        self._fids = [self._model.getFrameId(f) for f in robot.foot_names]
-        self._qpin = pin.neutral(self._model)
-        self._pin_idx = robot.pin_from_canonical
+        self._feet = robot.foot_kinematics()
         self._cos_max = math.cos(math.radians(config.max_tilt_deg))
         self._rate2 = config.max_tilt_rate**2
 
@@ -104,11 +103,8 @@ class Fall(Detector):
     def height(self, gravity: np.ndarray, q: np.ndarray) -> np.ndarray:
         """(N,) height of the base over its lowest foot's bottom along ``gravity`` (body frame)."""
         out = np.empty(q.shape[0])
-        m, d, qp = self._model, self._data, self._qpin
         for i in range(q.shape[0]):
-            qp[7:] = q[i, self._pin_idx]
-            pin.framesForwardKinematics(m, d, qp)
-            out[i] = max(float(gravity[i] @ d.oMf[f].translation) for f in self._fids)
+            out[i] = max(float(gravity[i] @ p) for p in self._feet(q[i]))
         return out + self.robot.foot_radius
 
     def check(self, x: SupervisorInput) -> np.ndarray | None:

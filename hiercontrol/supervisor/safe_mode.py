@@ -10,22 +10,51 @@ from a wrong reading. Torque per joint: ``kp s (q_target - q) - kd qd`` with
   damping's without a step;
 * hold (``hold_s``) at the lying pose, then release: ``s`` ramps back to 0 over ``ramp_s`` and
   the robot settles onto its trunk under damping alone (rest).
+
+Lying down touches the ground with more than the feet: :func:`lying_down` is where such a
+contact is the safe mode's and not a fall. numpy only: a bundle carries this file (see
+:mod:`hiercontrol.supervisor.detector`).
 """
 
 from __future__ import annotations
 
+import math
+from typing import TYPE_CHECKING
+
 import numpy as np
 
-from hiercontrol.robots.model import Robot
-from hiercontrol.supervisor.config import SafeModeConfig
+from .detector import SupervisedRobot
+from .schema import ramp_fits
+
+if TYPE_CHECKING:
+    from hiercontrol.supervisor.config import SafeModeConfig
 
 PHASES = ("damping", "crouch", "hold", "release", "rest")
+
+#: After the safe mode took over, a body contact is the lying-down it commands, not a fall,
+#: while the trunk touches down slower than this (a free fall from standing: 2.4 m/s) ...
+LYING_TOUCHDOWN_SPEED = 0.5  # m/s
+#: ... and the base is less tilted than this
+LYING_TILT_DEG = 30.0
+
+
+def lying_down(cos_tilt: float, down_speed: float, trunk_touches: bool) -> bool:
+    """A tripped robot's body contact is lying down, not a fall: the base is level (``cos_tilt``
+    of its z axis from the world's over ``cos(LYING_TILT_DEG)``) and the trunk, if it touches,
+    comes down (``down_speed``, m/s) slower than :data:`LYING_TOUCHDOWN_SPEED` (legs and hips
+    touching are how a robot lies)."""
+    if cos_tilt <= math.cos(math.radians(LYING_TILT_DEG)):
+        return False
+    return down_speed < LYING_TOUCHDOWN_SPEED or not trunk_touches
 
 
 class SafeMode:
     """Safe-mode torques for the envs a supervisor has taken over (batched)."""
 
-    def __init__(self, robot: Robot, config: SafeModeConfig):
+    def __init__(self, robot: SupervisedRobot, config: SafeModeConfig):
+        why = ramp_fits(config.ramp_s, config.crouch_s)  # SafeModeConfig checks it too
+        if why is not None:
+            raise ValueError(f"safe_mode: {why}")
         pose = np.tile(np.asarray(config.lying_pose, dtype=float), 4)
         outside = (pose < robot.q_lower) | (pose > robot.q_upper)
         if outside.any():

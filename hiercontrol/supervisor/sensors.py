@@ -1,16 +1,19 @@
-"""Detectors of the sensors and the estimator: encoders, IMU, the filter's gates."""
+"""Detectors of the sensors and the estimator: encoders, IMU, the filter's gates (numpy
+only: a bundle carries this file, see :mod:`hiercontrol.supervisor.detector`)."""
 
 from __future__ import annotations
 
 import math
-from typing import Protocol, cast, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, cast, runtime_checkable
 
 import numpy as np
 
-from hiercontrol.interfaces import SupervisorInput
-from hiercontrol.rates import Rates
-from hiercontrol.supervisor.detector import Detector, joint_label
-from hiercontrol.types import Measurement
+from .detector import Detector, joint_label
+
+if TYPE_CHECKING:
+    from hiercontrol.interfaces import SupervisorInput
+    from hiercontrol.rates import Rates
+    from hiercontrol.types import Measurement
 
 
 @runtime_checkable
