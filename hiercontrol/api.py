@@ -104,17 +104,23 @@ def train(
     return {"run_dir": str(run_dir), **row}
 
 
-def export(policy: str = "default", out: str | Path = "policy.onnx", bundle: bool = False) -> dict:
+def export(
+    policy: str = "default",
+    out: str | Path = "policy.onnx",
+    bundle: bool = False,
+    supervisor: str = "default",
+) -> dict:
     """``hiercontrol export``: the ONNX file (with deployment metadata, checked against torch),
     or with ``bundle`` a deployment folder ``out`` (ONNX, deploy.yaml, reference tables,
-    MuJoCo model and the standalone ``deploy_mujoco.py``)."""
+    MuJoCo model, the standalone ``deploy_mujoco.py`` and, unless ``supervisor="none"``, the
+    safety supervisor it runs)."""
     from hiercontrol.deploy.compose import resolve_policy
 
     ckpt = resolve_policy(policy)
     if bundle:
         from hiercontrol.deploy.bundle import write_bundle
 
-        return write_bundle(ckpt, out)
+        return write_bundle(ckpt, out, supervisor=supervisor)
     from hiercontrol.deploy.export import export_onnx
 
     return export_onnx(ckpt, out)

@@ -216,6 +216,9 @@ def add_export(sub) -> None:
         help="write a deployment bundle instead: policy.onnx, deploy.yaml, reference.npz, "
         "robot.mjb and the standalone deploy_mujoco.py (numpy, mujoco, onnxruntime)",
     )
+    p.add_argument("--supervisor", default="default", type=choice("supervisor", SUPERVISORS),
+                   choices=SUPERVISORS, help="--bundle: the safety supervisor its script runs "
+                   "(default: hiercontrol's, config in deploy.yaml; none: without)")  # fmt: skip
     p.add_argument("--force", action="store_true",
                    help="replace an existing --out file or a bundle in DIR")  # fmt: skip
     p.add_argument("--no-check", action="store_true", help="skip the onnxruntime comparison")
@@ -237,7 +240,8 @@ def export(args) -> int:
 
         if (Path(args.bundle) / "deploy.yaml").exists() and not args.force:
             raise ValueError(f"{args.bundle!r} already holds a bundle; pass --force to replace it")
-        return emit(write_bundle(ckpt, args.bundle, check=not args.no_check), args.json)
+        rep = write_bundle(ckpt, args.bundle, check=not args.no_check, supervisor=args.supervisor)
+        return emit(rep, args.json)
     if Path(args.out).exists() and not args.force:  # one rule for both outputs
         raise ValueError(f"{args.out!r} exists; pass --force to replace it")
     return emit(export_onnx(ckpt, args.out, check=not args.no_check), args.json)

@@ -2,6 +2,7 @@
 """Run an exported hiercontrol policy on its MuJoCo model with numpy, mujoco and onnxruntime only.
 
     python deploy_mujoco.py [--cmd-vel 0.5] [--duration 2] [--seed 0] [--out traj.npz] [--realtime]
+                            [--no-supervisor] [--fault encoder_dropout:FR_calf@2.0]
 
 Reads ``deploy.yaml`` (JSON), ``policy.onnx``, ``reference.npz`` and ``robot.mjb`` from the
 folder it lives in (or ``--bundle DIR``). Every control tick (1 kHz): the state from the
@@ -16,17 +17,32 @@ replace ``read_state`` and ``apply_torque``.
 ``--realtime`` paces the 1 kHz loop by the wall clock and runs the policy in its own thread, as
 on a robot computer, and reports the tick jitter (lateness against each tick's deadline,
 overruns of a whole period) and how late the policy's actions came.
+
+The safety supervisor (``supervisor`` of ``deploy.yaml``; null: none) watches every physics
+tick and takes the robot over on a fault: hiercontrol's own detectors and safe mode, the files
+of ``hiercontrol/supervisor/`` that the bundle carries in ``hiercontrol_supervisor/`` (numpy
+only), on the config of ``deploy.yaml`` (checked against the schema beside them). A trip is
+logged (reason, tick) with each safe-mode phase, and the summary's ``supervisor`` says when and
+why it fired; a body contact once it has is the lying down it commands, not a fall.
+``--fault encoder_dropout:JOINT@T[+DUR]`` drills it in simulation: from T s the joint's encoder
+reads 0 (position and velocity), as ``hiercontrol run --fault`` does.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
+import importlib.util
 import json
+import logging
 import queue
+import re
+import sys
 import threading
 import time
 from collections import deque
 from pathlib import Path
+from types import SimpleNamespace
 
 import mujoco
 import numpy as np
@@ -145,8 +161,14 @@ class Bundle:
 
     def act(self, obs: np.ndarray) -> dict:
         """Observation (67,) -> the law's decoded parameters by name, each (2, 12)."""
-        out = self.sess.run(self.outputs, {"obs": obs[None].astype(np.float32)})
-        return {k: v[0] for k, v in zip(self.outputs, out, strict=True)}
+        return self.act_full(obs)[1]
+
+    def act_full(self, obs: np.ndarray) -> tuple[np.ndarray, dict]:
+        """Observation (67,) -> the policy's action (A,) and the law's parameters."""
+        action, *out = self.sess.run(
+            ["action", *self.outputs], {"obs": obs[None].astype(np.float32)}
+        )
+        return action[0], {k: v[0] for k, v in zip(self.outputs, out, strict=True)}
 
 
 class MujocoRobot:
@@ -167,12 +189,16 @@ class MujocoRobot:
         self.s_q = span(mj["joint_pos_sensors"][0], 12)
         self.s_qd = span(mj["joint_vel_sensors"][0], 12)
         self.s_v, self.s_g = span(mj["base_lin_vel_sensor"]), span(mj["gravity_sensor"])
+        imu = mj.get("imu_sensors", {"quat": "imu_quat", "gyro": "gyro", "accel": "accel"})
+        self.s_imu = {k: span(name) for k, name in imu.items()}
         # a fall: a robot part other than a foot or a calf touches the world (the library's rule)
         root = m.body_rootid[m.body("base").id]
         robot_body = np.array([m.body_rootid[b] == root and b != 0 for b in range(m.nbody)])
         allowed = np.array([m.body(b).name.endswith(("_foot", "_calf")) for b in range(m.nbody)])
         self.bad_geom = (robot_body & ~allowed)[m.geom_bodyid]
         self.robot_geom = robot_body[m.geom_bodyid]
+        self.trunk_geom = (m.body_weldid == m.body_weldid[m.body("base").id])[m.geom_bodyid]
+        self.faults: list[SensorFault] = []
 
     def fell(self) -> bool:
         n = self.data.ncon
@@ -184,6 +210,17 @@ class MujocoRobot:
         )
         return bool(hit.any())
 
+    def trunk_touches(self) -> bool:
+        """The trunk (the bodies welded to the base) touches the world."""
+        n = self.data.ncon
+        if n == 0:
+            return False
+        g = self.data.contact.geom[:n]
+        hit = (self.trunk_geom[g[:, 0]] & ~self.robot_geom[g[:, 1]]) | (
+            self.trunk_geom[g[:, 1]] & ~self.robot_geom[g[:, 0]]
+        )
+        return bool(hit.any())
+
     def reset(self, q: np.ndarray, base_pos) -> None:
         mujoco.mj_resetData(self.model, self.data)
         self.data.qpos[:3] = base_pos
@@ -192,20 +229,200 @@ class MujocoRobot:
         mujoco.mj_forward(self.model, self.data)
 
     def read_state(self) -> dict:
+        """The sensors (and the simulator's base state, which a robot's estimator gives)."""
         d, s = self.data, self.data.sensordata.copy()
-        return {
+        state = {
+            "pos": d.qpos[:3].copy(),
             "quat": d.qpos[3:7].copy(),
             "lin_vel": s[self.s_v],
             "ang_vel": d.qvel[3:6].copy(),
             "gravity": s[self.s_g],
             "q": s[self.s_q],
             "qd": s[self.s_qd],
+            **{f"imu_{k}": s[sl] for k, sl in self.s_imu.items()},
         }
+        for f in self.faults:
+            f.sense(d.time, state)
+        return state
 
     def apply_torque(self, tau: np.ndarray) -> None:
         self.data.ctrl[:12] = tau
         mujoco.mj_step2(self.model, self.data)
         mujoco.mj_step1(self.model, self.data)
+
+
+class SensorFault:
+    """``--fault encoder_dropout:JOINT@T[+DUR]``: the joint's encoder reads 0 (position and
+    velocity) over [T, T + DUR), as ``hiercontrol run --fault`` (a drill of the supervisor in
+    simulation; a robot has no such flag)."""
+
+    KINDS = ("encoder_dropout",)
+
+    def __init__(self, text: str, joint_names: list[str]):
+        m = re.fullmatch(r"\s*(\w+):(\w+)@([^+]+)(?:\+(.+))?\s*", text)
+        if not m or m.group(1) not in self.KINDS:
+            kinds = ", ".join(self.KINDS)
+            raise SystemExit(f"--fault {text!r}: expected KIND:JOINT@T[+DUR], KIND one of "
+                             f"{kinds}, e.g. encoder_dropout:FR_calf@2.0")  # fmt: skip
+        kind, joint, t, dur = m.groups()
+        short = [j.removesuffix("_joint") for j in joint_names]
+        if joint.removesuffix("_joint") not in short:
+            raise SystemExit(f"--fault {text!r}: joint must be one of {', '.join(short)}")
+        try:
+            self.start, self.duration = float(t), None if dur is None else float(dur)
+        except ValueError:
+            raise SystemExit(f"--fault {text!r}: T and DUR must be numbers") from None
+        self.kind, self.joint = kind, short.index(joint.removesuffix("_joint"))
+        self.text = text
+
+    def active(self, t: float) -> bool:
+        return t >= self.start - 1e-9 and (self.duration is None or t < self.start + self.duration)
+
+    def sense(self, t: float, state: dict) -> None:
+        if self.active(t):
+            state["q"][self.joint] = 0.0
+            state["qd"][self.joint] = 0.0
+
+
+#: the folder of the supervisor's code in a bundle (``hiercontrol/supervisor/``'s portable files)
+SUPERVISOR_PACKAGE = "hiercontrol_supervisor"
+
+
+def load_supervisor_code(folder: Path):
+    """The bundle's copy of hiercontrol's supervisor modules, imported from ``folder``."""
+    init = folder / "__init__.py"
+    if not init.is_file():
+        raise SystemExit(f"{folder}: the bundle's supervisor code is missing (re-export it)")
+    for name in [n for n in sys.modules if n.split(".")[0] == SUPERVISOR_PACKAGE]:
+        del sys.modules[name]  # another bundle's copy
+    spec = importlib.util.spec_from_file_location(
+        SUPERVISOR_PACKAGE, init, submodule_search_locations=[str(folder)]
+    )
+    assert spec is not None and spec.loader is not None
+    pkg = importlib.util.module_from_spec(spec)
+    sys.modules[SUPERVISOR_PACKAGE] = pkg
+    spec.loader.exec_module(pkg)
+    return SimpleNamespace(**{m: importlib.import_module(f"{SUPERVISOR_PACKAGE}.{m}")
+                              for m in ("core", "schema", "safe_mode")})  # fmt: skip
+
+
+class SupervisedMujoco:
+    """What the supervisor reads of the robot (its ``SupervisedRobot``): joint names, ranges
+    and torque limits from ``deploy.yaml``, the feet's kinematics from the MuJoCo model."""
+
+    def __init__(self, bundle: Bundle, model):
+        cfg, self.model = bundle.cfg, model
+        self.joint_names = tuple(cfg["joint_names"])
+        self.q_lower = np.asarray(cfg["joint_range"]["lower"], float)
+        self.q_upper = np.asarray(cfg["joint_range"]["upper"], float)
+        self.torque_limits = bundle.limits
+        self.foot_radius = float(cfg["foot_radius"])
+        self.qpos_adr = np.array([model.joint(j).qposadr[0] for j in self.joint_names])
+        self.feet = [model.body(f).id for f in cfg["mujoco"]["foot_bodies"]]
+
+    def foot_kinematics(self):
+        """Canonical joint angles (12,) -> the foot centres (4, 3) in the base frame."""
+        data = mujoco.MjData(self.model)
+        data.qpos[3] = 1.0  # the base at the origin, upright
+
+        def feet(q: np.ndarray) -> np.ndarray:
+            data.qpos[self.qpos_adr] = q
+            mujoco.mj_kinematics(self.model, data)
+            return data.xpos[self.feet]
+
+        return feet
+
+
+def _params(params: dict) -> SimpleNamespace:
+    """The law's parameters as the supervisor reads them (``LawParams``' fields, (1, 2, 12))."""
+    zero = np.zeros((1, 2, 12))
+    return SimpleNamespace(**{k: params[k][None] if k in params else zero
+                              for k in ("kp", "kd", "tau_ff", "q_offset")})  # fmt: skip
+
+
+class Safety:
+    """The supervisor of ``deploy.yaml`` on this loop: hiercontrol's ``SupervisorCore`` (the
+    bundle's copy) fed the signals ``MultiRateController`` hands it, for one robot."""
+
+    def __init__(self, bundle: Bundle, robot: MujocoRobot):
+        spec = bundle.cfg["supervisor"]
+        folder = bundle.folder / spec.get("code", SUPERVISOR_PACKAGE)
+        code = load_supervisor_code(folder)
+        if spec.get("schema_version") != code.schema.SCHEMA_VERSION:
+            raise SystemExit(f"deploy.yaml supervisor.schema_version "
+                             f"{spec.get('schema_version')!r}: this bundle's supervisor reads "
+                             f"version {code.schema.SCHEMA_VERSION}")  # fmt: skip
+        schema = json.loads((folder / "config.schema.json").read_text())
+        try:
+            config = code.schema.check(spec.get("config", {}), schema)
+            self.core = code.core.SupervisorCore(SupervisedMujoco(bundle, robot.model), config)
+        except ValueError as e:
+            raise SystemExit(f"deploy.yaml: {e}") from None
+        self.lying_down = code.safe_mode.lying_down
+        r = bundle.cfg["rates"]
+        # hiercontrol's Rates: physics_dt = 1 / physics_hz, the same float
+        dt, dec = 1.0 / r["physics_hz"], r["physics_hz"] // r["policy_hz"]
+        self.rates = SimpleNamespace(physics_dt=dt, policy_decimation=dec)
+        self.phases: dict[str, int] = {}
+        self.seen: tuple = (None, None)
+
+    @staticmethod
+    def _meas(state: dict) -> SimpleNamespace:
+        return SimpleNamespace(q=state["q"][None], qd=state["qd"][None],
+                               imu_quat=state["imu_quat"][None], gyro=state["imu_gyro"][None],
+                               accel=state["imu_accel"][None], num_envs=1)  # fmt: skip
+
+    def reset(self, meas: dict) -> None:
+        self.core.reset(self._meas(meas), self.rates)
+        self.phases = {}
+
+    @property
+    def tripped(self) -> bool:
+        return bool(self.core.tripped[0])
+
+    def step(self, i: int, meas: dict, state: dict, ref, params: dict, action, tau, age: int):
+        """The torques (12,) to apply at physics tick ``i``: ``tau`` until it trips."""
+        if params is not self.seen[0]:  # one object per set, as the controller's
+            self.seen = (params, _params(params))
+        dt = self.rates.physics_dt
+        est = SimpleNamespace(
+            base_pos=state["pos"][None], base_quat=state["quat"][None],
+            base_lin_vel=state["lin_vel"][None], base_ang_vel=state["ang_vel"][None],
+            gravity=state["gravity"][None], q=state["q"][None], qd=state["qd"][None],
+        )  # fmt: skip
+        tick = SimpleNamespace(
+            tick=i, time=i * dt, meas=self._meas(meas), state=est,
+            ref=SimpleNamespace(q=ref[0][None], qd=ref[1][None], tau_ff=ref[3][None]),
+            params=self.seen[1], action=None if action is None else action[None],
+            tau=tau[None], policy_age=age, estimator=None,
+        )  # fmt: skip
+        out = self.core.step(tick)
+        if self.tripped:
+            phase = self.core.phase(0, i)
+            if phase not in self.phases:
+                self.phases[phase] = i
+                print(f"supervisor: safe mode {phase} from tick {i} (t={i * dt:.3f} s)",
+                      file=sys.stderr)  # fmt: skip
+        return out[0]
+
+    def fell(self, robot: MujocoRobot) -> bool:
+        """A contact of the body with the world, unless it is the safe mode lying down."""
+        if not robot.fell():
+            return False
+        if not self.tripped:
+            return True
+        d = robot.data
+        x, y = d.qpos[4:6]
+        cos_tilt = 1.0 - 2.0 * (x * x + y * y)  # the body z axis's world z component
+        return not self.lying_down(cos_tilt, -float(d.qvel[2]), robot.trunk_touches())
+
+    def record(self) -> dict:
+        return {**self.core.record(0), "phases": dict(self.phases)}
+
+
+def make_safety(bundle: Bundle, robot: MujocoRobot, supervise: bool) -> Safety | None:
+    """The bundle's supervisor, None where ``deploy.yaml`` has none or ``supervise`` is off."""
+    return Safety(bundle, robot) if supervise and bundle.cfg.get("supervisor") else None
 
 
 class Trajectory:
@@ -216,6 +433,7 @@ class Trajectory:
         self.t: list[float] = []
         self.base: list[np.ndarray] = []
         self.q: list[np.ndarray] = []
+        self.tau: list[np.ndarray] = []  # the torques applied, every physics tick
 
     def record(self, robot: MujocoRobot) -> None:
         d = robot.data
@@ -225,11 +443,20 @@ class Trajectory:
 
     def arrays(self, fell: bool) -> dict:
         return {"t": np.array(self.t), "base": np.array(self.base), "q": np.array(self.q),
-                "x0": self.x0, "fell": fell}  # fmt: skip
+                "tau": np.array(self.tau).reshape(-1, 12), "x0": self.x0, "fell": fell}  # fmt: skip
 
 
-def run(bundle: Bundle, cmd_vel: float, duration: float, seed: int = 0, reference: str = "auto"):
-    """Run ``duration`` s; returns the base position and joint angles at every policy tick."""
+def run(
+    bundle: Bundle,
+    cmd_vel: float,
+    duration: float,
+    seed: int = 0,
+    reference: str = "auto",
+    faults: tuple[str, ...] = (),
+    supervise: bool = True,
+):
+    """Run ``duration`` s; returns the base position and joint angles at every policy tick, the
+    torques at every physics tick and, with a supervisor, its ``supervisor`` record."""
     r = bundle.cfg["rates"]
     cdec = r["physics_hz"] // r["control_hz"]
     pdec = r["physics_hz"] // r["policy_hz"]
@@ -239,49 +466,72 @@ def run(bundle: Bundle, cmd_vel: float, duration: float, seed: int = 0, referenc
     noise = bundle.cfg["init_joint_noise"]
     q0 = ref_at(0)[0] + rng.uniform(-noise, noise, 12)
     robot = MujocoRobot(bundle)
+    robot.faults = [SensorFault(f, bundle.cfg["joint_names"]) for f in faults]
+    safety = make_safety(bundle, robot, supervise)
     robot.reset(q0, (0.0, 0.0, bundle.cfg["gait"]["h_torso_ref"]))
     pending: deque = deque()
     params: dict = {}  # set at tick 0: the first action acts at once
-    tau, fresh = np.zeros(12), True
+    tau, fresh, action, delivered = np.zeros(12), True, None, 0
     traj, fell = Trajectory(robot), False
+    meas = robot.read_state()
+    if safety is not None:
+        safety.reset(meas)
     for i in range(round(duration * r["physics_hz"])):
+        if i > 0:
+            meas = robot.read_state()
         if i % cdec == 0:
-            state = robot.read_state()
+            state = meas
             ref = ref_at(i // cdec)
             if i % pdec == 0:
                 obs = bundle.observation(state, ref, cmd_vel)
-                pending.append((i + (0 if fresh else lag), bundle.act(obs)))
-                fresh = False
+                action, new = bundle.act_full(obs)
+                pending.append((i + (0 if fresh else lag), new))
+                fresh, delivered = False, i
             while pending and pending[0][0] <= i:
                 params = pending.popleft()[1]
             tau = bundle.torque(state["q"], state["qd"], ref, params)
-        robot.apply_torque(tau)
-        fell = robot.fell()
+        out = tau if safety is None else safety.step(i, meas, state, ref, params, action, tau,
+                                                     i - delivered)  # fmt: skip
+        robot.apply_torque(out)
+        traj.tau.append(out)
+        fell = robot.fell() if safety is None else safety.fell(robot)
         if (i + 1) % pdec == 0 or fell:
             traj.record(robot)
         if fell:
             break
-    return traj.arrays(fell)
+    res = traj.arrays(fell)
+    if safety is not None:
+        res["supervisor"] = safety.record()
+    return res
 
 
 def summary(res: dict) -> dict:
     """What a run did: time, distance, mean forward velocity, lowest torso height, fall."""
     t = float(res["t"][-1]) if len(res["t"]) else 0.0
     dist = float(res["base"][-1, 0] - res["x0"]) if len(res["t"]) else 0.0
-    return {"sim_time": t, "distance": dist, "mean_forward_velocity": dist / t if t else 0.0,
-            "min_torso_height": float(res["base"][:, 2].min()) if len(res["t"]) else None,
-            "fell": bool(res["fell"])}  # fmt: skip
+    out = {"sim_time": t, "distance": dist, "mean_forward_velocity": dist / t if t else 0.0,
+           "min_torso_height": float(res["base"][:, 2].min()) if len(res["t"]) else None,
+           "fell": bool(res["fell"])}  # fmt: skip
+    out["supervisor"] = res.get("supervisor")  # None: no supervisor
+    return out
 
 
 def run_realtime(
-    bundle: Bundle, cmd_vel: float, duration: float, seed: int = 0, reference: str = "auto"
+    bundle: Bundle,
+    cmd_vel: float,
+    duration: float,
+    seed: int = 0,
+    reference: str = "auto",
+    faults: tuple[str, ...] = (),
+    supervise: bool = True,
 ) -> dict:
     """``run`` paced by the wall clock, the policy in its own thread; returns jitter figures.
 
     The control loop never waits for the policy: each policy tick hands the observation to the
     policy thread, whose decoded action is due ``latency_ms`` later (the first one is computed
     before the clock starts, so it acts at once); an action that is not there when due is
-    counted as late and the law keeps the previous parameters until it arrives.
+    counted as late and the law keeps the previous parameters until it arrives. The
+    supervisor's policy age runs from the tick an action came back.
     """
     r = bundle.cfg["rates"]
     cdec = r["physics_hz"] // r["control_hz"]
@@ -291,25 +541,30 @@ def run_realtime(
     rng = np.random.default_rng(seed)
     noise = bundle.cfg["init_joint_noise"]
     robot = MujocoRobot(bundle)
+    robot.faults = [SensorFault(f, bundle.cfg["joint_names"]) for f in faults]
+    safety = make_safety(bundle, robot, supervise)
     robot.reset(ref_at(0)[0] + rng.uniform(-noise, noise, 12),
                 (0.0, 0.0, bundle.cfg["gait"]["h_torso_ref"]))  # fmt: skip
     jobs: queue.Queue = queue.Queue()
-    done: deque = deque()  # (due tick, params, compute seconds), appended by the policy thread
+    # (due tick, (action, params), compute seconds), appended by the policy thread
+    done: deque = deque()
 
     def policy_loop() -> None:
         while (job := jobs.get()) is not None:
             due, obs = job
             t0 = time.perf_counter()
-            params = bundle.act(obs)
-            done.append((due, params, time.perf_counter() - t0))
+            out = bundle.act_full(obs)
+            done.append((due, out, time.perf_counter() - t0))
 
     worker = threading.Thread(target=policy_loop, daemon=True)
     worker.start()
     state, ref = robot.read_state(), ref_at(0)
-    params = bundle.act(bundle.observation(state, ref, cmd_vel))
+    action, params = bundle.act_full(bundle.observation(state, ref, cmd_vel))
+    if safety is not None:
+        safety.reset(state)
     steps = round(duration * r["physics_hz"])
     late, compute, lateness, overruns, waiting = 0, [], np.zeros(steps), 0, {}
-    tau = np.zeros(12)
+    tau, delivered, meas = np.zeros(12), 0, state
     traj, fell = Trajectory(robot), False
     start = time.perf_counter()
     for i in range(steps):
@@ -319,22 +574,27 @@ def run_realtime(
                 time.sleep(deadline - now - 1.5e-4)
         lateness[i] = now - deadline
         overruns += lateness[i] > dt
+        if i > 0:
+            meas = robot.read_state()
         if i % cdec == 0:
-            state = robot.read_state()
+            state = meas
             ref = ref_at(i // cdec)
             if i % pdec == 0 and i > 0:
                 jobs.put((i + lag, bundle.observation(state, ref, cmd_vel)))
                 waiting[i + lag] = True
             while done:
-                due, new, secs = done.popleft()
+                due, (action, params), secs = done.popleft()
                 waiting.pop(due, None)
-                params = new
                 compute.append(secs)
                 late += due < i  # it came after its tick
+                delivered = i
             late += sum(1 for due in waiting if due == i)  # due now, not there yet
             tau = bundle.torque(state["q"], state["qd"], ref, params)
-        robot.apply_torque(tau)
-        fell = robot.fell()
+        out = tau if safety is None else safety.step(i, meas, state, ref, params, action, tau,
+                                                     i - delivered)  # fmt: skip
+        robot.apply_torque(out)
+        traj.tau.append(out)
+        fell = robot.fell() if safety is None else safety.fell(robot)
         if (i + 1) % pdec == 0 or fell:
             traj.record(robot)
         if fell:
@@ -345,6 +605,8 @@ def run_realtime(
     worker.join(timeout=1.0)
     us = 1e6
     rec = traj.arrays(fell)
+    if safety is not None:
+        rec["supervisor"] = safety.record()
     return {
         **summary(rec),
         "trajectory": rec,
@@ -371,16 +633,28 @@ def main(argv=None) -> int:
     p.add_argument(
         "--realtime", action="store_true", help="wall-clock paced, policy in its own thread"
     )
+    p.add_argument("--no-supervisor", action="store_true",
+                   help="without the bundle's safety supervisor (deploy.yaml's)")  # fmt: skip
+    p.add_argument("--fault", action="append", default=[], metavar="encoder_dropout:JOINT@T[+DUR]",
+                   help="drill the supervisor in simulation: the joint's encoder reads 0 from T "
+                   "s (for DUR s), as hiercontrol run --fault; repeatable")  # fmt: skip
     args = p.parse_args(argv)
+    log = logging.getLogger(SUPERVISOR_PACKAGE)  # the supervisor's trips, one line each
+    if not log.handlers:
+        handler = logging.StreamHandler(sys.stderr)
+        handler.setFormatter(logging.Formatter("%(message)s"))
+        log.addHandler(handler)
+        log.propagate = False
     bundle = Bundle(Path(args.bundle))
+    kw = {"faults": tuple(args.fault), "supervise": not args.no_supervisor}
     if args.realtime:
-        out = run_realtime(bundle, args.cmd_vel, args.duration, args.seed, args.reference)
+        out = run_realtime(bundle, args.cmd_vel, args.duration, args.seed, args.reference, **kw)
         res = out.pop("trajectory")
     else:
-        res = run(bundle, args.cmd_vel, args.duration, args.seed, args.reference)
+        res = run(bundle, args.cmd_vel, args.duration, args.seed, args.reference, **kw)
         out = summary(res)
     if args.out:
-        np.savez(args.out, **res)
+        np.savez(args.out, **{k: v for k, v in res.items() if k != "supervisor"})
         out["out"] = args.out
     print(json.dumps(out))
     return 0
