@@ -356,8 +356,9 @@ class Safety:
         try:
             config = code.schema.check(spec.get("config", {}), schema)
             self.core = code.core.SupervisorCore(SupervisedMujoco(bundle, robot.model), config)
-        except ValueError as e:
-            raise SystemExit(f"deploy.yaml: {e}") from None
+        except ValueError as e:  # the config's check, or the safe mode's on this robot
+            why = str(e) if str(e).startswith("supervisor.") else f"supervisor.config.{e}"
+            raise SystemExit(f"deploy.yaml: {why}") from None
         self.lying_down = code.safe_mode.lying_down
         r = bundle.cfg["rates"]
         # hiercontrol's Rates: physics_dt = 1 / physics_hz, the same float
