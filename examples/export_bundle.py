@@ -2,7 +2,9 @@
 
 The bundle is what a robot computer needs, with no hiercontrol installed: `policy.onnx` (with
 the law, latency and joint order as metadata), `deploy.yaml`, the reference tables, the MuJoCo
-model and `deploy_mujoco.py` (numpy, mujoco and onnxruntime only), which runs the 1 kHz loop.
+model, `deploy_mujoco.py` (numpy, mujoco and onnxruntime only), which runs the 1 kHz loop, and
+`hiercontrol_supervisor/`, the safety supervisor it runs on every tick (its config in
+`deploy.yaml`).
 
     python examples/export_bundle.py [--out runs/example_bundle]
 """

@@ -93,7 +93,7 @@ def test_evaluate_policy_reports_a_rate_and_a_cell():
 
 def test_export_bundle_writes_and_runs_the_bundle(tmp_path):
     out, text = run_example("export_bundle.py", "--out", str(tmp_path / "bundle"))
-    assert out["files"] == 5 and out["script_ok"]
+    assert out["files"] == 6 and out["script_ok"]  # the supervisor's code among them
     assert "policy.onnx" in text and "sim_time" in text
 
 

@@ -158,8 +158,10 @@ def _matches_hiercontrol_run(bundle, tmp_path, capsys, cmd: float, exact_until: 
 
     dep = load_deployment(str(bundle / "policy.onnx"))
     out = tmp_path / f"traj_{cmd}.npz"
+    # the law's parity, without the supervisor (an untrained law may stumble; tests/
+    # test_bundle_supervisor.py holds the supervised runs)
     proc = _deploy_script(bundle, tmp_path, "--cmd-vel", str(cmd), "--duration", "2",
-                          "--out", str(out))  # fmt: skip
+                          "--out", str(out), "--no-supervisor")  # fmt: skip
     got = np.load(out)
     rec = _Recorder()
     run_episode(dep.robot, GroundTruthEstimator(), dep.reference("auto", cmd), dep.law,
@@ -197,7 +199,8 @@ def test_bundle_runs_standalone_and_matches_hiercontrol_run(law, tmp_path, capsy
     capsys.readouterr()  # training's output
     assert main(["export", ckpt, "--bundle", str(bundle), "--json"]) == 0
     rep = json.loads(capsys.readouterr().out)
-    want = ["deploy.yaml", "deploy_mujoco.py", "policy.onnx", "reference.npz", "robot.mjb"]
+    want = ["deploy.yaml", "deploy_mujoco.py", "hiercontrol_supervisor", "policy.onnx",
+            "reference.npz", "robot.mjb"]  # fmt: skip
     assert rep["files"] == want and rep["law_max_rel_diff"] < 1e-12
     deploy = json.loads((bundle / "deploy.yaml").read_text())  # JSON: YAML too
     assert deploy["law"] == law and deploy["torque_form"]["form"] in TORQUE_FORMS
@@ -225,3 +228,4 @@ def test_bundle_runs_standalone_and_matches_hiercontrol_run(law, tmp_path, capsy
     assert rt["tick_lateness_median_us"] >= 0 and rt["tick_lateness_p99_us"] >= 0
     assert rt["min_torso_height"] > 0.15  # it still walks with a thread-delivered policy
     assert {"overruns", "late_actions", "policy_compute_p99_us"} <= set(rt)
+    assert rt["supervisor"]["fired"] is False  # watched in the paced loop too, quiet
