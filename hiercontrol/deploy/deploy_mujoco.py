@@ -647,12 +647,13 @@ def main(argv=None) -> int:
         log.addHandler(handler)
         log.propagate = False
     bundle = Bundle(Path(args.bundle))
-    kw = {"faults": tuple(args.fault), "supervise": not args.no_supervisor}
+    faults, supervise = tuple(args.fault), not args.no_supervisor
     if args.realtime:
-        out = run_realtime(bundle, args.cmd_vel, args.duration, args.seed, args.reference, **kw)
+        out = run_realtime(bundle, args.cmd_vel, args.duration, args.seed, args.reference,
+                           faults, supervise)  # fmt: skip
         res = out.pop("trajectory")
     else:
-        res = run(bundle, args.cmd_vel, args.duration, args.seed, args.reference, **kw)
+        res = run(bundle, args.cmd_vel, args.duration, args.seed, args.reference, faults, supervise)
         out = summary(res)
     if args.out:
         np.savez(args.out, **{k: v for k, v in res.items() if k != "supervisor"})
