@@ -172,6 +172,15 @@ def test_a_clean_run_never_fires_and_changes_nothing(bundle, tmp_path):
     np.testing.assert_array_equal(np.load(on)["tau"], np.load(off)["tau"])  # passed through
 
 
+def test_the_paced_loop_runs_it_too(bundle):
+    """``--realtime``: the same supervisor in the wall-clock loop, the policy in its thread."""
+    out = json.loads(script(bundle, "--realtime", "--cmd-vel", "0", "--duration", "0.7",
+                            "--fault", "encoder_dropout:FR_calf@0.3").stdout)  # fmt: skip
+    rec = out["supervisor"]
+    assert rec["fired"] and rec["reason"] == "encoder" and rec["tick"] == 300
+    assert rec["phase"] == "crouch" and not out["fell"]
+
+
 def _edit(bundle: Path, tmp_path: Path, edit) -> Path:
     copy = tmp_path / "edited"
     shutil.copytree(bundle, copy)

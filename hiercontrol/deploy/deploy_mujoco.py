@@ -366,6 +366,7 @@ class Safety:
         self.rates = SimpleNamespace(physics_dt=dt, policy_decimation=dec)
         self.phases: dict[str, int] = {}
         self.seen: tuple = (None, None)
+        self.action: tuple = (None, None)
 
     @staticmethod
     def _meas(state: dict) -> SimpleNamespace:
@@ -383,8 +384,12 @@ class Safety:
 
     def step(self, i: int, meas: dict, state: dict, ref, params: dict, action, tau, age: int):
         """The torques (12,) to apply at physics tick ``i``: ``tau`` until it trips."""
-        if params is not self.seen[0]:  # one object per set, as the controller's
+        # one object per parameter set and per action, as the controller's: the non-finite
+        # check looks at them again only when they change
+        if params is not self.seen[0]:
             self.seen = (params, _params(params))
+        if action is not self.action[0]:
+            self.action = (action, None if action is None else action[None])
         dt = self.rates.physics_dt
         est = SimpleNamespace(
             base_pos=state["pos"][None], base_quat=state["quat"][None],
@@ -394,8 +399,8 @@ class Safety:
         tick = SimpleNamespace(
             tick=i, time=i * dt, meas=self._meas(meas), state=est,
             ref=SimpleNamespace(q=ref[0][None], qd=ref[1][None], tau_ff=ref[3][None]),
-            params=self.seen[1], action=None if action is None else action[None],
-            tau=tau[None], policy_age=age, estimator=None,
+            params=self.seen[1], action=self.action[1], tau=tau[None], policy_age=age,
+            estimator=None,
         )  # fmt: skip
         out = self.core.step(tick)
         if self.tripped:
