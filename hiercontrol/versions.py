@@ -10,7 +10,7 @@ from importlib import metadata
 from pathlib import Path
 
 PACKAGES = ("mujoco", "pin", "example-robot-data", "rsl-rl-lib", "torch", "numpy", "pydantic",
-            "array-api-compat", "mujoco-warp")  # fmt: skip
+            "array-api-compat", "mujoco-warp", "numba")  # fmt: skip
 
 
 def _cpu(cpuinfo: str | None = None) -> str:

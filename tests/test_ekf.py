@@ -2,6 +2,8 @@
 
 import dataclasses
 
+import eigenpy
+import mujoco
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -11,10 +13,11 @@ from hiercontrol.estimators import (
     EKFConfig,
     EKFEstimator,
     GroundTruthEstimator,
+    ekf_kernel,
     make_estimator,
 )
 from hiercontrol.estimators.ekf import FAULTS
-from hiercontrol.estimators.ekf_math import leg_chains, legs_one
+from hiercontrol.estimators.ekf_math import leg_chains
 from hiercontrol.estimators.metrics import EstimatorErrorMonitor
 from hiercontrol.evaluation.episode import run_episode
 from hiercontrol.joint_laws import make_law
@@ -133,10 +136,53 @@ def test_closed_form_leg_kinematics_match_pinocchio(name, rng):
         raw[0, 18:30] = 5.0 * rng.standard_normal(12)
         omega = rng.standard_normal(3)
         fk, twist = est._kinematics(raw, omega[None])
-        pos, vel, omg = legs_one(est._chains, raw[0].tolist(), *omega)
+        kin = np.zeros(36)
+        ekf_kernel.leg_kinematics(raw[0], *omega, est._cf, est._ci, kin)
+        pos, vel, omg = np.split(kin.reshape(4, 9), 3, axis=1)
         np.testing.assert_allclose(pos, fk[0], rtol=0, atol=1e-14)
         np.testing.assert_allclose(vel, twist[0, :, :3], rtol=0, atol=1e-12)
         np.testing.assert_allclose(omg, twist[0, :, 3:], rtol=0, atol=1e-12)
+
+
+def test_compiled_step_sums_as_the_libraries_do(rng):
+    """The batch-of-one step's covariance arithmetic, bit for bit: numpy's matmul (OpenBLAS, one
+    FMA per term), Eigen's LLT and triangular solves, MuJoCo's quaternion steps (the covariance
+    is ill-conditioned enough that any other rounding shows at 1e-12 in the recorded run)."""
+    for shape_a, shape_b, view in (((6, 6), (6, 6), False), ((6, 6), (5, 8), True)):
+        a, b = rng.standard_normal(shape_a), rng.standard_normal(shape_b)
+        lhs = a[:, 1:] if view else a  # P H^T: a strided view, as the batched path passes it
+        k = lhs.shape[1]
+        out = np.zeros(6 * shape_b[1])
+        ekf_kernel._matmul(a.reshape(-1), int(view), b.reshape(-1), 0, out, 0, 6, k,
+                           shape_b[1], 6, shape_b[1], shape_b[1])  # fmt: skip
+        np.testing.assert_array_equal(out.reshape(6, -1), lhs @ b)
+    for _ in range(20):
+        wk = np.zeros(ekf_kernel.WK_SIZE)
+        block = np.zeros((10, 10))
+        for s in (slice(0, 5), slice(5, 10)):
+            m = rng.standard_normal((5, 5))
+            block[s, s] = m @ m.T + np.diag(rng.uniform(1e-5, 30.0, 5))
+        rhs = rng.standard_normal((10, 8))
+        wk[ekf_kernel.BLOCK : ekf_kernel.BLOCK + 100] = block.reshape(-1)
+        wk[ekf_kernel.SOLVED : ekf_kernel.SOLVED + 80] = rhs.reshape(-1)
+        assert ekf_kernel._cholesky_solve(wk)
+        expected = eigenpy.LLT(block).solve(np.asfortranarray(rhs))
+        np.testing.assert_array_equal(
+            wk[ekf_kernel.SOLVED : ekf_kernel.SOLVED + 80], expected.reshape(-1)
+        )
+    for _ in range(200):
+        q = rng.standard_normal(4)
+        q *= (1 + rng.uniform(-1e-9, 1e-9)) / np.linalg.norm(q)
+        g, h = 3.0 * rng.standard_normal(3), 0.004
+        fs = np.zeros(ekf_kernel.FS_SIZE)
+        fs[ekf_kernel.QUAT : ekf_kernel.QUAT + 4] = q
+        ekf_kernel.quat_integrate(fs, *g, h)
+        rot = np.empty(9)
+        mujoco.mju_quatIntegrate(q, g, h)
+        mujoco.mju_normalize4(q)
+        mujoco.mju_quat2Mat(rot, q)
+        np.testing.assert_array_equal(fs[ekf_kernel.QUAT : ekf_kernel.QUAT + 4], q)
+        np.testing.assert_array_equal(fs[ekf_kernel.ROT : ekf_kernel.ROT + 9], rot)
 
 
 def test_leg_chains_refuse_other_kinematics(a1):

@@ -15,12 +15,12 @@ numpy calls' work, and numpy's per-call overhead is what bounds a batch of one).
 filter's config, state, prediction and updates are one concept and are read together.
 
 A batch of one (deployment) runs its own copy of the step, :meth:`EKFEstimator._update_one`:
-there a numpy call costs microseconds whatever its size, so the 3-vectors, the per-leg scalars
-and the closed-form leg kinematics are Python floats, and the covariance prediction runs on
-the tick before the filter step. The covariance itself goes through the very numpy products and
-Eigen factorisation of the batched path, in the same order: S is ill-conditioned (a swing
-foot's variance against the kinematics' noise), and rounding changes in the covariance reach
-1e-12 in the velocity within a few hundred steps, where those in the states stay at 1e-15.
+there a numpy call costs microseconds whatever its size, so the filter step is one compiled
+call (:mod:`hiercontrol.estimators.ekf_kernel`, numba) on flat arrays that the attributes here
+view. It reproduces the batched path's libraries operation for operation (OpenBLAS's FMA sums,
+Eigen's Cholesky and solves, MuJoCo's quaternion steps): S is ill-conditioned (a swing foot's
+variance against the kinematics' noise), and rounding changes in the covariance reach 1e-12 in
+the velocity within a few hundred steps, where those in the states stay at 1e-15.
 tests/test_ekf_reference.py holds both paths to a recorded run.
 """
 
@@ -30,19 +30,11 @@ import math
 import operator
 from typing import Literal
 
-import mujoco
 import numpy as np
 import pinocchio as pin
 
 from hiercontrol.estimators.ekf_config import EKFConfig
-from hiercontrol.estimators.ekf_math import (
-    KalmanSolveOne,
-    integrate_quat,
-    kalman_solve,
-    leg_chains,
-    legs_one,
-    levi_civita,
-)
+from hiercontrol.estimators.ekf_math import integrate_quat, kalman_solve, leg_chains, levi_civita
 from hiercontrol.interfaces import StateEstimator
 from hiercontrol.robots.conventions import quat_to_matrix
 from hiercontrol.robots.model import Robot
@@ -62,7 +54,6 @@ _SENSORS = (slice(0, 3), slice(3, 6), slice(6, 18), slice(18, 30), slice(30, 34)
 _VSEL = np.array([0, 1, 5])  # x, y of the horizontally weighted mean; z of the vertical one
 _AXIS_GROUP = (0, 0, 1)  # x and y share the horizontal covariance block, z has its own
 _LE = operator.le
-_ZEROS5 = [0.0] * 5
 
 
 class EKFEstimator(StateEstimator):
@@ -154,31 +145,43 @@ class EKFEstimator(StateEstimator):
         # the last update's innovations and S^-1 [H P | y], for :attr:`innovation`
         self._nis: np.ndarray | None = None
         self._nis_terms: tuple[np.ndarray, np.ndarray] = (np.zeros((0, 4, 5)), np.zeros(0))
-        self._nis_one: tuple[list, np.ndarray | None] | None = None
+        self._nis_one: bool | None = None  # batch of one: whether the last step solved
 
     def _init_one(self) -> None:
-        """Constants and buffers of the batch-of-one path (:meth:`_update_one`)."""
-        c, r = self.config, float(self._roll[1, 0])
+        """Constants and buffers of the batch-of-one path (:meth:`_update_one`); loads the
+        compiled step (numba's import and its cache: a fraction of a second, once a process)."""
+        from hiercontrol.estimators import ekf_kernel as kern
+
+        c = self.config
         self._lo_list, self._hi_list = self._lo.tolist(), self._hi.tolist()
-        self._info_rows = self._info.tolist()
-        self._roll_r, self._roll_m = r, {m: r * (m * self.dt) for m in self._steps}
-        self._fk_var, self._cov_limit = c.fk_pos_std**2, c.covariance_limit
-        self._lost_var = c.lost_contact_vel_std**2
-        self._kp_g = float(self._cross_kp[5, 0])
         names = self.robot.joint_names
         self._chains = leg_chains(self._model, self._fids, lambda j: 6 + names.index(j))
-        self._cov_tmp = np.empty((2, 6, 6))
-        self._pred_one = np.empty((2, 6, 6))  # the next step's prediction F P F^T + Q
-        self._pred_flat = self._pred_one.reshape(72)
-        self._pht_one = self._pred_one[:, :, 1:]  # P H^T
-        self._gain = np.empty((2, 6, 8))
-        self._gain_cov, self._gain_x = self._gain[:, :, :6], self._gain[:, :, 6:]
         stance_var, swing_var = self._foot_var
-        self._foot_var_by_ticks = {  # contact ticks in the window -> the foot's process noise
+        foot_var = {  # contact ticks in the window -> the foot's process noise
             m: [k * stance_var + (m - k) * swing_var for k in range(m + 1)] for m in self._steps
         }
-        self._gyro_one = np.empty(3)
-        self._solve_one = KalmanSolveOne(self._fk_var)
+        self._kern = kern
+        self._cf, self._ci = kern.pack_constants(
+            dt=self.dt,
+            kp_g=float(self._cross_kp[5, 0]),
+            ki_over_kp=self._ki_over_kp,
+            roll_r=float(self._roll[1, 0]),
+            fk_var=c.fk_pos_std**2,
+            lost_var=c.lost_contact_vel_std**2,
+            cov_limit=c.covariance_limit,
+            steps={m: s[2:] for m, s in self._steps.items()},
+            foot_var_by_ticks=foot_var,
+            info=self._info,
+            kmax=int(self._kmax),
+            lost_ticks=self._lost_ticks,
+            complementary=self.orientation == "complementary",
+            chains=self._chains,
+        )
+        self._wk = wk = np.zeros(kern.WK_SIZE)
+        self._solved_one = wk[kern.SOLVED : kern.SOLVED + 80].reshape(2, 5, 8)
+        self._ys_one = wk[kern.YS : kern.YS + 20]  # [x, z, y, 0] x (v, 4 feet)
+        self._kin_one = wk[kern.KIN : kern.KIN + 36].reshape(4, 9)
+        kern.warm_up(self._cf, self._ci)  # compiled (or loaded) now, not on the first tick
 
     # -- public state ------------------------------------------------------------------------
 
@@ -192,7 +195,6 @@ class EKFEstimator(StateEstimator):
     @property
     def covariance(self) -> np.ndarray:
         """(N, 18, 18) covariance of :attr:`state_vector`, assembled from the axis blocks."""
-        self._symmetrise_one()
         n = self._x.shape[0]
         idx = np.array([[a, 3 + a] + [6 + 3 * leg + a for leg in range(4)] for a in range(3)])
         rel = np.zeros((n, 18, 18))
@@ -211,10 +213,10 @@ class EKFEstimator(StateEstimator):
     def innovation(self) -> np.ndarray:
         """(N,) normalised innovation squared y^T S^-1 y of the last filter step's kinematic
         measurements (about their count, 15, when the noise model holds; 0 before the first)."""
-        if self._nis is None and self._nis_one is not None:
-            y_one, sy = self._nis_one  # batch of one: y as [x, z, y, 0] x 5, S^-1 y (2, 5, 2)
-            y = np.array(y_one + _ZEROS5).reshape(2, 2, 5).transpose(1, 2, 0)
-            self._nis = np.array([0.0 if sy is None else float((y * sy).sum())])
+        if self._nis is None and self._nis_one is not None:  # batch of one
+            y = self._ys_one.reshape(2, 2, 5).transpose(1, 2, 0)
+            sy = self._solved_one[..., 6:].copy()  # S^-1 y (2, 5, 2)
+            self._nis = np.array([float((y * sy).sum()) if self._nis_one else 0.0])
         if self._nis is None:
             ypad, solved = self._nis_terms
             n = ypad.shape[0]
@@ -255,6 +257,8 @@ class EKFEstimator(StateEstimator):
         self._quat = quat
         self._bias = np.zeros((n, 3))
         self._rot = quat_to_matrix(self._quat)
+        self._x = np.zeros((n, 6, 3))  # (p, v, r_1..r_4) x axes
+        self._cov = np.zeros((n, 2, 6, 6))
         self.flags = np.zeros(n, np.int64)
         self.fault_counts = {f: np.zeros(n, np.int64) for f in FAULTS}
         self.last_reason = [""] * n
@@ -263,26 +267,38 @@ class EKFEstimator(StateEstimator):
         self._contacts = np.ones((n, 4), bool)
         self._rvar = np.full((n, 2, 5), self.config.fk_pos_std**2)
         self._ypad = np.zeros((n, 4, 5))  # innovations x, y, z and a zero row (z's 2nd column)
-        self._x = np.zeros((n, 6, 3))  # (p, v, r_1..r_4) x axes
         self._one = n == 1
-        self._cov = np.zeros((n, 2, 6, 6))
         self._nis, self._nis_one = np.zeros(n), None
         self._calls = 0
         self._flagged = False
         # the window's sums, accumulated tick by tick: contact ticks per leg, IMU readings
         self._m, self._csum, self._rsum = 0, np.zeros((n, 4), np.int64), np.zeros((n, 6))
-        self._csum_one, self._rsum_one, self._ticks_one = [0] * 4, [0.0] * 6, [0] * 4
-        self._pred_ready = self._asym = False  # batch of one: prediction made, P unsymmetrised
+        self._csum_one, self._rsum_one = [0] * 4, [0.0] * 6
         self._acc_bad = np.zeros(n, bool)
         self._dev = np.empty((n, 34))
+        if self._one:
+            self._views_one()
         xy = meas.qpos[:, :2] if meas.qpos is not None else np.zeros((n, 2))
         self._reset_envs(np.ones(n, bool), raw, xy)
-        if self._one:  # views made once: the step works in place
-            self._rot9 = self._rot.reshape(9)
-            self._rot_rows = self._rot[0].tolist()
-            self._x_flat = self._x.reshape(18)
-            self._diag_one = self._cov.reshape(2, 36)[:, ::7]
         self._set_output()
+
+    def _views_one(self) -> None:
+        """Batch of one: the state moved into the compiled step's flat arrays, the attributes
+        made views of them (everything else changes them in place)."""
+        k = self._kern
+        self._fs, self._ist = fs, ist = np.zeros(k.FS_SIZE), np.zeros(k.IST_SIZE, np.int64)
+        for name, at, shape in (
+            ("_x", k.X, (1, 6, 3)),
+            ("_cov", k.COV, (1, 2, 6, 6)),
+            ("_quat", k.QUAT, (1, 4)),
+            ("_rot", k.ROT, (1, 3, 3)),
+            ("_bias", k.BIAS, (1, 3)),
+        ):
+            view = fs[at : at + math.prod(shape)].reshape(shape)
+            view[:] = getattr(self, name)
+            setattr(self, name, view)
+        self._since_contact = ist[k.SINCE : k.SINCE + 1]
+        self._acc_bad = ist[k.ACC_BAD : k.ACC_BAD + 1]  # 0 or 1
 
     def _reset_envs(self, envs: np.ndarray, raw: np.ndarray, xy: np.ndarray) -> None:
         """Restart ``envs`` at rest from the kinematics of ``raw``, the lowest foot on the
@@ -479,9 +495,7 @@ class EKFEstimator(StateEstimator):
         if ok is not None:
             self._acc_bad |= ~ok[:, 1]
         if self._calls % self._every == 0:
-            self._filter_one(raw, vals, ok, con)
-        elif (self._calls + 1) % self._every == 0:  # the next tick runs the filter step
-            self._predict_one(self._m + 1)
+            self._filter_one(raw, ok, con)
         self._calls += 1
         pos, quat, vel, grav = self._out
         return RobotState.trusted(
@@ -495,194 +509,28 @@ class EKFEstimator(StateEstimator):
             contacts=contacts,
         )
 
-    def _filter_one(self, raw, vals, ok, con) -> None:
-        """:meth:`_filter` at batch 1, to rounding: the states, measurements and innovations
-        as Python floats, the covariance in three numpy products and one Eigen solve."""
-        dt, m = self.dt, self._m
-        h = m * dt
-        inv = 1.0 / m
-        g0, g1, g2, a0, a1, a2 = [v * inv for v in self._rsum_one]
-        csum = self._csum_one
+    def _filter_one(self, raw, ok, con) -> None:
+        """:meth:`_filter` at batch 1, to rounding: one call of the compiled step
+        (:func:`~hiercontrol.estimators.ekf_kernel.filter_step`), the window's sums and this
+        tick's contacts and sensor screen handed over in two slice assignments."""
+        k, ist = self._kern, self._ist
+        screen = 0 if ok is None else k.OK_SCREENED | k.OK_Q * ok[0, 2] | k.OK_QD * ok[0, 3]
+        ist[: k.OK + 1] = self._csum_one + con + [self._m, screen]
+        self._fs[k.RSUM : k.RSUM + 6] = self._rsum_one
         self._m, self._csum_one, self._rsum_one = 0, [0] * 4, [0.0] * 6
-        bias = self._bias[0]
-        b0, b1, b2 = bias.tolist()
-        w0, w1, w2 = vals[0] - b0, vals[1] - b1, vals[2] - b2  # omega, before the bias update
-        gx, gy, gz = g0 - b0, g1 - b1, g2 - b2
-        kmax, ticks = self._kmax, self._ticks_one
-        for j in range(4):
-            c = csum[j]
-            ticks[j] = min(ticks[j] + m if c == m else c, kmax) if con[j] else 0
-        acc_bad = bool(self._acc_bad[0])
-
-        # orientation (see _filter); Mahony's error as (a x up) kp / g
-        rot = self._rot
-        if self.orientation == "complementary":
-            if acc_bad:
-                e0 = e1 = e2 = 0.0
-            else:
-                k = self._kp_g
-                u0, u1, u2 = self._rot_rows[2]
-                e0, e1, e2 = (
-                    (a1 * u2 - a2 * u1) * k,
-                    (a2 * u0 - a0 * u2) * k,
-                    (a0 * u1 - a1 * u0) * k,
-                )
-            kb = self._ki_over_kp * m * dt
-            bias[0], bias[1], bias[2] = b0 - kb * e0, b1 - kb * e1, b2 - kb * e2
-            gx, gy, gz = gx + e0, gy + e1, gz + e2
-        gyro, quat = self._gyro_one, self._quat[0]
-        gyro[0], gyro[1], gyro[2] = gx, gy, gz
-        mujoco.mju_quatIntegrate(quat, gyro, h)
-        mujoco.mju_normalize4(quat)
-        mujoco.mju_quat2Mat(self._rot9, quat)
-        self._rot_rows = rot_rows = rot[0].tolist()
-        r0, r1, r2 = rot_rows
-
-        # process: x' = F x + b a, a the window's mean world acceleration (gravity removed)
-        if acc_bad:
-            ax = ay = az = 0.0
-        else:
-            ax = r0[0] * a0 + r0[1] * a1 + r0[2] * a2
-            ay = r1[0] * a0 + r1[1] * a1 + r1[2] * a2
-            az = r2[0] * a0 + r2[1] * a1 + r2[2] * a2 - GRAVITY
-        hh = 0.5 * h * h
-        xs = self._x_flat.tolist()  # p, v, r_1..r_4 (relative foot positions), x y z each
-        dpx, dpy, dpz = h * xs[3] + hh * ax, h * xs[4] + hh * ay, h * xs[5] + hh * az
-        xs[0] += dpx
-        xs[1] += dpy
-        xs[2] += dpz
-        xs[3] += h * ax
-        xs[4] += h * ay
-        xs[5] += h * az
-        for k in (6, 9, 12, 15):
-            xs[k] -= dpx
-            xs[k + 1] -= dpy
-            xs[k + 2] -= dpz
-        # the covariance: F P F^T + Q from the tick before, the feet's process noise of this
-        # window on its diagonal
-        if not self._pred_ready:
-            self._predict_one(m)
-        self._pred_ready = False
-        pred, pflat, foot_var = self._pred_one, self._pred_flat, self._foot_var_by_ticks[m]
-        for j in range(4):
-            v, k = foot_var[csum[j]], 14 + 7 * j  # (2 + j, 2 + j) of each block
-            pflat[k] += v
-            pflat[k + 36] += v
-        if acc_bad:  # dead reckoning without the IMU: uncertain
-            pred += 1e4 * self._steps[m][4]
-            self._acc_bad[:] = False
-
-        # leg kinematics (trunk frame); per leg, in the world frame: the rolling foot's centre
-        # moves by r (w x e_z) h and the innovation of its position; the stance feet's
-        # velocities summed with their information weights (horizontal, vertical)
-        if self._chains is not None:
-            fk, fv, fw = legs_one(self._chains, vals, w0, w1, w2)
-        else:
-            fk_a, tw_a = self._kinematics(raw, np.array([[w0, w1, w2]]))
-            fk, tw = fk_a[0].tolist(), tw_a[0].tolist()
-            fv, fw = [t[:3] for t in tw], [t[3:] for t in tw]
-        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rot_rows
-        info, rm = self._info_rows, self._roll_m[m]
-        w_h = w_v = shx = shy = shz = ohx = ohy = ohz = svx = svy = svz = 0.0
-        y_feet = []
-        for j in range(4):
-            wh, wv = info[ticks[j]]
-            w_h += wh
-            w_v += wv
-            (ux, uy, uz), (fx, fy, fz), (ox, oy, oz) = fv[j], fk[j], fw[j]
-            shx, shy, shz = shx + wh * ux, shy + wh * uy, shz + wh * uz
-            ohx, ohy, ohz = ohx + wh * ox, ohy + wh * oy, ohz + wh * oz
-            svx, svy, svz = svx + wv * ux, svy + wv * uy, svz + wv * uz
-            k = 6 + 3 * j
-            ex = xs[k] + (r10 * ox + r11 * oy + r12 * oz) * rm
-            ey = xs[k + 1] - (r00 * ox + r01 * oy + r02 * oz) * rm
-            xs[k], xs[k + 1] = ex, ey
-            y_feet.append(r00 * fx + r01 * fy + r02 * fz - ex)
-            y_feet.append(r10 * fx + r11 * fy + r12 * fz - ey)
-            y_feet.append(r20 * fx + r21 * fy + r22 * fz - xs[k + 2])
-        r, dh, dv = self._roll_r, max(w_h, 1e-12), max(w_v, 1e-12)
-        sh0, sh1 = r00 * shx + r01 * shy + r02 * shz, r10 * shx + r11 * shy + r12 * shz
-        oh0, oh1 = r00 * ohx + r01 * ohy + r02 * ohz, r10 * ohx + r11 * ohy + r12 * ohz
-        sv2 = r20 * svx + r21 * svy + r22 * svz
-        vx, vy, vz = xs[3], xs[4], xs[5]
-        y_v = [(oh1 * r - sh0) / dh - vx, (-oh0 * r - sh1) / dh - vy, -sv2 / dv - vz]
-        skip = 1.0 / _SKIP
-        var_h, var_v, var_f = 1.0 / max(w_h, skip), 1.0 / max(w_v, skip), self._fk_var
-
-        # no stance foot, broken joint sensors: as _degraded
-        none = w_v == 0
-        if ok is not None or none:
-            since = int(self._since_contact[0]) + m if none else 0
-            self._since_contact[0] = since
-            if none and since > self._lost_ticks:  # a weak v = 0 keeps dead reckoning bounded
-                var_h = var_v = self._lost_var
-                y_v = [-vx, -vy, -vz]
-                self._flag(np.ones((1, 1), bool), [5])
-            if ok is not None and not (ok[0, 2] and ok[0, 3]):  # the kinematics need q, qd
-                var_h = var_v = _SKIP
-                y_v = [0.0, 0.0, 0.0]
-            if ok is not None and not ok[0, 2]:
-                var_f = _SKIP
-                y_feet = [0.0] * 12
-        elif self._since_contact[0]:
-            self._since_contact[0] = 0
-        # innovations x of the velocity and the four feet, then z, then y (then 0 for z's)
-        ys = [y_v[0], *y_feet[0::3], y_v[2], *y_feet[2::3], y_v[1], *y_feet[1::3]]
-        solved = self._solve_one(pred, var_h, var_v, var_f, ys + _ZEROS5)
-        # kept for :attr:`innovation`, summed only when someone reads it (a copy: the solver's
-        # buffer is reused next step)
-        self._nis, self._nis_one = None, (ys, None if solved is None else solved[..., 6:].copy())
-        cov = self._cov[0]
-        if solved is None:
-            cov[:] = pred
-        else:
-            np.matmul(self._pht_one, solved, out=self._gain)  # P H^T S^-1 [H P | y]
-            np.subtract(pred, self._gain_cov, out=cov)
-            dxh, dxv = self._gain_x.tolist()
-            for k in range(6):
-                (a, b), (c, _) = dxh[k], dxv[k]
-                xs[3 * k] += a
-                xs[3 * k + 1] += b
-                xs[3 * k + 2] += c
-        self._asym = True  # symmetrised before its next use, off this tick
-        self._x_flat[:] = xs
-        d0, d1 = self._diag_one.tolist()
-        lim = self._cov_limit  # NaN fails every comparison
-        if solved is None or not (math.isfinite(sum(xs)) and all(0 < d < lim for d in d0 + d1)):
-            self._recover(raw, np.array([solved is None]))
-            self._rot_rows = self._rot[0].tolist()
+        if self._chains is None:  # Pinocchio's kinematics, omega before the bias update
+            fk, twist = self._kinematics(raw, raw[:, :3] - self._bias)
+            self._kin_one[:, :3], self._kin_one[:, 3:] = fk[0], twist[0]
+        out = np.empty((1, 13))  # fresh: the output holds views of it until the next step
+        status = k.filter_step(raw[0], self._fs, ist, self._cf, self._ci, self._wk, out)
+        self._nis, self._nis_one = None, not status & k.FAILED  # summed when read
+        if status & k.LOST:
+            self._flag(np.ones((1, 1), bool), [5])
+        if status & k.RECOVER:
+            self._recover(raw, np.array([bool(status & k.FAILED)]))
             self._set_output()
             return
-        # the output (fresh arrays, views of one): position, velocity in the body frame R^T v,
-        # gravity -R^T e_z, orientation
-        px, py, pz, vx, vy, vz = xs[:6]
-        vb0 = r00 * vx + r10 * vy + r20 * vz
-        vb1 = r01 * vx + r11 * vy + r21 * vz
-        vb2 = r02 * vx + r12 * vy + r22 * vz
-        out = np.array([[px, py, pz, vb0, vb1, vb2, -r20, -r21, -r22, *self._quat[0].tolist()]])
         self._out = (out[:, :3], out[:, 9:], out[:, 3:6], out[:, 6:9])
-
-    def _symmetrise_one(self) -> None:
-        """Finish the last update of a batch of one: P = (P + P^T) / 2 (rounding drifts it
-        from symmetric), as :meth:`_filter` does at once."""
-        if self._x.shape[0] == 1 and self._asym:
-            cov, tmp = self._cov[0], self._cov_tmp  # in place, numpy would copy the transpose
-            np.add(cov, cov.transpose(0, 2, 1), out=tmp)
-            np.multiply(tmp, 0.5, out=cov)
-            self._asym = False
-
-    def _predict_one(self, m: int) -> None:
-        """The covariance prediction F P F^T + Q of the coming filter step of ``m`` ticks, on
-        the tick before it where it can (a tick without a filter step has time to spare).
-
-        In the very operations of :meth:`_filter`: rounding differences in the covariance grow
-        to 1e-12 in the velocity through S's conditioning (those in the states do not)."""
-        self._symmetrise_one()
-        _, _, f, ft, qm = self._steps[m]
-        np.matmul(f, self._cov[0], out=self._cov_tmp)
-        np.matmul(self._cov_tmp, ft, out=self._pred_one)
-        self._pred_one += qm
-        self._pred_ready = True
 
     def _set_output(self) -> None:
         """The base part of the estimate, held until the next filter step (fresh arrays)."""
