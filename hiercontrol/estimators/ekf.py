@@ -27,7 +27,6 @@ tests/test_ekf_reference.py holds both paths to a recorded run.
 from __future__ import annotations
 
 import math
-import operator
 from typing import Literal
 
 import numpy as np
@@ -53,7 +52,6 @@ _POS_ROW, _POS_COL = np.array([1, 2, 0]), np.array([5, 3, 4])
 _SENSORS = (slice(0, 3), slice(3, 6), slice(6, 18), slice(18, 30), slice(30, 34))
 _VSEL = np.array([0, 1, 5])  # x, y of the horizontally weighted mean; z of the vertical one
 _AXIS_GROUP = (0, 0, 1)  # x and y share the horizontal covariance block, z has its own
-_LE = operator.le
 
 
 class EKFEstimator(StateEstimator):
@@ -153,7 +151,6 @@ class EKFEstimator(StateEstimator):
         from hiercontrol.estimators import ekf_kernel as kern
 
         c = self.config
-        self._lo_list, self._hi_list = self._lo.tolist(), self._hi.tolist()
         names = self.robot.joint_names
         self._chains = leg_chains(self._model, self._fids, lambda j: 6 + names.index(j))
         stance_var, swing_var = self._foot_var
@@ -169,14 +166,20 @@ class EKFEstimator(StateEstimator):
             fk_var=c.fk_pos_std**2,
             lost_var=c.lost_contact_vel_std**2,
             cov_limit=c.covariance_limit,
+            threshold=c.contact_threshold,
             steps={m: s[2:] for m, s in self._steps.items()},
             foot_var_by_ticks=foot_var,
             info=self._info,
             kmax=int(self._kmax),
             lost_ticks=self._lost_ticks,
             complementary=self.orientation == "complementary",
+            reference=self.contacts == "reference",
             chains=self._chains,
+            lo=self._lo,
+            hi=self._hi,
         )
+        # _screen's ok (gyro, accel, q, qd, foot force) as tick's bits
+        self._ok_bits = np.array([0, kern.OK_ACCEL, kern.OK_Q, kern.OK_QD, kern.OK_FORCE])
         self._wk = wk = np.zeros(kern.WK_SIZE)
         self._solved_one = wk[kern.SOLVED : kern.SOLVED + 80].reshape(2, 5, 8)
         self._ys_one = wk[kern.YS : kern.YS + 20]  # [x, z, y, 0] x (v, 4 feet)
@@ -273,7 +276,6 @@ class EKFEstimator(StateEstimator):
         self._flagged = False
         # the window's sums, accumulated tick by tick: contact ticks per leg, IMU readings
         self._m, self._csum, self._rsum = 0, np.zeros((n, 4), np.int64), np.zeros((n, 6))
-        self._csum_one, self._rsum_one = [0] * 4, [0.0] * 6
         self._acc_bad = np.zeros(n, bool)
         self._dev = np.empty((n, 34))
         if self._one:
@@ -298,7 +300,7 @@ class EKFEstimator(StateEstimator):
             view[:] = getattr(self, name)
             setattr(self, name, view)
         self._since_contact = ist[k.SINCE : k.SINCE + 1]
-        self._acc_bad = ist[k.ACC_BAD : k.ACC_BAD + 1]  # 0 or 1
+        ist[k.CON : k.CON + 4] = 1  # a broken force sensor on the first tick: all in stance
 
     def _reset_envs(self, envs: np.ndarray, raw: np.ndarray, xy: np.ndarray) -> None:
         """Restart ``envs`` at rest from the kinematics of ``raw``, the lowest foot on the
@@ -465,37 +467,25 @@ class EKFEstimator(StateEstimator):
         self._set_output()
 
     def _update_one(self, meas: Measurement, ref: Reference | None) -> RobotState:
-        """:meth:`update` at batch 1, the deployment case: the same filter with the small
-        vectors as Python floats, since a numpy call costs microseconds at any size and the
-        1 kHz tick has room for few (see docs/estimation.md)."""
+        """:meth:`update` at batch 1, the deployment case: the range check, the contacts and
+        the window's sums in one compiled call, the filter step in another, since a numpy call
+        costs microseconds at any size and the 1 kHz tick has room for few (see
+        docs/estimation.md)."""
         raw = np.concatenate((meas.gyro, meas.accel, meas.q, meas.qd, meas.foot_force), axis=1)
-        vals = raw[0].tolist()
-        ok = None
         if self._flagged:
             self.flags[:] = 0
             self._flagged = False
-        if not (all(map(_LE, self._lo_list, vals)) and all(map(_LE, vals, self._hi_list))):
-            raw, ok = self._screen(raw)  # NaN fails every comparison
-            vals = raw[0].tolist()
+        k, fs, ist, cf, ci = self._kern, self._fs, self._ist, self._cf, self._ci
+        stance = None if ref is None else ref.stance
+        contacts = np.empty((1, 4), bool)  # fresh: the output holds it
+        if k.tick(raw[0], stance, fs, ist, cf, ci, contacts, 0):  # a reading out of range
+            raw, ok = self._screen(raw)
+            bits = ok[0] @ self._ok_bits
+            k.tick(raw[0], stance, fs, ist, cf, ci, contacts, k.OK_SCREENED | int(bits))
         self._last_raw = raw
-        if self.contacts == "reference" and ref is not None:
-            contacts = ref.stance
-            con = contacts[0].tolist()
-        else:
-            contacts = raw[:, 30:34] > self.config.contact_threshold
-            if ok is not None and not ok[0, 4]:  # broken sensor: the reference, else the last
-                contacts = ref.stance if ref is not None else self._contacts
-            con = contacts[0].tolist()
         self._contacts = contacts
-        cs, rs = self._csum_one, self._rsum_one  # sums over the window, in reading order
-        cs[0], cs[1], cs[2], cs[3] = cs[0] + con[0], cs[1] + con[1], cs[2] + con[2], cs[3] + con[3]
-        for k in range(6):
-            rs[k] += vals[k]
-        self._m += 1
-        if ok is not None:
-            self._acc_bad |= ~ok[:, 1]
         if self._calls % self._every == 0:
-            self._filter_one(raw, ok, con)
+            self._filter_one(raw)
         self._calls += 1
         pos, quat, vel, grav = self._out
         return RobotState.trusted(
@@ -509,20 +499,16 @@ class EKFEstimator(StateEstimator):
             contacts=contacts,
         )
 
-    def _filter_one(self, raw, ok, con) -> None:
+    def _filter_one(self, raw) -> None:
         """:meth:`_filter` at batch 1, to rounding: one call of the compiled step
-        (:func:`~hiercontrol.estimators.ekf_kernel.filter_step`), the window's sums and this
-        tick's contacts and sensor screen handed over in two slice assignments."""
-        k, ist = self._kern, self._ist
-        screen = 0 if ok is None else k.OK_SCREENED | k.OK_Q * ok[0, 2] | k.OK_QD * ok[0, 3]
-        ist[: k.OK + 1] = self._csum_one + con + [self._m, screen]
-        self._fs[k.RSUM : k.RSUM + 6] = self._rsum_one
-        self._m, self._csum_one, self._rsum_one = 0, [0] * 4, [0.0] * 6
+        (:func:`~hiercontrol.estimators.ekf_kernel.filter_step`) on the window
+        :func:`~hiercontrol.estimators.ekf_kernel.tick` summed."""
+        k = self._kern
         if self._chains is None:  # Pinocchio's kinematics, omega before the bias update
             fk, twist = self._kinematics(raw, raw[:, :3] - self._bias)
             self._kin_one[:, :3], self._kin_one[:, 3:] = fk[0], twist[0]
         out = np.empty((1, 13))  # fresh: the output holds views of it until the next step
-        status = k.filter_step(raw[0], self._fs, ist, self._cf, self._ci, self._wk, out)
+        status = k.filter_step(raw[0], self._fs, self._ist, self._cf, self._ci, self._wk, out)
         self._nis, self._nis_one = None, not status & k.FAILED  # summed when read
         if status & k.LOST:
             self._flag(np.ones((1, 1), bool), [5])

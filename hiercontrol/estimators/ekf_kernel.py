@@ -36,20 +36,21 @@ MINVAL = 1e-15  # MuJoCo's mjMINVAL
 
 # fs: the filter's floats
 X, COV, QUAT, ROT, BIAS, RSUM, FS_SIZE = 0, 18, 90, 94, 103, 106, 112
-# ist: per filter step, written by the caller: CSUM contact ticks per leg in the window, CON
-# this tick's contacts, M the window's ticks, OK the sensor screen (bit 0: screened this tick,
-# bit 1: q fine, bit 2: qd fine); kept: TICKS since touchdown, ACC_BAD, SINCE no-contact ticks
+# ist: the window's CSUM contact ticks per leg and M ticks, CON the last tick's contacts, OK its
+# sensor screen (0: all in range, else OK_SCREENED and a bit per sensor that was), TICKS since
+# touchdown per leg, ACC_BAD (the accelerometer failed in the window), SINCE no-contact ticks
 CSUM, CON, M, OK, TICKS, ACC_BAD, SINCE, IST_SIZE = 0, 4, 8, 9, 10, 14, 15, 16
-OK_SCREENED, OK_Q, OK_QD = 1, 2, 4
+OK_SCREENED, OK_ACCEL, OK_Q, OK_QD, OK_FORCE = 1, 2, 4, 8, 16
 # wk: S^-1 [H P | y] (2, 5, 8), the innovations (20), the legs' kinematics when Pinocchio gives
 # them (4 x foot centre, its velocity, the calf's angular velocity), then scratch
 SOLVED, YS, KIN, PRED, BLOCK, WK_SIZE = 0, 80, 100, 136, 208, 308
 # cf: scalars, then tables at the offsets ci holds
-DT, KP_G, KI_KP, ROLL_R, FK_VAR, LOST_VAR, COV_LIMIT = 0, 1, 2, 3, 4, 5, 6
+DT, KP_G, KI_KP, ROLL_R, FK_VAR, LOST_VAR, COV_LIMIT, THRESHOLD = range(8)
 CF_HEAD = 8
 # ci: scalars, the table offsets into cf, then the legs' joint indices (4 x 3)
-EVERY, KMAX, LOST_TICKS, COMPLEMENTARY, CHAINS, O_STEPS, O_ROLL_M, O_FOOT_VAR, O_INFO = range(9)
-O_CHAIN, CI_LEGS, CI_SIZE = 9, 10, 22
+EVERY, KMAX, LOST_TICKS, COMPLEMENTARY, CHAINS, REFERENCE = range(6)
+O_STEPS, O_ROLL_M, O_FOOT_VAR, O_INFO, O_CHAIN, O_LIMITS = range(6, 12)
+CI_LEGS, CI_SIZE = 12, 24
 # what filter_step returns, or'ed
 FAILED, RECOVER, LOST = 1, 2, 4
 
@@ -69,19 +70,22 @@ def _fma(typingctx, a, b, c):
 
 
 def pack_constants(
-    dt, kp_g, ki_over_kp, roll_r, fk_var, lost_var, cov_limit, steps, foot_var_by_ticks, info,
-    kmax, lost_ticks, complementary, chains,
+    dt, kp_g, ki_over_kp, roll_r, fk_var, lost_var, cov_limit, threshold, steps,
+    foot_var_by_ticks, info, kmax, lost_ticks, complementary, reference, chains, lo, hi,
 ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
-    """``cf``, ``ci`` for :func:`filter_step`. ``steps``: window length m -> (F, F^T, Q_m);
-    ``foot_var_by_ticks``: m -> the foot's process noise by its contact ticks in the window;
-    ``info``: (K, 2) velocity information by ticks since touchdown; ``chains``: per leg the raw
-    indices of hip, thigh, calf and hip x, hip y, thigh y, calf z, foot z (None: the caller
-    passes the kinematics in ``wk``)."""
+    """``cf``, ``ci`` for :func:`tick` and :func:`filter_step`. ``steps``: window length m ->
+    (F, F^T, Q_m); ``foot_var_by_ticks``: m -> the foot's process noise by its contact ticks in
+    the window; ``info``: (K, 2) velocity information by ticks since touchdown; ``reference``:
+    contacts from the reference's stance; ``chains``: per leg the raw indices of hip, thigh,
+    calf and hip x, hip y, thigh y, calf z, foot z (None: the caller passes the kinematics in
+    ``wk``); ``lo``, ``hi`` the sensors' valid range."""
     every = max(steps)
     ci = np.zeros(CI_SIZE, np.int64)
     ci[EVERY], ci[KMAX], ci[LOST_TICKS] = every, kmax, lost_ticks
     ci[COMPLEMENTARY], ci[CHAINS] = int(complementary), int(chains is not None)
-    parts = [np.array([dt, kp_g, ki_over_kp, roll_r, fk_var, lost_var, cov_limit, 0.0])]
+    ci[REFERENCE] = int(reference)
+    scalars = [dt, kp_g, ki_over_kp, roll_r, fk_var, lost_var, cov_limit, threshold]
+    parts = [np.array(scalars, float)]
     size = CF_HEAD
 
     def add(a: ArrayLike) -> int:
@@ -94,6 +98,7 @@ def pack_constants(
     ci[O_ROLL_M] = add([roll_r * (m * dt) for m in range(1, every + 1)])
     ci[O_FOOT_VAR] = add([foot_var_by_ticks[m] + [0.0] * (every - m) for m in range(1, every + 1)])
     ci[O_INFO] = add(info)
+    ci[O_LIMITS] = add(np.concatenate((lo, hi)))
     if chains is not None:
         ci[O_CHAIN] = add([c[3:] for c in chains])
         ci[CI_LEGS:] = np.array([c[:3] for c in chains]).reshape(12)
@@ -253,6 +258,44 @@ def _cholesky_solve(wk):
 
 
 @njit(cache=True, error_model="numpy")
+def tick(vals, stance, fs, ist, cf, ci, contacts, ok):
+    """Every tick: the range check of the raw sensor vector ``vals`` (``ok`` 0; returns 1,
+    changing nothing, where a reading is out of range or NaN), the contacts into ``contacts``
+    (1, 4): the reference's ``stance`` (1, 4) or the force sensors (a broken one: the
+    reference, else the last tick's), and the window's sums. ``ok``: the screen's bits after
+    :meth:`EKFEstimator._screen` replaced the bad readings."""
+    if ok == 0:
+        lo = ci[O_LIMITS]
+        for i in range(34):
+            if not (cf[lo + i] <= vals[i] <= cf[lo + 34 + i]):  # NaN fails every comparison
+                return 1
+    con = contacts[0]
+    if ci[REFERENCE] and stance is not None:
+        for j in range(4):
+            con[j] = stance[0, j]
+    else:
+        for j in range(4):
+            con[j] = vals[30 + j] > cf[THRESHOLD]
+        if ok and not ok & OK_FORCE:
+            if stance is not None:
+                for j in range(4):
+                    con[j] = stance[0, j]
+            else:
+                for j in range(4):
+                    con[j] = ist[CON + j] != 0
+    for j in range(4):
+        ist[CON + j] = con[j]
+        ist[CSUM + j] += con[j]
+    for k in range(6):
+        fs[RSUM + k] += vals[k]
+    ist[M] += 1
+    ist[OK] = ok
+    if ok and not ok & OK_ACCEL:
+        ist[ACC_BAD] = 1
+    return 0
+
+
+@njit(cache=True, error_model="numpy")
 def filter_step(vals, fs, ist, cf, ci, wk, out):
     """One filter step of one robot over the window in ``fs[RSUM]``, ``ist[CSUM]``; ``vals``
     this tick's (screened) raw sensor vector. Updates ``fs``, ``ist``; writes S^-1 [H P | y] and
@@ -265,6 +308,9 @@ def filter_step(vals, fs, ist, cf, ci, wk, out):
     inv = 1.0 / m
     g0, g1, g2 = fs[RSUM] * inv, fs[RSUM + 1] * inv, fs[RSUM + 2] * inv
     a0, a1, a2 = fs[RSUM + 3] * inv, fs[RSUM + 4] * inv, fs[RSUM + 5] * inv
+    ist[M] = 0
+    for k in range(6):
+        fs[RSUM + k] = 0.0
     b0, b1, b2 = fs[BIAS], fs[BIAS + 1], fs[BIAS + 2]
     w0, w1, w2 = vals[0] - b0, vals[1] - b1, vals[2] - b2  # omega, before the bias update
     gx, gy, gz = g0 - b0, g1 - b1, g2 - b2
@@ -319,6 +365,7 @@ def filter_step(vals, fs, ist, cf, ci, wk, out):
         v, k = cf[fv + ist[CSUM + j]], PRED + 14 + 7 * j  # (2 + j, 2 + j) of each block
         wk[k] += v
         wk[k + 36] += v
+        ist[CSUM + j] = 0  # the next window's
     if acc_bad:  # dead reckoning without the IMU: uncertain
         for b in range(2):
             for k in range(36):
@@ -451,8 +498,12 @@ def filter_step(vals, fs, ist, cf, ci, wk, out):
 
 
 def warm_up(cf: np.ndarray, ci: np.ndarray) -> None:
-    """Compile :func:`filter_step` (or load it from numba's cache) for the argument types the
-    estimator passes, on throw-away arrays, so that no tick waits for the compiler."""
-    fs, ist = np.zeros(FS_SIZE), np.zeros(IST_SIZE, np.int64)
-    fs[QUAT], ist[M] = 1.0, 1
-    filter_step(np.zeros(34), fs, ist, cf, ci, np.zeros(WK_SIZE), np.zeros((1, 13)))
+    """Compile :func:`tick` and :func:`filter_step` (or load them from numba's cache) for the
+    argument types the estimator passes, on throw-away arrays, so that no tick waits for the
+    compiler."""
+    fs, ist, vals, con = np.zeros(FS_SIZE), np.zeros(IST_SIZE, np.int64), np.zeros(34), None
+    fs[QUAT] = 1.0
+    for stance in (None, np.ones((1, 4), bool)):
+        con = np.empty((1, 4), bool)
+        tick(vals, stance, fs, ist, cf, ci, con, OK_SCREENED)
+    filter_step(vals, fs, ist, cf, ci, np.zeros(WK_SIZE), np.zeros((1, 13)))
