@@ -303,6 +303,8 @@ def filter_step(vals, fs, ist, cf, ci, wk, out):
     ``out`` (1, 13). Returns FAILED | RECOVER | LOST bits: :meth:`EKFEstimator._filter`'s
     branches (LLT failed, reset the robot, no contact for long)."""
     m = ist[M]
+    if not 1 <= m <= ci[EVERY]:  # the tables below are indexed by m, unchecked
+        raise ValueError("filter_step: the window must hold 1 to update_every ticks")
     dt = cf[DT]
     h = m * dt
     inv = 1.0 / m
