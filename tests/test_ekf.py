@@ -129,6 +129,7 @@ def test_kinematics_match_pinocchio_frames(a1, rng):
 def test_closed_form_leg_kinematics_match_pinocchio(name, rng):
     robot = load_robot(name)
     est = EKFEstimator(robot)
+    est._init_one()
     assert est._chains is not None  # both robots' legs are hip about x, thigh and calf about y
     raw = np.zeros((1, 34))
     for _ in range(20):

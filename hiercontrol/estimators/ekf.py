@@ -27,7 +27,7 @@ tests/test_ekf_reference.py holds both paths to a recorded run.
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import pinocchio as pin
@@ -138,7 +138,7 @@ class EKFEstimator(StateEstimator):
         self._lost_ticks = round(c.lost_contact_s / dt)
         self._p0 = np.diag([1e-4, 0.1**2] + [c.fk_pos_std**2] * 4)
         self._g = np.array([0.0, 0.0, -GRAVITY])
-        self._init_one()
+        self._kern: Any = None  # the compiled batch-of-one step, loaded on the first reset to N = 1
         self._x = np.empty((0, 6, 3))  # no envs until reset
         # the last update's innovations and S^-1 [H P | y], for :attr:`innovation`
         self._nis: np.ndarray | None = None
@@ -147,7 +147,8 @@ class EKFEstimator(StateEstimator):
 
     def _init_one(self) -> None:
         """Constants and buffers of the batch-of-one path (:meth:`_update_one`); loads the
-        compiled step (numba's import and its cache: a fraction of a second, once a process)."""
+        compiled step (numba's import and its cache: a fraction of a second, once a process;
+        compiling it, the first time on a machine: seconds)."""
         from hiercontrol.estimators import ekf_kernel as kern
 
         c = self.config
@@ -279,6 +280,8 @@ class EKFEstimator(StateEstimator):
         self._acc_bad = np.zeros(n, bool)
         self._dev = np.empty((n, 34))
         if self._one:
+            if self._kern is None:
+                self._init_one()
             self._views_one()
         xy = meas.qpos[:, :2] if meas.qpos is not None else np.zeros((n, 2))
         self._reset_envs(np.ones(n, bool), raw, xy)
