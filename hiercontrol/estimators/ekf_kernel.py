@@ -1,11 +1,12 @@
-"""The EKF's filter step for one robot, compiled (numba): what :meth:`EKFEstimator._filter`
-does for a batch of N, in one call of a few µs instead of ~100 µs of numpy and Python calls.
+"""The EKF for one robot, compiled (numba): every tick's range check, contacts and window sums
+(:func:`tick`) and the filter step (:func:`filter_step`, what :meth:`EKFEstimator._filter` does
+for a batch of N), each one call of a few µs where numpy and Python calls took ~100.
 
 The numbers are those of the batched path's libraries, operation for operation, and not merely
 close: S is ill-conditioned (a swing foot's variance against the kinematics' noise), so a
 rounding change in the covariance grows to 1e-12 in the velocity within a few hundred steps.
-So the covariance products are summed in OpenBLAS's order with a fused multiply-add per term
-(numpy's matmul at these sizes on x86-64), the Cholesky factorisation and the triangular solves
+So the covariance products are summed in order with a fused multiply-add per term (numpy's
+matmul through OpenBLAS's AVX2 kernels), the Cholesky factorisation and the triangular solves
 are Eigen's (no FMA; the solves in panels of four rows), and the quaternion steps are MuJoCo's
 (``mju_quatIntegrate``, ``mju_normalize4``, ``mju_quat2Mat``, as MuJoCo 4 groups their sums).
 ``tests/test_ekf_reference.py`` holds the result to a recorded run; ``tests/test_ekf.py``
@@ -14,7 +15,9 @@ compares the pieces with numpy, Eigen and MuJoCo directly.
 The state lives in three flat arrays that the estimator views as its usual attributes (the
 offsets below): ``fs`` floats, ``ist`` integers, ``wk`` the step's work and results; ``cf`` and
 ``ci`` hold the constants (:func:`pack_constants`). ``cache=True``: a process loads the
-machine code numba wrote the first time instead of compiling again (seconds).
+machine code numba wrote the first time instead of compiling again (seconds). One file on
+purpose: numba's cache of a function is invalidated by changes to its own file only, so a
+compiled helper in another module could go stale inside :func:`filter_step`'s cached code.
 """
 
 from __future__ import annotations
