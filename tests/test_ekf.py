@@ -145,10 +145,20 @@ def test_closed_form_leg_kinematics_match_pinocchio(name, rng):
         np.testing.assert_allclose(omg, twist[0, :, 3:], rtol=0, atol=1e-12)
 
 
+def _openblas_avx2() -> bool:
+    """numpy's BLAS is OpenBLAS on an AVX2 CPU without AVX-512: the kernel the sums copy."""
+    from hiercontrol.versions import versions
+
+    blas = np.show_config(mode="dicts")["Build Dependencies"]["blas"].get("name", "")
+    return "openblas" in blas and versions()["cpu"].endswith("avx2)")
+
+
 def test_compiled_step_sums_as_the_libraries_do(rng):
     """The batch-of-one step's covariance arithmetic, bit for bit: numpy's matmul (OpenBLAS, one
     FMA per term), Eigen's LLT and triangular solves, MuJoCo's quaternion steps (the covariance
-    is ill-conditioned enough that any other rounding shows at 1e-12 in the recorded run)."""
+    is ill-conditioned enough that any other rounding shows at 1e-12 in the recorded run).
+    The order copied is OpenBLAS's on AVX2; where numpy's kernel sums otherwise (AVX-512), the
+    products may differ by an ulp, so the matmul is held to 4 ulps there and exactly here."""
     for shape_a, shape_b, view in (((6, 6), (6, 6), False), ((6, 6), (5, 8), True)):
         a, b = rng.standard_normal(shape_a), rng.standard_normal(shape_b)
         lhs = a[:, 1:] if view else a  # P H^T: a strided view, as the batched path passes it
@@ -156,7 +166,10 @@ def test_compiled_step_sums_as_the_libraries_do(rng):
         out = np.zeros(6 * shape_b[1])
         ekf_kernel._matmul(a.reshape(-1), int(view), b.reshape(-1), 0, out, 0, 6, k,
                            shape_b[1], 6, shape_b[1], shape_b[1])  # fmt: skip
-        np.testing.assert_array_equal(out.reshape(6, -1), lhs @ b)
+        if _openblas_avx2():
+            np.testing.assert_array_equal(out.reshape(6, -1), lhs @ b)
+        else:
+            np.testing.assert_array_max_ulp(out.reshape(6, -1), lhs @ b, maxulp=4)
     for _ in range(20):
         wk = np.zeros(ekf_kernel.WK_SIZE)
         block = np.zeros((10, 10))
