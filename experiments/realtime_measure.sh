@@ -19,14 +19,19 @@ resume() { ((${#pause[@]})) && kill -CONT "${pause[@]}" 2>/dev/null || true; }
 trap resume EXIT
 ((${#pause[@]})) && kill -STOP "${pause[@]}"
 sleep 2  # the stopped processes' caches and the scheduler settle
-run() {  # run NAME: one real-time run, its JSON and the machine's load beside it
-  { echo "load before: $(cut -d' ' -f1-3 /proc/loadavg)"; } > "$OUT/$1.txt"
+run() {  # run NAME: one real-time run; its JSON gains the machine's load before it
+  local load
+  load=$(cut -d' ' -f1-3 /proc/loadavg)
   $HC run --realtime --estimator ekf --supervisor default --course flat --cmd-vel 1.0 \
-    --duration "$DURATION" --seed 0 --json --no-plot > "$OUT/$1.json" 2>> "$OUT/$1.txt"
-  $PY - "$OUT/$1.json" <<'PYEOF' | tee -a "$OUT/$1.txt"
+    --duration "$DURATION" --seed 0 --json --no-plot > "$OUT/$1.json"
+  $PY - "$OUT/$1.json" "$load" "$1" <<'PYEOF'
 import json, sys
 from hiercontrol.evaluation.realtime import format_summary
-run = json.load(open(sys.argv[1]))
+path, load, name = sys.argv[1:]
+run = json.load(open(path))
+run["machine_load_before"] = load  # 1, 5, 15 min averages (stopped processes still count)
+json.dump(run, open(path, "w"), indent=1)
+print(name, "(load before:", load + ")")
 print(format_summary(run["realtime"]))
 print("fell:", run["fell"], " supervisor fired:", run["supervisor"]["fired"], run["supervisor"].get("reason"))
 PYEOF
