@@ -90,6 +90,12 @@ elif [[ $what == eval ]]; then
     $HC eval course --policy "$ck" --starts 100-119 --estimator ekf --per-segment --floor 1.6 \
       --lateral-bound 1.0 --workers "$W" --out "$out/course_ekf_100-119.json"
   fi
+  # the same without the EKF's standing gyro calibration (the estimator before it)
+  if [[ $arm == base ]] && todo ekf course_ekf_nocal_100-119.json; then
+    $HC eval course --policy "$ck" --starts 100-119 --estimator ekf --per-segment --floor 1.6 \
+      --lateral-bound 1.0 --ekf gyro_calibration_s=0 --workers "$W" \
+      --out "$out/course_ekf_nocal_100-119.json"
+  fi
   # beyond the paper: the course at 2.5 m/s from four starts (the target: mean >= 2.2 from 3 of 4)
   if todo fast course_2.5_100-103.json; then
     $HC eval course --policy "$ck" --starts 100-103 --cmd-vel 2.5 --floor 2.2 --workers "$W" \

@@ -20,6 +20,13 @@ class StateEstimator(ABC):
     def reset(self, meas: Measurement) -> None:  # noqa: B027 - optional hook
         """Re-initialise from a measurement (episode start)."""
 
+    #: seconds of readings of the robot standing still that :meth:`calibrate` wants before the
+    #: start (0: none)
+    calibration_s: float = 0.0
+
+    def calibrate(self, gyro: np.ndarray) -> None:  # noqa: B027 - optional hook
+        """Gyro readings (N, T, 3) of the robot standing still, taken before :meth:`reset`."""
+
     @abstractmethod
     def update(self, meas: Measurement, ref: Reference | None = None) -> RobotState:
         """Advance one control tick and return the state estimate.

@@ -257,6 +257,9 @@ class Faults:
         self.inner.reset(seed)
         self.t = 0
 
+    def standing_gyro(self, meas, n):  # the calibration before the start: no faults yet
+        return self.inner.standing_gyro(meas, n)
+
     def __call__(self, meas):
         meas = self.inner(meas)
         kw = {f.name: getattr(meas, f.name) for f in dataclasses.fields(Measurement)}
@@ -413,3 +416,41 @@ def test_bench_control_names_and_runs_the_ekf():
     assert res["tick_cpu_p99_us"] > 0 and res["baseline_controller_policy_step_median_us"] > 0
     with pytest.raises(ValueError, match="unknown estimator"):
         bench_control(estimator="nope")
+
+
+def test_standing_calibration_takes_out_the_gyro_bias_and_the_heading_drift(a1):
+    """The default sensors' gyro bias (up to 0.01 rad/s an axis) is unobservable about the
+    vertical: uncalibrated, the heading drifts by it; the standing calibration removes it."""
+    from hiercontrol.estimators.ekf_config import EKFConfig, parse_ekf
+
+    yaw = {}
+    for cal in (0.0, 1.0):
+        sensors = SensorModel(SensorNoiseConfig.default())
+        mon = EstimatorErrorMonitor()
+        res, est = run_loop(a1, TrotReference(a1), 4.0, sensors, [mon],
+                            config=EKFConfig(gyro_calibration_s=cal))  # fmt: skip
+        assert not res.fell
+        yaw[cal] = abs(res.extra["drift"]["yaw_error_end"])
+        if cal:
+            b = sensors.gyro_bias[0]
+            assert np.abs(est.gyro_bias[0, 2] - b[2]) < 0.002 < abs(b[2])  # the yaw axis's
+    assert yaw[1.0] < 0.3 * yaw[0.0]
+    assert parse_ekf("gyro_calibration_s=0").gyro_calibration_s == 0.0
+
+
+def test_calibrate_sets_the_bias_a_reset_starts_from(a1, streams):
+    est = EKFEstimator(a1)
+    gyro = np.zeros((1, 50, 3)) + np.array([0.01, -0.02, 0.005])
+    est.calibrate(gyro)
+    est.reset(streams[0][0][0])
+    np.testing.assert_allclose(est.gyro_bias, [[0.01, -0.02, 0.005]])
+    with pytest.raises(ValueError, match=r"shape \(N, T, 3\)"):
+        est.calibrate(np.zeros((50, 3)))
+    with pytest.raises(ValueError, match="finite"):
+        est.calibrate(np.full((1, 5, 3), np.nan))
+    with pytest.raises(ValueError, match="(?s)gyro_calibration_s.*less than or equal to 10"):
+        from hiercontrol.estimators.ekf_config import parse_ekf
+
+        parse_ekf("gyro_calibration_s=20")
+    with pytest.raises(ValueError, match="unknown field 'gyro'"):
+        parse_ekf("gyro=1")

@@ -88,6 +88,7 @@ def add(sub) -> None:
         "--course-config", metavar="FILE.yaml", help="a CourseConfig instead of Sec. 3.2"
     )
     c.add_argument("--perturb", metavar="FIELD=V[,...]", help="model error, as in `run --perturb`")
+    c.add_argument("--ekf", metavar="FIELD=V[,...]", help="EKFConfig fields, as in `run --ekf`")
     c.add_argument("--workers", type=int, default=1, help="processes")
     c.add_argument("--out", metavar="FILE.json", help="also write the result here")
     c.add_argument("--json", action="store_true")
@@ -108,7 +109,8 @@ def course(args) -> int:
     from hiercontrol.versions import versions
 
     setup = RunSetup(policy=args.policy, estimator=args.estimator, cmd_vel=args.cmd_vel,
-                     course_config=args.course_config, perturb=args.perturb)  # fmt: skip
+                     course_config=args.course_config, perturb=args.perturb,
+                     ekf=args.ekf)  # fmt: skip
     spec = CourseEval(setup, parse_starts(args.starts), args.floor or FLOOR,
                       args.lateral_bound, args.per_segment)  # fmt: skip
     res = evaluate_course(spec, args.workers, progress=True)  # on stderr

@@ -139,6 +139,11 @@ def add(sub) -> None:
                    help="model error, e.g. joint_damping=2,motor_strength=0.8 "
                    "(docs/robustness.md)")  # fmt: skip
     p.add_argument(
+        "--ekf",
+        metavar="FIELD=V[,...]",
+        help="EKFConfig fields, e.g. gyro_calibration_s=1 (docs/estimation.md)",
+    )
+    p.add_argument(
         "overrides",
         nargs="*",
         metavar="course.KEY=VALUE",
@@ -199,6 +204,7 @@ def setup_from_args(args) -> RunSetup:
         pushes=tuple(args.push),
         faults=tuple(args.fault),
         perturb=args.perturb,
+        ekf=args.ekf,
         supervisor=args.supervisor,
         video=str(output_file(args.video, "run", "run.mp4")) if args.video else None,
         video_progress=sys.stderr.isatty(),

@@ -84,6 +84,8 @@ class EKFEstimator(StateEstimator):
             raise ValueError(f"dt must be > 0 s, got {dt}")
         self.robot, self.contacts, self.orientation, self.dt = robot, contacts, orientation, dt
         self.config = c = config or EKFConfig()
+        self.calibration_s = c.gyro_calibration_s
+        self._bias0: np.ndarray | None = None  # from calibrate(): the bias a reset starts at
         self._model = robot.pin_model
         self._data = self._model.createData()
         self._fids = [self._model.getFrameId(f) for f in robot.foot_names]
@@ -208,6 +210,25 @@ class EKFEstimator(StateEstimator):
         t[6:, :3] = np.tile(np.eye(3), (4, 1))
         return t @ rel @ t.T
 
+    def calibrate(self, gyro: np.ndarray) -> None:
+        """Gyro readings (N, T, 3) of the robot standing still (``config.gyro_calibration_s``
+        of them before the start): their mean is the bias every later :meth:`reset` (and a
+        covariance reset) starts from. Without it the yaw axis's bias is never estimated (the
+        accelerometer sees roll and pitch only) and the heading drifts by it."""
+        gyro = np.asarray(gyro, dtype=float)
+        if gyro.ndim != 3 or gyro.shape[2] != 3 or gyro.shape[1] < 1:
+            raise ValueError(f"calibrate: gyro must have shape (N, T, 3), got {gyro.shape}")
+        if not np.isfinite(gyro).all():
+            raise ValueError("calibrate: the gyro readings must be finite")
+        self._bias0 = gyro.mean(axis=1)
+
+    def _initial_bias(self, n: int) -> np.ndarray:
+        if self._bias0 is None:
+            return np.zeros((n, 3))
+        if self._bias0.shape[0] != n:
+            raise ValueError(f"calibrated for {self._bias0.shape[0]} envs, reset with {n}")
+        return self._bias0.copy()
+
     @property
     def gyro_bias(self) -> np.ndarray:
         """(N, 3) gyro bias estimate, rad/s (0 with ``orientation="gyro"``)."""
@@ -259,7 +280,7 @@ class EKFEstimator(StateEstimator):
         quat[good] /= norm[good, None]
         quat[~good] = (1.0, 0.0, 0.0, 0.0)
         self._quat = quat
-        self._bias = np.zeros((n, 3))
+        self._bias = self._initial_bias(n)
         self._rot = quat_to_matrix(self._quat)
         self._x = np.zeros((n, 6, 3))  # (p, v, r_1..r_4) x axes
         self._cov = np.zeros((n, 2, 6, 6))
@@ -565,7 +586,7 @@ class EKFEstimator(StateEstimator):
         bad = ~fine | bad_quat
         self._quat[bad_quat] = (1.0, 0.0, 0.0, 0.0)
         self._rot[bad_quat] = np.eye(3)
-        self._bias[bad] = 0.0
+        self._bias[bad] = self._initial_bias(len(bad))[bad]
         xy = self._x[:, 0, :2]
         self._reset_envs(bad, raw, np.where(np.isfinite(xy), xy, 0.0))
         self._flag(bad[:, None], [6])

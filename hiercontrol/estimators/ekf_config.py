@@ -38,3 +38,24 @@ class EKFConfig(BaseModel):
     joint_vel_factor: float = Field(2.0, gt=0, description="|qd| above this x limit is a fault")
     force_limit: float = Field(5000.0, gt=0, description="|foot force| above this is a fault, N")
     covariance_limit: float = Field(1e6, gt=0, description="a variance above this resets, m^2")
+    gyro_calibration_s: float = Field(
+        1.0,
+        ge=0,
+        le=10,
+        description="the robot stands still this long before the start; the mean gyro reading "
+        "is the initial bias (the yaw axis's is observable no other way), s",
+    )
+
+
+def parse_ekf(text: str) -> EKFConfig:
+    """``FIELD=V[,...]`` (``--ekf``) as an :class:`EKFConfig`: the defaults with those fields."""
+    fields: dict[str, str] = {}
+    for item in filter(None, (t.strip() for t in text.split(","))):
+        key, sep, value = item.partition("=")
+        if not sep or not key or not value:
+            raise ValueError(f"--ekf: {item!r} is not FIELD=VALUE")
+        if key not in EKFConfig.model_fields:
+            names = ", ".join(EKFConfig.model_fields)
+            raise ValueError(f"--ekf: unknown field {key!r}; fields: {names}")
+        fields[key] = value
+    return EKFConfig(**fields)

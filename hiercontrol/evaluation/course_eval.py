@@ -166,6 +166,7 @@ def evaluate_course(spec: CourseEval, workers: int = 1, progress: bool = False) 
         "estimator": s.estimator,
         "cmd_vel": runs[0]["cmd_vel"] if runs else s.cmd_vel,
         **({"perturbation": s.perturb} if s.perturb else {}),
+        **({"ekf": s.ekf} if s.ekf else {}),
         "floor": spec.floor,
         "lateral_bound": half,
         "per_segment": spec.per_segment,

@@ -39,6 +39,9 @@ class SensorHook(Protocol):
 
     def __call__(self, meas: Measurement) -> Measurement: ...
 
+    # and, for an estimator that calibrates standing (``StateEstimator.calibration_s``):
+    # ``standing_gyro(meas, n) -> (N, n, 3)``, n ticks of gyro readings at rest in ``meas``
+
 
 class Disturbance(Protocol):
     """Acts on the simulated robot (pushes, actuator and sensor faults, see
@@ -209,6 +212,17 @@ def run_episode(
     meas = sim.reset(q0, pos0)
     if sensors is not None:
         sensors.reset(seed)
+        if estimator.calibration_s > 0:
+            # the robot at rest stands for the estimator's calibration (the physics is not
+            # stepped: it would not move); faults and pushes are timed from the start after it
+            standing = getattr(sensors, "standing_gyro", None)
+            if standing is None:
+                raise ValueError(
+                    "the estimator calibrates its gyro standing still (calibration_s "
+                    f"{estimator.calibration_s}): the sensor hook needs standing_gyro(meas, n), "
+                    "or set the EKF's gyro_calibration_s=0"
+                )
+            estimator.calibrate(standing(meas, round(estimator.calibration_s * rates.physics_hz)))
         meas = sensors(meas)
     for dist_ in disturbances:
         dist_.reset(sim)

@@ -37,7 +37,8 @@ class RunSetup:
     (``course.KEY=VALUE``) edit it. ``cmd_vel`` defaults to 2.2 m/s on a course and 0 on flat
     ground, ``duration`` to the course's time limit (flat: 10 s), ``sensor_noise`` to
     ``default`` with the EKF and ``none`` otherwise. ``pushes``, ``faults`` and ``perturb``
-    are the texts of ``--push``, ``--fault`` and ``--perturb``; ``supervisor`` names the
+    are the texts of ``--push``, ``--fault`` and ``--perturb``, ``ekf`` that of ``--ekf``
+    (EKFConfig fields); ``supervisor`` names the
     safety supervisor (``default`` or ``none``), whose record the summary then holds.
     ``realtime`` holds the loop to the wall clock with the policy in its own thread
     (:mod:`hiercontrol.evaluation.realtime`, tuned by ``realtime_config``) and adds its
@@ -68,6 +69,7 @@ class RunSetup:
     pushes: tuple[str, ...] = ()
     faults: tuple[str, ...] = ()
     perturb: str | None = None
+    ekf: str | None = None
     supervisor: str = "none"
     #: record the run to this file (``.mp4``/``.gif``), with a progress bar or not
     video: str | None = None
@@ -183,7 +185,14 @@ def run(setup: RunSetup) -> RunOutcome:
     robot, law, policy, rates = dep.robot, dep.law, dep.policy, dep.rates
     gains = {k: v for k, v in (("kp", setup.kp), ("kd", setup.kd)) if v is not None}
     reference = dep.reference(setup.reference, cmd, setup.cmd_vy)
-    estimator = make_estimator(setup.estimator, robot)
+    ekf = {}
+    if setup.ekf:
+        if setup.estimator != "ekf":
+            raise ValueError("--ekf tunes the EKF: it needs --estimator ekf")
+        from hiercontrol.estimators.ekf_config import parse_ekf
+
+        ekf = {"config": parse_ekf(setup.ekf)}
+    estimator = make_estimator(setup.estimator, robot, **ekf)
     noise = setup.sensor_noise or ("default" if setup.estimator == "ekf" else "none")
     sensors = None
     if noise != "none":
@@ -267,6 +276,7 @@ def run(setup: RunSetup) -> RunOutcome:
         **({"course_overrides": list(setup.course_overrides)} if setup.course_overrides else {}),
         "reference": type(reference).__name__,
         "estimator": setup.estimator,
+        **({"ekf": estimator.config.model_dump()} if setup.estimator == "ekf" else {}),
         "sensor_noise": noise,
         "cmd_vel": cmd,
         **({"cmd_vy": setup.cmd_vy} if setup.cmd_vy else {}),

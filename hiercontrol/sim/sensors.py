@@ -137,6 +137,12 @@ class SensorModel:
         self.accel_bias: np.ndarray | None = None
         self._buf: deque[tuple[np.ndarray, ...]] = deque(maxlen=self.latency_steps + 1)
 
+    def standing_gyro(self, meas: Measurement, n: int) -> np.ndarray:
+        """(N, n, 3) gyro readings of ``n`` ticks of the robot standing still in ``meas`` (an
+        estimator's calibration before the start): the noise, bias and its walk, and the
+        delay line run on as they would."""
+        return np.stack([self(meas).gyro for _ in range(n)], axis=1)
+
     def __call__(self, meas: Measurement) -> Measurement:
         n = meas.num_envs
         c = self.config
