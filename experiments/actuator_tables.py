@@ -34,7 +34,7 @@ MODEL_ROWS = (
 
 
 def _load(path: Path) -> dict | list | None:
-    if not path.is_file():
+    if not path.is_file() or path.stat().st_size == 0:  # not run, or running
         return None
     if path.suffix == ".jsonl":
         return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
