@@ -62,6 +62,7 @@ def main(argv: list[str] | None = None) -> int:
     sim.step = timed(rec, "physics: sim.step", sim.step)
     sim.check_diverged = timed(rec, "physics: check_diverged", sim.check_diverged)
     sim.measure = timed(rec, "physics: measure", sim.measure)
+
     class TimedSensors:  # a dunder is looked up on the type: wrap the object
         reset = sensors.reset
         __call__ = staticmethod(timed(rec, "sensor model", sensors.__call__))

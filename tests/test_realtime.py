@@ -8,6 +8,7 @@ policies here are slowed in ticks of the loop, not in seconds, so the counts are
 from __future__ import annotations
 
 import json
+import os
 import threading
 import time
 from collections.abc import Callable
@@ -62,26 +63,31 @@ class TickSlow(Policy):
         return action
 
 
-def realtime_episode(dep, policy: TickSlow, duration: float, rates=None, config=None):
+def realtime_episode(dep, policy: Policy, duration: float, rates=None, config=None,
+                     runner: str = "thread"):  # fmt: skip
+    """A real-time run of ``policy``; a :class:`TickSlow` one in a thread (it reads the loop's
+    step count, which a forked worker would not see move)."""
     from hiercontrol.estimators import GroundTruthEstimator
     from hiercontrol.evaluation.episode import run_episode
-    from hiercontrol.evaluation.realtime import RealtimeRun
+    from hiercontrol.evaluation.realtime import RealtimeConfig, RealtimeRun
     from hiercontrol.evaluation.supervision import SupervisorMonitor
     from hiercontrol.supervisor import DefaultSupervisor
 
     rates = rates or dep.rates
     supervisor = DefaultSupervisor(dep.robot, config)
-    rt = RealtimeRun(policy, supervisor, duration, rates)
-    policy.now = lambda: rt.ctrl.step_count if rt.ctrl is not None else None
+    rt = RealtimeRun(policy, supervisor, duration, rates, RealtimeConfig(policy_runner=runner))
+    release = getattr(policy, "release", threading.Event())
+    if isinstance(policy, TickSlow):
+        policy.now = lambda: rt.ctrl.step_count if rt.ctrl is not None else None
     try:
         with rt:
             res = run_episode(dep.robot, GroundTruthEstimator(), dep.reference("trot", 1.0),
                               dep.law, rt.policy, 1.0, duration, rates=rates,
                               monitors=[SupervisorMonitor(supervisor)],
                               supervisor=rt.supervisor, pacer=rt)  # fmt: skip
-            policy.release.set()  # before the thread is joined
+            release.set()  # before the thread is joined
     finally:
-        policy.release.set()
+        release.set()
     return res, rt
 
 
@@ -122,6 +128,89 @@ def test_a_stalled_policy_trips_the_policy_age_detector_two_periods_on(dep):
     assert out["ticks"] == 999  # the loop ran on, the safe mode in charge
     assert out["skipped_policy_ticks"] >= 30  # ticks 320 ... 980, the stalled one still busy
     assert out["late_actions"] == 0
+
+
+class StallsInWorker(Policy):
+    """The shipped policy, whose worker never returns from its ``stall_at``-th inference after
+    the warm-up (a process's copy counts its own calls)."""
+
+    def __init__(self, policy: Policy, stall_at: int, warmup: int = 50):
+        self.policy, self.stall_at, self.calls = policy, stall_at + warmup + 1, 0
+        self.obs_dim, self.action_dim = policy.obs_dim, policy.action_dim
+
+    def act(self, obs):
+        self.calls += 1
+        if self.calls == self.stall_at and os.getpid() != MAIN_PID:
+            time.sleep(30.0)  # the worker is terminated long before
+        return self.policy.act(obs)
+
+
+MAIN_PID = os.getpid()
+
+
+def test_a_stalled_policy_process_trips_the_policy_age_detector(dep):
+    stall = StallsInWorker(dep.policy, stall_at=10)  # the 10th handed-over observation
+    res, rt = realtime_episode(dep, stall, 1.0, runner="process")
+    rec, out = res.extra["supervisor"], res.extra["realtime"]
+    assert out["policy_runner"] == "process"
+    assert rec["fired"] and rec["reason"] == "policy"
+    # observed at 200, its result never comes: two periods after the one of tick 180 came back
+    assert 220 < rec["tick"] <= 300  # later than ~240 only if load held the worker up
+    assert out["ticks"] == 999 and out["skipped_policy_ticks"] >= 30
+
+
+def test_the_policy_process_acts_as_the_policy_bit_for_bit(dep, rng):
+    from hiercontrol.policies.process import ProcessPolicy
+
+    traced = dep.policy.traced()
+    with ProcessPolicy(traced) as pp:
+        for k in range(30):
+            obs = rng.normal(0.0, 3.0, (1, traced.obs_dim))
+            assert pp.ready()
+            pp.submit(obs, due=k)
+            assert not pp.ready()  # one in flight at a time
+            give_up = time.monotonic() + 10.0
+            while not (out := pp.collect()):
+                assert time.monotonic() < give_up
+            [(action, due)] = out
+            assert due == k and np.array_equal(action, dep.policy.act(obs))
+        assert len(pp.inference_ns) == 30 and min(pp.turnaround_ns) >= min(pp.inference_ns) > 0
+        assert pp.skipped == 30
+
+
+def test_a_failing_or_dying_policy_process_is_an_error_in_the_loop(dep):
+    from hiercontrol.policies.process import ProcessPolicy
+
+    class Fails(Policy):
+        obs_dim, action_dim = dep.policy.obs_dim, dep.policy.action_dim
+
+        def act(self, obs):
+            if obs[0, 0] == 1:
+                raise FloatingPointError("bad weights")
+            if obs[0, 0] == 2:
+                os._exit(3)
+            return np.zeros((1, self.action_dim))
+
+    def handed(tp, first: float) -> None:
+        obs = np.zeros((1, tp.obs_dim))
+        obs[0, 0] = first
+        tp.submit(obs, due=20)
+
+    with ProcessPolicy(Fails()) as tp:  # the warm-up's zeros pass
+        handed(tp, 1.0)
+        give_up = time.monotonic() + 10.0
+        with pytest.raises(RuntimeError, match="policy process failed") as err:
+            while time.monotonic() < give_up:
+                tp.collect()
+        assert "FloatingPointError: bad weights" in str(err.value)
+    with ProcessPolicy(Fails()) as tp:
+        handed(tp, 2.0)
+        give_up = time.monotonic() + 10.0
+        with pytest.raises(RuntimeError, match="policy process died"):
+            while time.monotonic() < give_up:
+                tp.ready()
+    with pytest.raises(RuntimeError, match="failed to start"):
+        ProcessPolicy(Fails(), warmup=0, cpu=10_000).start()  # no such core
 
 
 def test_a_failing_policy_thread_is_an_error_in_the_loop(dep):

@@ -33,10 +33,11 @@ from pydantic import BaseModel, ConfigDict, Field
 from hiercontrol.controller import MultiRateController
 from hiercontrol.interfaces import Policy, Supervisor, SupervisorInput
 from hiercontrol.policies.mlp import MLPPolicy
+from hiercontrol.policies.process import ProcessPolicy
 from hiercontrol.policies.threaded import ThreadedPolicy
 from hiercontrol.rates import Rates
 from hiercontrol.sim.single import Simulation
-from hiercontrol.types import Measurement
+from hiercontrol.types import Command, Measurement
 
 
 class RealtimeConfig(BaseModel):
@@ -64,6 +65,11 @@ class RealtimeConfig(BaseModel):
     )
     diagnostics: bool = Field(
         False, description="the offline monitors (fall cause, estimator error) in the loop"
+    )
+    policy_runner: Literal["process", "thread"] = Field(
+        "process",
+        description="process: the policy in a forked worker (its own GIL); thread: in a "
+        "thread of the loop's process",
     )
     fifo_priority: int | None = Field(
         None,
@@ -131,13 +137,17 @@ class RealtimeRun:
         if cfg.trace_policy and isinstance(policy, MLPPolicy):
             policy = policy.traced()
         fifo = None if cfg.fifo_priority is None else cfg.fifo_priority - 1
-        self.policy = ThreadedPolicy(policy, self.policy_cpu, cfg.torch_threads, fifo_priority=fifo)
+        runner = ProcessPolicy if cfg.policy_runner == "process" else ThreadedPolicy
+        self.policy: ProcessPolicy | ThreadedPolicy = runner(
+            policy, self.policy_cpu, cfg.torch_threads, fifo_priority=fifo
+        )
         self.supervisor = None if supervisor is None else TimedSupervisor(supervisor, steps)
         self.period_ns = round(rates.physics_dt * 1e9)
         self.decimation = rates.policy_decimation
         self.spin_ns = round(cfg.spin_us * 1000.0)
         self.lateness = np.zeros(steps, np.int64)
         self.work = np.zeros(steps, np.int64)
+        self.ctrl_work = np.zeros(steps, np.int64)  # the controller's step alone
         self.ticks = 0  # the last tick timed
         self.ctrl: MultiRateController | None = None
         self.loadavg: tuple[float, float, float] | None = None
@@ -156,14 +166,14 @@ class RealtimeRun:
                 except PermissionError as e:
                     raise ValueError("fifo_priority needs CAP_SYS_NICE (root, or a raised "
                                      "RLIMIT_RTPRIO)") from e  # fmt: skip
+            if cfg.gc != "on":
+                gc.collect()
+                gc.freeze()  # never scanned again; nor copied on write by a forked worker
+            if cfg.gc == "off":
+                gc.disable()
             self.policy.start()
             if cfg.switch_interval_us is not None:
                 sys.setswitchinterval(cfg.switch_interval_us * 1e-6)
-            if cfg.gc != "on":
-                gc.collect()
-                gc.freeze()  # what exists now is never scanned again
-            if cfg.gc == "off":
-                gc.disable()
         except BaseException:
             self.__exit__()
             raise
@@ -183,6 +193,17 @@ class RealtimeRun:
     # -- Pacer -----------------------------------------------------------------------------
     def reset(self, sim: Simulation, ctrl: MultiRateController) -> None:
         self.ctrl = ctrl
+        step, record, clock = ctrl.step, self.ctrl_work, time.perf_counter_ns
+        last = record.size - 1
+
+        def timed_step(meas: Measurement, command: Command) -> np.ndarray:
+            # what the robot's computer does in a tick, apart from the simulator's share
+            i, t0 = ctrl.step_count, clock()
+            tau = step(meas, command)
+            record[min(i, last)] = clock() - t0
+            return tau
+
+        ctrl.step = timed_step  # type: ignore[method-assign]  # this run's controller only
 
     def wait(self, tick: int) -> None:
         if tick == 0:
@@ -210,7 +231,8 @@ class RealtimeRun:
         us = period / 1000.0
         late, work = self.lateness[1 : n + 1], self.work[1 : n + 1]
         pol, ctrl, cfg = self.policy, self.ctrl, self.config
-        lat, wrk = _us(late), _us(work)
+        lat, wrk, own = _us(late), _us(work), _us(self.ctrl_work[1 : n + 1])
+        sim_share = _us(work - self.ctrl_work[1 : n + 1])
         sup = _us(self.supervisor.ns[1 : n + 1]) if self.supervisor is not None else None
         inf, turn = _us(np.array(pol.inference_ns)), _us(np.array(pol.turnaround_ns))
         # by the tick's place in the policy period (0: the policy tick): where the work piles up
@@ -228,6 +250,13 @@ class RealtimeRun:
             "tick_work_p99_us": wrk["p99"],
             "tick_work_max_us": wrk["max"],
             "overruns": int((work > period).sum()),
+            # the controller's own work (estimator, reference, policy hand-off, law,
+            # supervisor), and the rest of the tick: physics, sensor model, monitors
+            "controller_work_p50_us": own["p50"],
+            "controller_work_p99_us": own["p99"],
+            "controller_work_max_us": own["max"],
+            "simulator_work_p50_us": sim_share["p50"],
+            "simulator_work_p99_us": sim_share["p99"],
             "tick_work_p50_by_phase_us": by_phase,
             "overruns_by_phase": [int(v) for v in over],
             # the benchmark-style figure: the share of the period the loop's slow ticks use
@@ -243,6 +272,7 @@ class RealtimeRun:
             "policy_turnaround_max_us": turn["max"],
             "supervisor_p50_us": None if sup is None else sup["p50"],
             "supervisor_p99_us": None if sup is None else sup["p99"],
+            "supervisor_max_us": None if sup is None else sup["max"],
             "loadavg_1min": None if self.loadavg is None else round(self.loadavg[0], 2),
             "loop_cpu": self.loop_cpu,
             "policy_cpu": self.policy_cpu,
@@ -264,10 +294,15 @@ def format_summary(rt: dict) -> str:
         f"max {f('tick_lateness_max_us')} µs",
         f"  tick work      p50 {f('tick_work_p50_us')}  p99 {f('tick_work_p99_us')}  "
         f"max {f('tick_work_max_us')} µs, overruns {rt['overruns']}",
+        f"  controller     p50 {f('controller_work_p50_us')}  p99 {f('controller_work_p99_us')}  "
+        f"max {f('controller_work_max_us')} µs of it (the simulator's share p50 "
+        f"{f('simulator_work_p50_us')}  p99 {f('simulator_work_p99_us')} µs)",
         "  overruns by tick of the policy period (0: the policy tick): "
         + (", ".join(f"{k}: {v}" for k, v in enumerate(rt["overruns_by_phase"]) if v) or "none"),
-        f"  supervisor     p50 {f('supervisor_p50_us')}  p99 {f('supervisor_p99_us')} µs per tick",
-        f"  policy thread  inference p50 {f('policy_inference_p50_us')}  p99 "
+        f"  supervisor     p50 {f('supervisor_p50_us')}  p99 {f('supervisor_p99_us')}  "
+        f"max {f('supervisor_max_us')} µs per tick",
+        f"  policy {rt.get('policy_runner', 'thread'):7s} inference p50 "
+        f"{f('policy_inference_p50_us')}  p99 "
         f"{f('policy_inference_p99_us')}  max {f('policy_inference_max_us')} µs; "
         f"{rt['actions']} actions, {rt['late_actions']} late, {rt['skipped_policy_ticks']} "
         "policy ticks skipped (busy)",

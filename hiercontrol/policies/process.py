@@ -1,0 +1,234 @@
+"""A policy run in its own process: the :class:`~hiercontrol.interfaces.AsyncPolicy` of a
+real-time loop (:mod:`hiercontrol.evaluation.realtime`) that shares no interpreter lock with it.
+
+A policy thread (:class:`~hiercontrol.policies.threaded.ThreadedPolicy`) and the 1 kHz loop take
+turns at one GIL: whichever holds it, the other waits, so an inference stretches the loop's
+tick and the loop's ticks stretch the inference. A forked worker has its own interpreter; the
+two meet only in a shared page (the observation, the action, the timings) and two semaphores.
+"""
+
+from __future__ import annotations
+
+import gc
+import mmap
+import multiprocessing as mp
+import os
+import signal
+import time
+import traceback
+from collections.abc import Sequence
+
+import numpy as np
+
+from hiercontrol.interfaces import AsyncPolicy, Policy
+
+_NONE: tuple = ()
+# the shared page's int64 header
+_REQ, _DONE, _T0, _T1, _STOP, _GEN, _ERROR = range(7)
+_HEADER = 8  # slots, one spare: the buffers start 64 bytes in
+
+
+class ProcessPolicy(AsyncPolicy):
+    """Runs ``policy.act`` in a forked worker process, one inference at a time.
+
+    The worker is a copy of this process at :meth:`start`: it holds the same policy object
+    (weights, trace, runtime session) without pickling it, and acts exactly as ``policy.act``
+    would here. :meth:`submit` writes the observation into a shared buffer and posts the job
+    semaphore (``sem_post``: it never blocks); :meth:`collect` tries the result semaphore
+    without waiting (``sem_trywait``, a userspace atomic while nothing is there) and copies the
+    action out. The semaphores order the buffers' writes and reads on any CPU. :meth:`ready`
+    is false from a submit until its action is collected and counts those refusals in
+    :attr:`skipped`; it also notices a worker that died. An exception in the worker is raised
+    by the next :meth:`collect` (its traceback in the message). :meth:`reset` resets this
+    copy of the policy and, before its next inference, the worker's.
+
+    ``cpu`` pins the worker to that core; ``torch_threads`` caps torch's intra-op threads;
+    ``fifo_priority`` runs it under ``SCHED_FIFO`` (Linux, needs CAP_SYS_NICE). Linux and
+    macOS (it forks). Use it as a context manager, or :meth:`start` and :meth:`close`.
+
+    Per collected action it records the inference time and the turnaround (hand-over to done),
+    in ns: :attr:`inference_ns`, :attr:`turnaround_ns`.
+    """
+
+    def __init__(
+        self,
+        policy: Policy,
+        cpu: int | None = None,
+        torch_threads: int | None = 1,
+        warmup: int = 50,
+        fifo_priority: int | None = None,
+        start_timeout: float = 60.0,
+    ):
+        if "fork" not in mp.get_all_start_methods():
+            raise ValueError("ProcessPolicy forks its worker: use ThreadedPolicy on this system")
+        self.policy, self.cpu, self.torch_threads, self.warmup = policy, cpu, torch_threads, warmup
+        self.fifo_priority, self.start_timeout = fifo_priority, start_timeout
+        self.obs_dim, self.action_dim = policy.obs_dim, policy.action_dim
+        self._proc: mp.process.BaseProcess | None = None
+        self._busy = False
+        self._due = 0
+        self._handed = 0
+        self.skipped = 0
+        self.inference_ns: list[int] = []
+        self.turnaround_ns: list[int] = []
+
+    # -- lifecycle -------------------------------------------------------------------------
+    def start(self) -> ProcessPolicy:
+        """Fork the worker and wait until it has warmed the policy up (before the clock)."""
+        if self._proc is not None:
+            return self
+        probe = np.asarray(self.policy.act(np.zeros((1, self.obs_dim))))
+        self._act_shape, self._act_dtype = probe.shape, probe.dtype
+        obs_bytes = 8 * self.obs_dim
+        size = 8 * _HEADER + obs_bytes + probe.nbytes
+        self._buf = mmap.mmap(-1, max(size, mmap.PAGESIZE))  # anonymous, shared with the child
+        self._hdr = memoryview(self._buf).cast("B").cast("q")
+        self._obs = np.frombuffer(self._buf, np.float64, self.obs_dim, 8 * _HEADER)
+        self._obs = self._obs.reshape(1, self.obs_dim)
+        self._act = np.frombuffer(
+            self._buf, probe.dtype, probe.size, 8 * _HEADER + obs_bytes
+        ).reshape(probe.shape)
+        ctx = mp.get_context("fork")
+        self._job, self._result = ctx.Semaphore(0), ctx.Semaphore(0)
+        self._errors_in, self._errors_out = ctx.Pipe(duplex=False)
+        self._gen = 0
+        self._proc = ctx.Process(target=self._serve, name="policy", daemon=True)
+        self._proc.start()
+        self._errors_out.close()  # the worker's end
+        give_up = time.monotonic() + self.start_timeout
+        while not self._result.acquire(timeout=0.1):
+            if not self._proc.is_alive() or time.monotonic() > give_up:
+                self.close()
+                raise RuntimeError("the policy process failed to start (it died or hung)")
+        if self._hdr[_ERROR]:
+            err = self._worker_error()
+            self.close()
+            raise RuntimeError(f"the policy process failed to start:\n{err}")
+        return self
+
+    def close(self, timeout: float = 1.0) -> None:
+        """Stop the worker (an inference in progress ends first, for at most ``timeout`` s)."""
+        proc, self._proc = self._proc, None
+        if proc is None:
+            return
+        self._hdr[_STOP] = 1
+        self._job.release()
+        proc.join(timeout)
+        if proc.is_alive():
+            proc.terminate()
+            proc.join(timeout)
+        self._errors_in.close()
+
+    def __enter__(self) -> ProcessPolicy:
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # -- Policy / AsyncPolicy --------------------------------------------------------------
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        if self._busy:
+            raise RuntimeError("ProcessPolicy.act while an inference is in flight")
+        return self.policy.act(obs)
+
+    def reset(self, env_ids: np.ndarray | None = None) -> None:
+        self.policy.reset(env_ids)
+        if self._proc is not None:
+            if self._busy:  # the result of an observation handed over before the reset
+                self._drop_in_flight()
+            self._gen += 1
+            self._hdr[_GEN] = self._gen
+        self._busy = False
+
+    def ready(self) -> bool:
+        if self._busy:
+            self.skipped += 1
+            if self._proc is not None and self._proc.exitcode is not None:
+                raise RuntimeError(f"the policy process died (exit code {self._proc.exitcode})")
+            return False
+        return True
+
+    def submit(self, obs: np.ndarray, due: int) -> None:
+        if self._proc is None:
+            raise RuntimeError("ProcessPolicy.submit before start()")
+        if obs.shape != self._obs.shape:
+            raise ValueError(f"ProcessPolicy takes one observation {self._obs.shape}, got "
+                             f"{obs.shape}")  # fmt: skip
+        self._obs[...] = obs
+        self._busy, self._due, self._handed = True, due, time.perf_counter_ns()
+        self._hdr[_REQ] += 1
+        self._job.release()
+
+    def collect(self) -> Sequence[tuple[np.ndarray, int]]:
+        if not self._busy or not self._result.acquire(False):
+            return _NONE
+        hdr = self._hdr
+        if hdr[_ERROR]:
+            raise RuntimeError(f"the policy process failed:\n{self._worker_error()}")
+        self._busy = False
+        action = self._act.copy()
+        self.inference_ns.append(hdr[_T1] - hdr[_T0])
+        self.turnaround_ns.append(hdr[_T1] - self._handed)  # one clock: CLOCK_MONOTONIC
+        return ((action, self._due),)
+
+    # -- internals -------------------------------------------------------------------------
+    def _drop_in_flight(self) -> None:
+        give_up = time.monotonic() + 5.0
+        while not self._result.acquire(timeout=0.01):
+            if self._proc is None or not self._proc.is_alive() or time.monotonic() > give_up:
+                raise RuntimeError("the policy process stopped answering")
+
+    def _worker_error(self) -> str:
+        if self._errors_in.poll(1.0):
+            return self._errors_in.recv()
+        return "(no report: the worker died)"
+
+    def _fail(self, e: BaseException) -> None:
+        self._hdr[_ERROR] = 1
+        self._errors_out.send("".join(traceback.format_exception(e)))
+        self._result.release()
+
+    def _serve(self) -> None:  # the worker process
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the loop's to handle
+        self._errors_in.close()
+        try:
+            if self.cpu is not None:
+                os.sched_setaffinity(0, {self.cpu})
+            if self.fifo_priority is not None:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.fifo_priority))
+            if self.torch_threads is not None:
+                import torch
+
+                torch.set_num_threads(self.torch_threads)
+            zeros = np.zeros((1, self.obs_dim))
+            for _ in range(self.warmup):
+                self.policy.act(zeros)
+            gc.collect()
+            gc.freeze()
+            gc.disable()  # no collection in the middle of an inference
+        except BaseException as e:  # noqa: BLE001 - handed to the control process
+            self._fail(e)
+            return
+        self._result.release()  # warm
+        hdr, clock, gen, obs = self._hdr, time.perf_counter_ns, 0, np.empty_like(self._obs)
+        while True:
+            self._job.acquire()
+            if hdr[_STOP]:
+                return
+            try:
+                if hdr[_GEN] != gen:
+                    gen = hdr[_GEN]
+                    self.policy.reset()
+                obs[...] = self._obs
+                t0 = clock()
+                action = self.policy.act(obs)
+                t1 = clock()
+                self._act[...] = action
+                hdr[_T0], hdr[_T1], hdr[_DONE] = t0, t1, hdr[_REQ]
+            except BaseException as e:  # noqa: BLE001 - handed to the control process
+                self._fail(e)
+                return
+            self._result.release()
+
+
+__all__ = ["ProcessPolicy"]
