@@ -341,3 +341,69 @@ def test_the_ekf_innovation_of_one_robot_is_the_batched_one(a1):
         both.update(m2, ref2)
         np.testing.assert_allclose(one.innovation, both.innovation[:1], rtol=1e-9, atol=1e-9)
     assert one.innovation[0] > 0
+
+
+def _tick_of_two(x: SupervisorInput) -> SupervisorInput:
+    two, est = batch_of_two, x.estimator
+    if isinstance(est, FakeGated):
+        est = FakeGated(float(est.innovation[0]), float(est.velocity_std[0, 0]))
+        est.innovation, est.velocity_std = (np.repeat(est.innovation, 2, 0),
+                                            np.repeat(est.velocity_std, 2, 0))  # fmt: skip
+    return dataclasses.replace(x, meas=two(x.meas), state=two(x.state), ref=two(x.ref),
+                               params=two(x.params), tau=np.repeat(x.tau, 2, 0),
+                               action=None if x.action is None else np.repeat(x.action, 2, 0),
+                               estimator=est)  # fmt: skip
+
+
+def _corruptions(trot) -> dict:
+    """Edits (from :data:`AT` on) that each trip one detector, for the two-paths check."""
+    lim, at = trot[2].torque_limits, trot[1][AT]
+    held_q, meas_at = at.meas.q[:, 1].copy(), at.meas
+
+    def saturate(i, x):
+        tau = x.tau.copy()
+        tau[:, 1] = lim[1]
+        return dataclasses.replace(x, tau=tau)
+
+    return {
+        "encoder_lost": _set("q", 2, 0.0),
+        "encoder_jump": _set("q", 0, lambda v: v + 0.1),
+        "encoder_nan": _set("q", 0, np.nan),
+        "encoder_stuck": lambda i, x: _set("qd", 1, 0.0)(i, _set("q", 1, held_q)(i, x)),
+        "imu_frozen": lambda i, x: meas_edit(
+            x, imu_quat=meas_at.imu_quat, gyro=meas_at.gyro, accel=meas_at.accel
+        ),  # fmt: skip
+        "imu_nan": _set("gyro", 0, np.nan),
+        "imu_not_unit": _set("imu_quat", 0, lambda v: v * 1.2),
+        "gate": lambda i, x: dataclasses.replace(x, estimator=FakeGated(2e3, 0.1)),
+        "gate_std": lambda i, x: dataclasses.replace(x, estimator=FakeGated(1.0, np.nan)),
+        "tilt": state_edit(gravity=np.array([[np.sin(0.8), 0.0, -np.cos(0.8)]])),
+        "spin": state_edit(base_ang_vel=np.array([[0.0, 10.5, 0.0]])),
+        "saturation": saturate,
+        "nan_torque": lambda i, x: dataclasses.replace(x, tau=np.full_like(x.tau, np.nan)),
+    }
+
+
+@pytest.mark.parametrize("kind", ["encoder_lost", "encoder_jump", "encoder_nan", "encoder_stuck",
+                                  "imu_frozen", "imu_nan", "imu_not_unit", "gate", "gate_std",
+                                  "tilt", "spin", "saturation", "nan_torque"])  # fmt: skip
+def test_one_env_trips_as_a_batch_does(trot, kind):
+    """The detectors' one-env path (Python floats) and the batched one (numpy) trip at the same
+    tick for the same reason, with the same detail and safe-mode torques."""
+    meas0, ticks, robot = trot
+    edit = _corruptions(trot)[kind]
+    one, two = DefaultSupervisor(robot), DefaultSupervisor(robot)
+    one.reset(meas0, RATES)
+    two.reset(batch_of_two(meas0), RATES)
+    for i, x in enumerate(ticks):
+        if i >= AT:
+            x = edit(i, x)
+        tau1, tau2 = one.step(x), two.step(_tick_of_two(x))
+        assert np.array_equal(tau1, tau2[:1], equal_nan=True) and np.array_equal(
+            tau2[0], tau2[1], equal_nan=True
+        ), i
+    rec = one.record(0)
+    assert rec["fired"] and rec["tick"] >= AT, rec
+    assert rec == two.record(0) == two.record(1)
+    for d1, d2 in zip(one.detectors, two.detectors, strict=True):
+        assert d1.describe(0) == d2.describe(0) == d2.describe(1), d1.name

@@ -95,6 +95,7 @@ class Fall(Detector):
         self._pin_idx = robot.pin_from_canonical
         self._cos_max = math.cos(math.radians(config.max_tilt_deg))
         self._rate2 = config.max_tilt_rate**2
+        self._rate2_inner = self._rate2 * (1.0 - 1e-9)
 
     def reset(self, meas: Measurement, rates: Rates) -> None:
         super().reset(meas, rates)
@@ -117,6 +118,10 @@ class Fall(Detector):
             self._h = self.height(s.gravity, s.q)
             self._low = not self._h.min() >= c.min_height
         self._calls += 1
+        if self.n == 1:  # the quiet case on Python floats; a margin over the rounding
+            wx, wy, gz = s.base_ang_vel.item(0), s.base_ang_vel.item(1), s.gravity.item(2)
+            if gz <= -self._cos_max and not self._low and wx * wx + wy * wy <= self._rate2_inner:
+                return None
         w = s.base_ang_vel[:, :2]
         rate2 = (w * w).sum(1)
         # gravity's body z is -cos(tilt)
@@ -148,12 +153,23 @@ class Saturation(Detector):
         self._level = self.config.saturation_share * self.robot.torque_limits
         self._free = np.zeros((self.n, 12), np.int64)  # the tick a joint was last unsaturated
         self._limit = self._ticks(self.config.saturation_s)
+        self._one = self.n == 1
+        self._free_l, self._level_l = [0] * 12, self._level.tolist()
 
     def check(self, x: SupervisorInput) -> np.ndarray | None:
         t = x.tick
-        np.copyto(self._free, t, where=np.abs(x.tau) < self._level)
-        if t - self._free.min() < self._limit:
-            return None
+        if self._one:  # on Python floats, the same history and decisions
+            free, level = self._free_l, self._level_l
+            for j, tau in enumerate(x.tau.ravel().tolist()):
+                if abs(tau) < level[j]:
+                    free[j] = t
+            if t - min(free) < self._limit:
+                return None
+            self._free = np.array([free], np.int64)
+        else:
+            np.copyto(self._free, t, where=np.abs(x.tau) < self._level)
+            if t - self._free.min() < self._limit:
+                return None
         held: np.ndarray = t - self._free
         over = held >= self._limit
         hit = np.asarray(over.any(axis=1))

@@ -46,8 +46,16 @@ class Encoders(Detector):
         self._changed = np.zeros((self.n, 12), np.int64)
         self._tau0: np.ndarray | None = None
         self.faulty = np.zeros((self.n, 12), bool)
+        # one env: the history as Python floats (a dozen numpy calls cost more than the loop)
+        self._one = self.n == 1
+        self._prev_l = self._prev.ravel().tolist()
+        self._changed_l: list[int] = [0] * 12
+        self._tau0_l: list[float] | None = None
+        self._mid_l, self._inv_half_l = self._mid.tolist(), self._inv_half.tolist()
 
     def check(self, x: SupervisorInput) -> np.ndarray | None:
+        if self._one:
+            return self._check_one(x)
         q, c, t = x.meas.q, self.config, x.tick
         dq = np.abs(q - self._prev)
         self._prev = q  # a measurement's arrays are never written after the fact
@@ -63,6 +71,39 @@ class Encoders(Detector):
         if (dev.max() <= 1.0 and dq.max() <= self._jump
                 and t - self._changed.min() < self._stuck_ticks):  # fmt: skip
             return None
+        return self._judge(x, dq, dev)
+
+    def _check_one(self, x: SupervisorInput) -> np.ndarray | None:
+        """:meth:`check` of one env on Python floats: the same history, the same decisions
+        (IEEE arithmetic either way); anything short of quiet goes to :meth:`_judge`."""
+        q, t = x.meas.q, x.tick
+        ql, taul = q.ravel().tolist(), x.tau.ravel().tolist()
+        prev, changed, mid, ih = self._prev_l, self._changed_l, self._mid_l, self._inv_half_l
+        tau0 = self._tau0_l
+        first = tau0 is None
+        if tau0 is None:
+            tau0 = self._tau0_l = list(taul)
+        res, jump, quiet = self.config.stuck_resolution, self._jump, True
+        for j in range(12):
+            qj = ql[j]
+            d = abs(qj - prev[j])
+            if d > res:
+                changed[j] = t
+                if not first:
+                    tau0[j] = taul[j]
+            if not (d <= jump and abs(qj - mid[j]) * ih[j] <= 1.0):  # NaN fails both
+                quiet = False
+        self._prev_l = ql
+        if quiet and t - min(changed) < self._stuck_ticks:
+            return None
+        dq = np.abs(q - np.array([prev]))
+        self._changed, self._tau0 = np.array([changed], np.int64), np.array([tau0])
+        dev = np.abs(q - self._mid)
+        dev *= self._inv_half
+        return self._judge(x, dq, dev)
+
+    def _judge(self, x: SupervisorInput, dq: np.ndarray, dev: np.ndarray) -> np.ndarray | None:
+        q, c, t = x.meas.q, self.config, x.tick
         out = ~(dev <= 1.0)
         jump = dq > self._jump
         v = c.stuck_velocity
@@ -102,15 +143,42 @@ class Imu(Detector):
         self._frozen_ticks = self._ticks(self.config.imu_frozen_s)
         tol = self.config.imu_quat_tolerance
         self._norm2 = ((1.0 - tol) ** 2, (1.0 + tol) ** 2)  # bounds of the squared norm
+        self._one = self.n == 1
+        self._prev_l, self._changed_i = self._prev.ravel().tolist(), 0
+        lo, hi = self._norm2
+        # the one-env norm sums in another order: a margin far over its rounding keeps the
+        # boundary's cases on the batched path
+        self._norm2_inner = (lo + 1e-9, hi - 1e-9)
 
     @staticmethod
     def _reading(meas: Measurement) -> np.ndarray:
         return np.concatenate((meas.imu_quat, meas.gyro, meas.accel), axis=1)
 
     def check(self, x: SupervisorInput) -> np.ndarray | None:
+        if self._one:
+            return self._check_one(x)
         imu, t = self._reading(x.meas), x.tick
         np.copyto(self._changed, t, where=(imu != self._prev).any(1))
         self._prev = imu
+        return self._judge(imu, t)
+
+    def _check_one(self, x: SupervisorInput) -> np.ndarray | None:
+        """:meth:`check` of one env on Python floats (the same decisions)."""
+        m, t = x.meas, x.tick
+        r = m.imu_quat.ravel().tolist() + m.gyro.ravel().tolist() + m.accel.ravel().tolist()
+        if r != self._prev_l:  # NaN != NaN, -0.0 == 0.0: as numpy's elementwise !=
+            self._changed_i = t
+        self._prev_l = r
+        a, b, c, d = r[:4]
+        norm2 = a * a + b * b + c * c + d * d
+        lo, hi = self._norm2_inner
+        if (math.isfinite(sum(r)) and lo <= norm2 <= hi
+                and t - self._changed_i < self._frozen_ticks):  # fmt: skip
+            return None
+        self._changed = np.array([self._changed_i], np.int64)
+        return self._judge(np.array([r]), t)
+
+    def _judge(self, imu: np.ndarray, t: int) -> np.ndarray | None:
         quat = imu[:, :4]
         norm2 = (quat * quat).sum(1)
         lo, hi = self._norm2
@@ -139,6 +207,7 @@ class EstimatorGate(Detector):
         self._est: object = None
         self._gated = False
         self._gate_ticks = self._ticks(self.config.innovation_s)
+        self._one, self._over_i = self.n == 1, 0
 
     def check(self, x: SupervisorInput) -> np.ndarray | None:
         est = x.estimator
@@ -147,8 +216,17 @@ class EstimatorGate(Detector):
         if not self._gated:
             return None
         c, gated = self.config, cast(GatedEstimator, est)
-        nis, std = gated.innovation, gated.velocity_std.max(1)
-        self._over = np.where(~(nis <= c.innovation_gate), self._over + 1, 0)
+        if self._one:  # on Python floats, the same decisions; short of quiet, as a batch
+            over = self._over_i + 1 if not gated.innovation.item(0) <= c.innovation_gate else 0
+            self._over_i, gate = over, c.velocity_std_gate
+            sx, sy, sz = gated.velocity_std.ravel().tolist()
+            if over < self._gate_ticks and sx <= gate and sy <= gate and sz <= gate:
+                return None
+            self._over = np.array([over], np.int64)
+            nis, std = gated.innovation, gated.velocity_std.max(1)
+        else:
+            nis, std = gated.innovation, gated.velocity_std.max(1)
+            self._over = np.where(~(nis <= c.innovation_gate), self._over + 1, 0)
         hit = (self._over >= self._gate_ticks) | ~(std <= c.velocity_std_gate)
         if not hit.any():
             return None
