@@ -8,6 +8,8 @@
 #   PAUSE="PID ..." OUT=docs/results/realtime bash experiments/realtime_measure.sh [idle|busy|both]
 set -euo pipefail
 cd "${ROOT:-$(dirname "$0")/..}"
+# this checkout's code, not the one the shared venv was installed from
+export PYTHONPATH="$PWD${PYTHONPATH:+:$PYTHONPATH}"
 HC=${HC:-.venv/bin/hiercontrol}
 PY=${PY:-.venv/bin/python}
 OUT=${OUT:-runs/realtime}
