@@ -6,6 +6,7 @@
 # resumed after it, whatever happens.
 #
 #   PAUSE="PID ..." OUT=docs/results/realtime bash experiments/realtime_measure.sh [idle|busy|both]
+#   (QUIET_MAX=5 QUIET_TRIES=20: wait until the rest of the machine is quiet too)
 set -euo pipefail
 cd "${ROOT:-$(dirname "$0")/..}"
 # this checkout's code, not the one the shared venv was installed from
@@ -19,10 +20,25 @@ mkdir -p "$OUT"
 pause=(${PAUSE:-})
 resume() { ((${#pause[@]})) && kill -CONT "${pause[@]}" 2>/dev/null || true; }
 trap resume EXIT
-((${#pause[@]})) && kill -STOP "${pause[@]}"
-sleep 2  # the stopped processes' caches and the scheduler settle
+busy_share() {  # per cent of all CPUs busy over 2 s (/proc/stat)
+  local a b c d e f g h t1 i1 t2 i2
+  read -r _ a b c d e f g h _ < /proc/stat; t1=$((a+b+c+d+e+f+g+h)); i1=$((d+e))
+  sleep 2
+  read -r _ a b c d e f g h _ < /proc/stat; t2=$((a+b+c+d+e+f+g+h)); i2=$((d+e))
+  echo $((100 * ((t2 - t1) - (i2 - i1)) / (t2 - t1)))
+}
+# an idle machine: with $PAUSE stopped, wait (up to $QUIET_TRIES tries, 30 s apart, the paused
+# processes running in between) until other work uses at most $QUIET_MAX % of the CPUs
+for ((try = 1; ; try++)); do
+  ((${#pause[@]})) && kill -STOP "${pause[@]}"
+  busy=$(busy_share)  # also lets the stopped processes' caches and the scheduler settle
+  ((busy <= ${QUIET_MAX:-100} || try >= ${QUIET_TRIES:-1})) && break
+  echo "busy ${busy}% with the others stopped: waiting" >&2
+  resume
+  sleep 30
+done
 run() {  # run NAME: one real-time run, its JSON and the machine's load beside it
-  { echo "load before: $(cut -d' ' -f1-3 /proc/loadavg)"; } > "$OUT/$1.txt"
+  { echo "load before: $(cut -d' ' -f1-3 /proc/loadavg); CPUs busy ${busy}% with \$PAUSE stopped"; } > "$OUT/$1.txt"
   $HC run --realtime --estimator ekf --supervisor default --course flat --cmd-vel 1.0 \
     --duration "$DURATION" --seed 0 --json --no-plot > "$OUT/$1.json" 2>> "$OUT/$1.txt"
   $PY - "$OUT/$1.json" <<'PYEOF' | tee -a "$OUT/$1.txt"

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 
@@ -14,6 +16,16 @@ from hiercontrol.types import Measurement
 MAX_JOINT_SPEED = 100.0  # rad/s
 MAX_BASE_SPEED = 20.0  # m/s
 MAX_BASE_ANG_SPEED = 100.0  # rad/s
+
+_WARNINGS = (
+    (mujoco.mjtWarning.mjWARN_BADQACC, "qacc"),
+    (mujoco.mjtWarning.mjWARN_BADQVEL, "qvel"),
+    (mujoco.mjtWarning.mjWARN_BADQPOS, "qpos"),
+)
+_WARNING_IDS = tuple(int(k) for k, _ in _WARNINGS)
+# the quick check's squared speed limits, a margin under the exact check's norms
+_BASE_SPEED2 = (MAX_BASE_SPEED * (1 - 1e-9)) ** 2
+_BASE_ANG_SPEED2 = (MAX_BASE_ANG_SPEED * (1 - 1e-9)) ** 2
 
 
 class SimulationDiverged(RuntimeError):
@@ -73,6 +85,9 @@ class Simulation:
         self._bad_geom = (robot_body & ~allowed)[m.geom_bodyid]
         self._robot_geom = robot_body[m.geom_bodyid]
         self._trunk_geom = (m.body_weldid == m.body_weldid[base])[m.geom_bodyid]
+        # per-step checks on Python values: a dozen numpy calls on 20 numbers cost more
+        self._qvel_adr_l = self.qvel_adr.tolist()
+        self._bad_geom_l, self._robot_geom_l = self._bad_geom.tolist(), self._robot_geom.tolist()
 
     @property
     def time(self) -> float:
@@ -118,15 +133,13 @@ class Simulation:
         clock that disagrees with the steps taken (that reset), or a runaway joint speed
         (> :data:`MAX_JOINT_SPEED`), base speed (> :data:`MAX_BASE_SPEED`) or base angular
         speed (> :data:`MAX_BASE_ANG_SPEED`). Cheap enough for every physics step."""
+        if self._quiet():
+            return None
         d, m = self.data, self.model
         if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
             return "non-finite state"
         w = d.warning
-        for kind, name in (
-            (mujoco.mjtWarning.mjWARN_BADQACC, "qacc"),
-            (mujoco.mjtWarning.mjWARN_BADQVEL, "qvel"),
-            (mujoco.mjtWarning.mjWARN_BADQPOS, "qpos"),
-        ):
+        for kind, name in _WARNINGS:
             if w[kind].number > 0:
                 return f"MuJoCo warning: bad {name} at dof {w[kind].lastinfo} (state reset)"
         if abs(d.time - self._steps * m.opt.timestep) > 0.5 * m.opt.timestep:
@@ -142,6 +155,25 @@ class Simulation:
         if wb > MAX_BASE_ANG_SPEED:
             return f"runaway base angular speed {wb:.3g} rad/s"
         return None
+
+    def _quiet(self) -> bool:
+        """None of :meth:`divergence`'s findings, surely (a finite sum has finite terms; the
+        speeds with a margin): the common case, decided on Python floats."""
+        d = self.data
+        qv = d.qvel.tolist()
+        if not math.isfinite(sum(d.qpos.tolist()) + sum(qv)):
+            return False
+        number = d.warning.number.tolist()
+        if any(number[k] for k in _WARNING_IDS):
+            return False
+        dt = self.model.opt.timestep
+        if abs(d.time - self._steps * dt) > 0.5 * dt:
+            return False
+        if max(abs(qv[a]) for a in self._qvel_adr_l) > MAX_JOINT_SPEED:
+            return False
+        vx, vy, vz, wx, wy, wz = qv[:6]
+        return (vx * vx + vy * vy + vz * vz <= _BASE_SPEED2
+                and wx * wx + wy * wy + wz * wz <= _BASE_ANG_SPEED2)  # fmt: skip
 
     def check_diverged(self) -> None:
         """Raise :class:`SimulationDiverged` (with the reason) when :meth:`divergence` finds
@@ -174,12 +206,9 @@ class Simulation:
 
     def fell(self) -> bool:
         """Any robot part other than a foot or calf touches the world."""
-        c = self.data.contact
-        if self.data.ncon == 0:
+        ncon = self.data.ncon
+        if ncon == 0:
             return False
-        g = c.geom[: self.data.ncon]
-        g1, g2 = g[:, 0], g[:, 1]
-        hit = (self._bad_geom[g1] & ~self._robot_geom[g2]) | (
-            self._bad_geom[g2] & ~self._robot_geom[g1]
-        )
-        return bool(hit.any())
+        bad, robot = self._bad_geom_l, self._robot_geom_l
+        return any((bad[a] and not robot[b]) or (bad[b] and not robot[a])
+                   for a, b in self.data.contact.geom[:ncon].tolist())  # fmt: skip
