@@ -6,7 +6,8 @@
 # resumed after it, whatever happens.
 #
 #   PAUSE="PID ..." OUT=docs/results/realtime bash experiments/realtime_measure.sh [idle|busy|both]
-#   (QUIET_MAX=5 QUIET_TRIES=20: wait until the rest of the machine is quiet too)
+#   (PAUSE_MATCH='hiercontrol (train|eval)': the processes to stop, by pgrep -f, at each try;
+#   QUIET_MAX=5 QUIET_TRIES=20: wait until the rest of the machine is quiet too)
 set -euo pipefail
 cd "${ROOT:-$(dirname "$0")/..}"
 # this checkout's code, not the one the shared venv was installed from
@@ -19,6 +20,7 @@ what=${1:-both}
 mkdir -p "$OUT"
 pause=(${PAUSE:-})
 resume() { ((${#pause[@]})) && kill -CONT "${pause[@]}" 2>/dev/null || true; }
+echo "stopping for the measurement: ${PAUSE:-} ${PAUSE_MATCH:-}" >&2
 trap resume EXIT
 busy_share() {  # per cent of all CPUs busy over 2 s (/proc/stat)
   local a b c d e f g h t1 i1 t2 i2
@@ -30,6 +32,7 @@ busy_share() {  # per cent of all CPUs busy over 2 s (/proc/stat)
 # an idle machine: with $PAUSE stopped, wait (up to $QUIET_TRIES tries, 30 s apart, the paused
 # processes running in between) until other work uses at most $QUIET_MAX % of the CPUs
 for ((try = 1; ; try++)); do
+  [[ -n ${PAUSE_MATCH:-} ]] && pause=($(pgrep -f "$PAUSE_MATCH" || true))  # restarted ones too
   ((${#pause[@]})) && kill -STOP "${pause[@]}"
   busy=$(busy_share)  # also lets the stopped processes' caches and the scheduler settle
   ((busy <= ${QUIET_MAX:-100} || try >= ${QUIET_TRIES:-1})) && break
