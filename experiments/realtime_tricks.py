@@ -21,6 +21,7 @@ from pathlib import Path
 #: the variants: RealtimeConfig fields that differ from the default (all tricks on)
 VARIANTS: dict[str, dict] = {
     "all": {},
+    "policy_thread": {"policy_runner": "thread"},
     "sleep_only": {"spin_us": 0.0},
     "spin_only": {"spin_us": 1000.0},
     "gc_on": {"gc": "on"},
