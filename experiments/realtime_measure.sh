@@ -35,7 +35,11 @@ for ((try = 1; ; try++)); do
   [[ -n ${PAUSE_MATCH:-} ]] && pause=($(pgrep -f "$PAUSE_MATCH" || true))  # restarted ones too
   ((${#pause[@]})) && kill -STOP "${pause[@]}"
   busy=$(busy_share)  # also lets the stopped processes' caches and the scheduler settle
-  ((busy <= ${QUIET_MAX:-100} || try >= ${QUIET_TRIES:-1})) && break
+  ((busy <= ${QUIET_MAX:-100})) && break
+  if ((try >= ${QUIET_TRIES:-1})); then
+    echo "busy ${busy}% with the others stopped: not measured" >&2
+    exit 3
+  fi
   echo "busy ${busy}% with the others stopped: waiting" >&2
   resume
   sleep 30
