@@ -15,10 +15,13 @@ controller's own work: what the robot's computer does).
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from collections import defaultdict
 
 import numpy as np
+
+TICK = [0]  # the tick being run, for the split by the tick's place in the policy period
 
 
 def timed(record: dict, name: str, fn):
@@ -28,6 +31,7 @@ def timed(record: dict, name: str, fn):
         t0 = clock()
         out = fn(*args, **kwargs)
         record[name].append(clock() - t0)
+        record[name + "@"].append(TICK[0])
         return out
 
     return wrapper
@@ -38,6 +42,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--duration", type=float, default=5.0)
     p.add_argument("--supervisor", default="default")
     p.add_argument("--estimator", default="ekf")
+    p.add_argument("--process", action="store_true",
+                   help="the policy in its worker (ProcessPolicy), as in a real-time run")  # fmt: skip
     args = p.parse_args(argv)
 
     import gc
@@ -71,6 +77,13 @@ def main(argv: list[str] | None = None) -> int:
     reference.query = timed(rec, "ctrl: reference.query", reference.query)
     dep.law.torque = timed(rec, "ctrl: law.torque", dep.law.torque)
     policy.act = timed(rec, "ctrl: policy.act (policy ticks)", policy.act)
+    worker = None
+    if args.process:
+        from hiercontrol.policies.process import ProcessPolicy
+
+        worker = policy = ProcessPolicy(policy, cpu=max(os.sched_getaffinity(0)))
+        worker.submit = timed(rec, "ctrl: submit", worker.submit)
+        worker.collect = timed(rec, "ctrl: collect", worker.collect)
     if supervisor is not None:
         supervisor.step = timed(rec, "ctrl: supervisor.step", supervisor.step)
         for d in supervisor.detectors:
@@ -86,7 +99,15 @@ def main(argv: list[str] | None = None) -> int:
     step = MultiRateController.step
     MultiRateController.step = timed(rec, "CONTROLLER (ctrl.step, all)", step)  # type: ignore[method-assign]
     advance = episode._advance
-    episode._advance = timed(rec, "TICK (_advance, all)", advance)
+
+    def counted(*a):
+        out = advance(*a)
+        TICK[0] += 1
+        return out
+
+    episode._advance = timed(rec, "TICK (_advance, all)", counted)
+    if worker is not None:
+        worker.start()
     gc.collect()
     gc.freeze()
     gc.disable()
@@ -99,13 +120,19 @@ def main(argv: list[str] | None = None) -> int:
         MultiRateController.step = step  # type: ignore[method-assign]
         episode._advance = advance
         gc.enable()
+        if worker is not None:
+            worker.close()
     ticks = len(rec["TICK (_advance, all)"])
-    print(f"{ticks} ticks, fell {res.fell}; µs per call: p50 p99 max, calls, mean per tick")
-    for name in sorted(rec, key=lambda k: (not k.isupper() and not k[0].isupper(), k)):
-        ns = np.array(rec[name])
+    dec = dep.rates.policy_decimation
+    print(f"{ticks} ticks, fell {res.fell}; µs per call: p50 p99 max, calls, mean per tick; "
+          "mean per tick on the policy tick (phase 0) and on the others")  # fmt: skip
+    names = [k for k in rec if not k.endswith("@")]
+    for name in sorted(names, key=lambda k: (not k.isupper() and not k[0].isupper(), k)):
+        ns, at = np.array(rec[name]), np.array(rec[name + "@"]) % dec
         p50, p99 = np.percentile(ns, (50, 99)) / 1000
+        on, off = ns[at == 0].sum() / (ticks / dec), ns[at != 0].sum() / (ticks - ticks / dec)
         print(f"  {name:38s} {p50:8.1f} {p99:8.1f} {ns.max() / 1000:8.1f} {ns.size:7d} "
-              f"{ns.sum() / ticks / 1000:8.1f}")  # fmt: skip
+              f"{ns.sum() / ticks / 1000:8.1f} {on / 1000:8.1f} {off / 1000:8.1f}")  # fmt: skip
     return 0
 
 

@@ -23,7 +23,7 @@ VARIANTS: dict[str, dict] = {
     "all": {},
     "policy_thread": {"policy_runner": "thread"},
     "sleep_only": {"spin_us": 0.0},
-    "spin_only": {"spin_us": 1000.0},
+    "sleep_then_spin": {"spin_us": 200.0},
     "gc_on": {"gc": "on"},
     "gc_freeze_only": {"gc": "freeze"},
     "no_pin": {"pin": False},

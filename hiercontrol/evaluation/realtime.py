@@ -46,7 +46,12 @@ class RealtimeConfig(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     spin_us: float = Field(
-        200.0, ge=0, le=1000, description="sleep until this long before a deadline, then spin, µs"
+        1000.0,
+        ge=0,
+        le=1000,
+        description="sleep until this long before a deadline, then spin, µs (1000: spin "
+        "throughout, the loop's core never idles: on a virtual machine an idle core's wake-up "
+        "and cold caches cost more than the spin)",
     )
     pin: bool = Field(True, description="the 1 kHz and the policy thread on different cores")
     gc: Literal["off", "freeze", "on"] = Field(

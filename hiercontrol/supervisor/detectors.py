@@ -108,8 +108,9 @@ class Fall(Detector):
         m, d, qp = self._model, self._data, self._qpin
         for i in range(q.shape[0]):
             qp[7:] = q[i, self._pin_idx]
-            pin.framesForwardKinematics(m, d, qp)
-            out[i] = max(float(gravity[i] @ d.oMf[f].translation) for f in self._fids)
+            pin.forwardKinematics(m, d, qp)  # and the four feet's frames, not all 47
+            out[i] = max(float(gravity[i] @ pin.updateFramePlacement(m, d, f).translation)
+                         for f in self._fids)  # fmt: skip
         return out + self.robot.foot_radius
 
     def check(self, x: SupervisorInput) -> np.ndarray | None:
