@@ -43,7 +43,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--supervisor", default="default")
     p.add_argument("--estimator", default="ekf")
     p.add_argument("--process", action="store_true",
-                   help="the policy in its worker (ProcessPolicy), as in a real-time run")  # fmt: skip
+                   help="the policy in its worker process, as in a real-time run")  # fmt: skip
     args = p.parse_args(argv)
 
     import gc
