@@ -81,7 +81,8 @@ class ProcessPolicy(AsyncPolicy):
         self._act_shape, self._act_dtype = probe.shape, probe.dtype
         obs_bytes = 8 * self.obs_dim
         size = 8 * _HEADER + obs_bytes + probe.nbytes
-        self._buf = mmap.mmap(-1, max(size, mmap.PAGESIZE))  # anonymous, shared with the child
+        pages = -(-size // mmap.PAGESIZE)
+        self._buf = mmap.mmap(-1, pages * mmap.PAGESIZE)  # anonymous, shared with the child
         self._hdr = memoryview(self._buf).cast("B").cast("q")
         self._obs = np.frombuffer(self._buf, np.float64, self.obs_dim, 8 * _HEADER)
         self._obs = self._obs.reshape(1, self.obs_dim)
