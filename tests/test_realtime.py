@@ -23,7 +23,9 @@ RT_FIELDS = ("ticks", "tick_lateness_p50_us", "tick_lateness_p99_us", "tick_late
              "tick_work_p50_us", "tick_work_p99_us", "tick_work_max_us", "overruns",
              "actions", "late_actions", "skipped_policy_ticks", "policy_inference_p50_us",
              "policy_inference_p99_us", "policy_inference_max_us", "supervisor_p50_us",
-             "supervisor_p99_us", "loadavg_1min")  # fmt: skip
+             "supervisor_p99_us", "supervisor_max_us", "controller_work_p50_us",
+             "controller_work_p99_us", "controller_work_max_us", "simulator_work_p50_us",
+             "simulator_work_p99_us", "policy_runner", "loadavg_1min")  # fmt: skip
 
 
 @pytest.fixture(scope="module")
@@ -272,6 +274,9 @@ def test_cli_realtime_run_reports_the_loop_with_ekf_and_supervisor(capsys):
         assert 0 <= p50 <= p99 <= top
     assert 0 < rt["supervisor_p50_us"] <= rt["supervisor_p99_us"]
     assert rt["tick_work_p50_us"] > rt["supervisor_p50_us"]  # the supervisor is part of a tick
+    # ... of the controller's step, which is part of the tick
+    assert rt["supervisor_p50_us"] < rt["controller_work_p50_us"] < rt["tick_work_p50_us"]
+    assert rt["policy_runner"] == "process" and rt["simulator_work_p50_us"] > 0
     assert run["wall_time"] >= 1.99  # held to the wall clock (no upper bound: load)
 
 
@@ -282,6 +287,7 @@ def test_cli_realtime_prints_its_block(capsys):
     out = capsys.readouterr().out
     assert "real time: 299 ticks of 1000 µs" in out
     assert "tick lateness  p50" in out and "overruns" in out and "late" in out
+    assert "controller     p50" in out and "policy process inference" in out
 
 
 def test_without_late_actions_a_realtime_run_is_the_offline_run():

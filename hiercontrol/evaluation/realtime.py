@@ -1,18 +1,20 @@
 """The real-time runner (``hiercontrol run --realtime``): the 1 kHz loop on wall-clock time, the
-policy in its own thread.
+policy in its own process (or thread).
 
 :class:`RealtimeRun` is the episode loop's :class:`~hiercontrol.evaluation.episode.Pacer`:
-before each physics step it sleeps until ``spin_us`` before the step's deadline (every 1 ms from
-the start), then spins on ``time.perf_counter_ns`` to it; the simulation plays the robot. The
-policy runs in a :class:`~hiercontrol.policies.threaded.ThreadedPolicy`, which the controller
-hands each policy tick's observation and never waits for (see
-:class:`~hiercontrol.controller.MultiRateController`). While the loop runs, the two threads are
-pinned to different cores, the garbage collector is frozen and off, torch keeps one thread, an
-MLP policy runs as a TorchScript trace (it takes the GIL once per inference, not at every layer)
-and a thread waiting for the GIL gets it within 200 µs (Python's default: 5 ms), so a loop that
-is behind cannot starve the policy thread. The offline monitors (fall cause, estimator error:
+each physics step starts at its deadline (every 1 ms from the start), reached by a spin on
+``time.perf_counter_ns`` (after a sleep until ``spin_us`` before it, when ``spin_us`` < 1000);
+the simulation plays the robot. The policy runs in a
+:class:`~hiercontrol.policies.process.ProcessPolicy` (a forked worker: no interpreter lock
+shared with the loop) or a :class:`~hiercontrol.policies.threaded.ThreadedPolicy`, which the
+controller hands each policy tick's observation and never waits for (see
+:class:`~hiercontrol.controller.MultiRateController`). While the loop runs, it and the policy
+are pinned to different cores, the garbage collector is frozen and off, torch keeps one thread,
+an MLP policy runs as a TorchScript trace and (for a thread) a thread waiting for the GIL gets
+it within 200 µs (Python's default: 5 ms). The offline monitors (fall cause, estimator error:
 about 170 µs of each tick here) stay out of the loop. Each is a :class:`RealtimeConfig` field;
-docs/evaluation.md says what each buys.
+docs/evaluation.md says what each buys. The controller's step is timed apart from the rest of
+the tick (the simulator's share).
 
 Tick 0 is not timed: the first action is inferred in it synchronously, as in training, and the
 clock starts at tick 1.
@@ -53,7 +55,7 @@ class RealtimeConfig(BaseModel):
         "throughout, the loop's core never idles: on a virtual machine an idle core's wake-up "
         "and cold caches cost more than the spin)",
     )
-    pin: bool = Field(True, description="the 1 kHz and the policy thread on different cores")
+    pin: bool = Field(True, description="the 1 kHz loop and the policy on different cores")
     gc: Literal["off", "freeze", "on"] = Field(
         "off", description="off: collected, frozen and disabled in the loop; freeze: only frozen"
     )
