@@ -81,7 +81,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.process:
         from hiercontrol.policies.process import ProcessPolicy
 
-        worker = policy = ProcessPolicy(policy, cpu=max(os.sched_getaffinity(0)))
+        cpus = sorted(os.sched_getaffinity(0))
+        os.sched_setaffinity(0, {cpus[0]})  # the loop and the worker apart, as in a real run
+        worker = policy = ProcessPolicy(policy, cpu=cpus[-1])
         worker.submit = timed(rec, "ctrl: submit", worker.submit)
         worker.collect = timed(rec, "ctrl: collect", worker.collect)
     if supervisor is not None:
