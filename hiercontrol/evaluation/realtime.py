@@ -47,13 +47,13 @@ class RealtimeConfig(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    spin_us: float = Field(
-        1000.0,
+    spin_us: float | None = Field(
+        None,
         ge=0,
         le=1000,
-        description="sleep until this long before a deadline, then spin, µs (1000: spin "
-        "throughout, the loop's core never idles: on a virtual machine an idle core's wake-up "
-        "and cold caches cost more than the spin)",
+        description="sleep until this long before a deadline, then spin, µs; None: 1000 (spin "
+        "throughout) when the loop has a core of its own (pin, 2 cores or more), else 200. An "
+        "idle core's wake-up and cold caches cost more than the spin on a virtual machine",
     )
     pin: bool = Field(True, description="the 1 kHz loop and the policy on different cores")
     gc: Literal["off", "freeze", "on"] = Field(
@@ -151,7 +151,9 @@ class RealtimeRun:
         self.supervisor = None if supervisor is None else TimedSupervisor(supervisor, steps)
         self.period_ns = round(rates.physics_dt * 1e9)
         self.decimation = rates.policy_decimation
-        self.spin_ns = round(cfg.spin_us * 1000.0)
+        # a loop sharing its core with the policy must leave it to the policy while it waits
+        self.spin_us = cfg.spin_us if cfg.spin_us is not None else (1000.0 if pin else 200.0)
+        self.spin_ns = round(self.spin_us * 1000.0)
         self.lateness = np.zeros(steps, np.int64)
         self.work = np.zeros(steps, np.int64)
         self.ctrl_work = np.zeros(steps, np.int64)  # the controller's step alone
@@ -284,6 +286,7 @@ class RealtimeRun:
             "loop_cpu": self.loop_cpu,
             "policy_cpu": self.policy_cpu,
             **cfg.model_dump(),
+            "spin_us": self.spin_us,  # the one used
         }}  # fmt: skip
 
 
