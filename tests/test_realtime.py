@@ -215,6 +215,38 @@ def test_a_failing_or_dying_policy_process_is_an_error_in_the_loop(dep):
         ProcessPolicy(Fails(), warmup=0, cpu=10_000).start()  # no such core
 
 
+def test_the_policy_process_ends_with_the_loop_s_process(dep):
+    """A loop's process killed without closing its worker leaves no worker behind."""
+    import signal
+
+    from hiercontrol.policies.process import ProcessPolicy
+
+    read, write = os.pipe()
+    loop = os.fork()
+    if loop == 0:  # the loop's process: start a worker, report its pid, wait to be killed
+        try:
+            pp = ProcessPolicy(dep.policy, warmup=1).start()
+            os.write(write, str(pp._proc.pid).encode())
+            time.sleep(60.0)
+        finally:
+            os._exit(1)
+    os.close(write)
+    worker = int(os.read(read, 32) or 0)
+    os.close(read)
+    assert worker > 0
+    os.kill(loop, signal.SIGKILL)
+    os.waitpid(loop, 0)
+    give_up = time.monotonic() + 10.0
+    while time.monotonic() < give_up:
+        try:
+            os.kill(worker, 0)
+        except ProcessLookupError:
+            return
+        time.sleep(0.05)
+    os.kill(worker, signal.SIGKILL)
+    raise AssertionError("the worker outlived its loop's process")
+
+
 def test_a_failing_policy_thread_is_an_error_in_the_loop(dep):
     from hiercontrol.policies.threaded import ThreadedPolicy
 

@@ -26,6 +26,7 @@ _NONE: tuple = ()
 # the shared page's int64 header
 _REQ, _DONE, _T0, _T1, _STOP, _GEN, _ERROR = range(7)
 _HEADER = 8  # slots, one spare: the buffers start 64 bytes in
+_ORPHAN_CHECK_S = 0.5  # an idle worker looks this often whether the loop's process is alive
 
 
 class ProcessPolicy(AsyncPolicy):
@@ -40,7 +41,8 @@ class ProcessPolicy(AsyncPolicy):
     is false from a submit until its action is collected and counts those refusals in
     :attr:`skipped`; it also notices a worker that died. An exception in the worker is raised
     by the next :meth:`collect` (its traceback in the message). :meth:`reset` resets this
-    copy of the policy and, before its next inference, the worker's.
+    copy of the policy and, before its next inference, the worker's. A worker whose loop's
+    process died without stopping it ends by itself within half a second.
 
     ``cpu`` pins the worker to that core; ``torch_threads`` caps torch's intra-op threads;
     ``fifo_priority`` runs it under ``SCHED_FIFO`` (Linux, needs CAP_SYS_NICE). Linux and
@@ -93,6 +95,7 @@ class ProcessPolicy(AsyncPolicy):
         self._job, self._result = ctx.Semaphore(0), ctx.Semaphore(0)
         self._errors_in, self._errors_out = ctx.Pipe(duplex=False)
         self._gen = 0
+        self._parent = os.getpid()
         self._proc = ctx.Process(target=self._serve, name="policy", daemon=True)
         self._proc.start()
         self._errors_out.close()  # the worker's end
@@ -213,7 +216,10 @@ class ProcessPolicy(AsyncPolicy):
         self._result.release()  # warm
         hdr, clock, gen, obs = self._hdr, time.perf_counter_ns, 0, np.empty_like(self._obs)
         while True:
-            self._job.acquire()
+            if not self._job.acquire(timeout=_ORPHAN_CHECK_S):
+                if os.getppid() != self._parent:
+                    return  # the loop's process died without stopping it (SIGKILL)
+                continue
             if hdr[_STOP]:
                 return
             try:
