@@ -345,10 +345,10 @@ def test_the_ekf_innovation_of_one_robot_is_the_batched_one(a1):
 
 def _tick_of_two(x: SupervisorInput) -> SupervisorInput:
     two, est = batch_of_two, x.estimator
-    if isinstance(est, FakeGated):
-        est = FakeGated(float(est.innovation[0]), float(est.velocity_std[0, 0]))
-        est.innovation, est.velocity_std = (np.repeat(est.innovation, 2, 0),
-                                            np.repeat(est.velocity_std, 2, 0))  # fmt: skip
+    if isinstance(est, FakeGated):  # the same health for both envs
+        est = FakeGated(float(est.innovation[0]), 0.0)
+        est.velocity_std = np.repeat(x.estimator.velocity_std, 2, 0)
+        est.innovation = np.repeat(x.estimator.innovation, 2, 0)
     return dataclasses.replace(x, meas=two(x.meas), state=two(x.state), ref=two(x.ref),
                                params=two(x.params), tau=np.repeat(x.tau, 2, 0),
                                action=None if x.action is None else np.repeat(x.action, 2, 0),
@@ -357,8 +357,8 @@ def _tick_of_two(x: SupervisorInput) -> SupervisorInput:
 
 def _corruptions(trot) -> dict:
     """Edits (from :data:`AT` on) that each trip one detector, for the two-paths check."""
-    lim, at = trot[2].torque_limits, trot[1][AT]
-    held_q, meas_at = at.meas.q[:, 1].copy(), at.meas
+    lim, meas_at = trot[2].torque_limits, trot[1][AT].meas
+    held_q = meas_at.q[:, 1].copy()
 
     def saturate(i, x):
         tau = x.tau.copy()
@@ -399,9 +399,8 @@ def test_one_env_trips_as_a_batch_does(trot, kind):
         if i >= AT:
             x = edit(i, x)
         tau1, tau2 = one.step(x), two.step(_tick_of_two(x))
-        assert np.array_equal(tau1, tau2[:1], equal_nan=True) and np.array_equal(
-            tau2[0], tau2[1], equal_nan=True
-        ), i
+        same = np.array_equal(tau1, tau2[:1], equal_nan=True)
+        assert same and np.array_equal(tau2[0], tau2[1], equal_nan=True), i
     rec = one.record(0)
     assert rec["fired"] and rec["tick"] >= AT, rec
     assert rec == two.record(0) == two.record(1)
