@@ -6,8 +6,12 @@
 # resumed after it, whatever happens.
 #
 #   PAUSE="PID ..." OUT=docs/results/realtime bash experiments/realtime_measure.sh [idle|busy|both]
+#   (PAUSE_MATCH='hiercontrol (train|eval)': the processes to stop, by pgrep -f, at each try;
+#   QUIET_MAX=5 QUIET_TRIES=20: wait until the rest of the machine is quiet too)
 set -euo pipefail
 cd "${ROOT:-$(dirname "$0")/..}"
+# this checkout's code, not the one the shared venv was installed from
+export PYTHONPATH="$PWD${PYTHONPATH:+:$PYTHONPATH}"
 HC=${HC:-.venv/bin/hiercontrol}
 PY=${PY:-.venv/bin/python}
 OUT=${OUT:-runs/realtime}
@@ -16,12 +20,33 @@ what=${1:-both}
 mkdir -p "$OUT"
 pause=(${PAUSE:-})
 resume() { ((${#pause[@]})) && kill -CONT "${pause[@]}" 2>/dev/null || true; }
+echo "stopping for the measurement: ${PAUSE:-} ${PAUSE_MATCH:-}" >&2
 trap resume EXIT
-((${#pause[@]})) && kill -STOP "${pause[@]}"
-sleep 2  # the stopped processes' caches and the scheduler settle
+busy_share() {  # per cent of all CPUs busy over 2 s (/proc/stat)
+  local a b c d e f g h t1 i1 t2 i2
+  read -r _ a b c d e f g h _ < /proc/stat; t1=$((a+b+c+d+e+f+g+h)); i1=$((d+e))
+  sleep 2
+  read -r _ a b c d e f g h _ < /proc/stat; t2=$((a+b+c+d+e+f+g+h)); i2=$((d+e))
+  echo $((100 * ((t2 - t1) - (i2 - i1)) / (t2 - t1)))
+}
+# an idle machine: with $PAUSE stopped, wait (up to $QUIET_TRIES tries, 30 s apart, the paused
+# processes running in between) until other work uses at most $QUIET_MAX % of the CPUs
+for ((try = 1; ; try++)); do
+  [[ -n ${PAUSE_MATCH:-} ]] && pause=($(pgrep -f "$PAUSE_MATCH" || true))  # restarted ones too
+  ((${#pause[@]})) && kill -STOP "${pause[@]}"
+  busy=$(busy_share)  # also lets the stopped processes' caches and the scheduler settle
+  ((busy <= ${QUIET_MAX:-100})) && break
+  if ((try >= ${QUIET_TRIES:-1})); then
+    echo "busy ${busy}% with the others stopped: not measured" >&2
+    exit 3
+  fi
+  echo "busy ${busy}% with the others stopped: waiting" >&2
+  resume
+  sleep 30
+done
 run() {  # run NAME: one real-time run; its JSON gains the machine's load before it
   local load
-  load=$(cut -d' ' -f1-3 /proc/loadavg)
+  load="$(cut -d' ' -f1-3 /proc/loadavg); CPUs busy ${busy}% with \$PAUSE stopped"
   $HC run --realtime --estimator ekf --supervisor default --course flat --cmd-vel 1.0 \
     --duration "$DURATION" --seed 0 --json --no-plot > "$OUT/$1.json"
   $PY - "$OUT/$1.json" "$load" "$1" <<'PYEOF'

@@ -1,18 +1,20 @@
 """The real-time runner (``hiercontrol run --realtime``): the 1 kHz loop on wall-clock time, the
-policy in its own thread.
+policy in its own process (or thread).
 
 :class:`RealtimeRun` is the episode loop's :class:`~hiercontrol.evaluation.episode.Pacer`:
-before each physics step it sleeps until ``spin_us`` before the step's deadline (every 1 ms from
-the start), then spins on ``time.perf_counter_ns`` to it; the simulation plays the robot. The
-policy runs in a :class:`~hiercontrol.policies.threaded.ThreadedPolicy`, which the controller
-hands each policy tick's observation and never waits for (see
-:class:`~hiercontrol.controller.MultiRateController`). While the loop runs, the two threads are
-pinned to different cores, the garbage collector is frozen and off, torch keeps one thread, an
-MLP policy runs as a TorchScript trace (it takes the GIL once per inference, not at every layer)
-and a thread waiting for the GIL gets it within 200 µs (Python's default: 5 ms), so a loop that
-is behind cannot starve the policy thread. The offline monitors (fall cause, estimator error:
+each physics step starts at its deadline (every 1 ms from the start), reached by a spin on
+``time.perf_counter_ns`` (after a sleep until ``spin_us`` before it, when ``spin_us`` < 1000);
+the simulation plays the robot. The policy runs in a
+:class:`~hiercontrol.policies.process.ProcessPolicy` (a forked worker: no interpreter lock
+shared with the loop) or a :class:`~hiercontrol.policies.threaded.ThreadedPolicy`, which the
+controller hands each policy tick's observation and never waits for (see
+:class:`~hiercontrol.controller.MultiRateController`). While the loop runs, it and the policy
+are pinned to different cores, the garbage collector is frozen and off, torch keeps one thread,
+an MLP policy runs as a TorchScript trace and (for a thread) a thread waiting for the GIL gets
+it within 200 µs (Python's default: 5 ms). The offline monitors (fall cause, estimator error:
 about 170 µs of each tick here) stay out of the loop. Each is a :class:`RealtimeConfig` field;
-docs/evaluation.md says what each buys.
+docs/evaluation.md says what each buys. The controller's step is timed apart from the rest of
+the tick (the simulator's share).
 
 Tick 0 is not timed: the first action is inferred in it synchronously, as in training, and the
 clock starts at tick 1.
@@ -33,10 +35,11 @@ from pydantic import BaseModel, ConfigDict, Field
 from hiercontrol.controller import MultiRateController
 from hiercontrol.interfaces import Policy, Supervisor, SupervisorInput
 from hiercontrol.policies.mlp import MLPPolicy
+from hiercontrol.policies.process import ProcessPolicy
 from hiercontrol.policies.threaded import ThreadedPolicy
 from hiercontrol.rates import Rates
 from hiercontrol.sim.single import Simulation
-from hiercontrol.types import Measurement
+from hiercontrol.types import Command, Measurement
 
 
 class RealtimeConfig(BaseModel):
@@ -44,10 +47,15 @@ class RealtimeConfig(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    spin_us: float = Field(
-        200.0, ge=0, le=1000, description="sleep until this long before a deadline, then spin, µs"
+    spin_us: float | None = Field(
+        None,
+        ge=0,
+        le=1000,
+        description="sleep until this long before a deadline, then spin, µs; None: 1000 (spin "
+        "throughout) when the loop has a core of its own (pin, 2 cores or more), else 200. An "
+        "idle core's wake-up and cold caches cost more than the spin on a virtual machine",
     )
-    pin: bool = Field(True, description="the 1 kHz and the policy thread on different cores")
+    pin: bool = Field(True, description="the 1 kHz loop and the policy on different cores")
     gc: Literal["off", "freeze", "on"] = Field(
         "off", description="off: collected, frozen and disabled in the loop; freeze: only frozen"
     )
@@ -64,6 +72,11 @@ class RealtimeConfig(BaseModel):
     )
     diagnostics: bool = Field(
         False, description="the offline monitors (fall cause, estimator error) in the loop"
+    )
+    policy_runner: Literal["process", "thread"] = Field(
+        "process",
+        description="process: the policy in a forked worker (its own GIL); thread: in a "
+        "thread of the loop's process",
     )
     fifo_priority: int | None = Field(
         None,
@@ -131,13 +144,19 @@ class RealtimeRun:
         if cfg.trace_policy and isinstance(policy, MLPPolicy):
             policy = policy.traced()
         fifo = None if cfg.fifo_priority is None else cfg.fifo_priority - 1
-        self.policy = ThreadedPolicy(policy, self.policy_cpu, cfg.torch_threads, fifo_priority=fifo)
+        runner = ProcessPolicy if cfg.policy_runner == "process" else ThreadedPolicy
+        self.policy: ProcessPolicy | ThreadedPolicy = runner(
+            policy, self.policy_cpu, cfg.torch_threads, fifo_priority=fifo
+        )
         self.supervisor = None if supervisor is None else TimedSupervisor(supervisor, steps)
         self.period_ns = round(rates.physics_dt * 1e9)
         self.decimation = rates.policy_decimation
-        self.spin_ns = round(cfg.spin_us * 1000.0)
+        # a loop sharing its core with the policy must leave it to the policy while it waits
+        self.spin_us = cfg.spin_us if cfg.spin_us is not None else (1000.0 if pin else 200.0)
+        self.spin_ns = round(self.spin_us * 1000.0)
         self.lateness = np.zeros(steps, np.int64)
         self.work = np.zeros(steps, np.int64)
+        self.ctrl_work = np.zeros(steps, np.int64)  # the controller's step alone
         self.ticks = 0  # the last tick timed
         self.ctrl: MultiRateController | None = None
         self.loadavg: tuple[float, float, float] | None = None
@@ -156,14 +175,14 @@ class RealtimeRun:
                 except PermissionError as e:
                     raise ValueError("fifo_priority needs CAP_SYS_NICE (root, or a raised "
                                      "RLIMIT_RTPRIO)") from e  # fmt: skip
+            if cfg.gc != "on":
+                gc.collect()
+                gc.freeze()  # never scanned again; nor copied on write by a forked worker
+            if cfg.gc == "off":
+                gc.disable()
             self.policy.start()
             if cfg.switch_interval_us is not None:
                 sys.setswitchinterval(cfg.switch_interval_us * 1e-6)
-            if cfg.gc != "on":
-                gc.collect()
-                gc.freeze()  # what exists now is never scanned again
-            if cfg.gc == "off":
-                gc.disable()
         except BaseException:
             self.__exit__()
             raise
@@ -183,6 +202,17 @@ class RealtimeRun:
     # -- Pacer -----------------------------------------------------------------------------
     def reset(self, sim: Simulation, ctrl: MultiRateController) -> None:
         self.ctrl = ctrl
+        step, record, clock = ctrl.step, self.ctrl_work, time.perf_counter_ns
+        last = record.size - 1
+
+        def timed_step(meas: Measurement, command: Command) -> np.ndarray:
+            # what the robot's computer does in a tick, apart from the simulator's share
+            i, t0 = ctrl.step_count, clock()
+            tau = step(meas, command)
+            record[min(i, last)] = clock() - t0
+            return tau
+
+        ctrl.step = timed_step  # type: ignore[method-assign]  # this run's controller only
 
     def wait(self, tick: int) -> None:
         if tick == 0:
@@ -210,7 +240,8 @@ class RealtimeRun:
         us = period / 1000.0
         late, work = self.lateness[1 : n + 1], self.work[1 : n + 1]
         pol, ctrl, cfg = self.policy, self.ctrl, self.config
-        lat, wrk = _us(late), _us(work)
+        lat, wrk, own = _us(late), _us(work), _us(self.ctrl_work[1 : n + 1])
+        sim_share = _us(work - self.ctrl_work[1 : n + 1])
         sup = _us(self.supervisor.ns[1 : n + 1]) if self.supervisor is not None else None
         inf, turn = _us(np.array(pol.inference_ns)), _us(np.array(pol.turnaround_ns))
         # by the tick's place in the policy period (0: the policy tick): where the work piles up
@@ -228,6 +259,13 @@ class RealtimeRun:
             "tick_work_p99_us": wrk["p99"],
             "tick_work_max_us": wrk["max"],
             "overruns": int((work > period).sum()),
+            # the controller's own work (estimator, reference, policy hand-off, law,
+            # supervisor), and the rest of the tick: physics, sensor model, monitors
+            "controller_work_p50_us": own["p50"],
+            "controller_work_p99_us": own["p99"],
+            "controller_work_max_us": own["max"],
+            "simulator_work_p50_us": sim_share["p50"],
+            "simulator_work_p99_us": sim_share["p99"],
             "tick_work_p50_by_phase_us": by_phase,
             "overruns_by_phase": [int(v) for v in over],
             # the benchmark-style figure: the share of the period the loop's slow ticks use
@@ -243,10 +281,12 @@ class RealtimeRun:
             "policy_turnaround_max_us": turn["max"],
             "supervisor_p50_us": None if sup is None else sup["p50"],
             "supervisor_p99_us": None if sup is None else sup["p99"],
+            "supervisor_max_us": None if sup is None else sup["max"],
             "loadavg_1min": None if self.loadavg is None else round(self.loadavg[0], 2),
             "loop_cpu": self.loop_cpu,
             "policy_cpu": self.policy_cpu,
             **cfg.model_dump(),
+            "spin_us": self.spin_us,  # the one used
         }}  # fmt: skip
 
 
@@ -264,10 +304,15 @@ def format_summary(rt: dict) -> str:
         f"max {f('tick_lateness_max_us')} µs",
         f"  tick work      p50 {f('tick_work_p50_us')}  p99 {f('tick_work_p99_us')}  "
         f"max {f('tick_work_max_us')} µs, overruns {rt['overruns']}",
+        f"  controller     p50 {f('controller_work_p50_us')}  p99 {f('controller_work_p99_us')}  "
+        f"max {f('controller_work_max_us')} µs of it (the simulator's share p50 "
+        f"{f('simulator_work_p50_us')}  p99 {f('simulator_work_p99_us')} µs)",
         "  overruns by tick of the policy period (0: the policy tick): "
         + (", ".join(f"{k}: {v}" for k, v in enumerate(rt["overruns_by_phase"]) if v) or "none"),
-        f"  supervisor     p50 {f('supervisor_p50_us')}  p99 {f('supervisor_p99_us')} µs per tick",
-        f"  policy thread  inference p50 {f('policy_inference_p50_us')}  p99 "
+        f"  supervisor     p50 {f('supervisor_p50_us')}  p99 {f('supervisor_p99_us')}  "
+        f"max {f('supervisor_max_us')} µs per tick",
+        f"  policy {rt.get('policy_runner', 'thread'):7s} inference p50 "
+        f"{f('policy_inference_p50_us')}  p99 "
         f"{f('policy_inference_p99_us')}  max {f('policy_inference_max_us')} µs; "
         f"{rt['actions']} actions, {rt['late_actions']} late, {rt['skipped_policy_ticks']} "
         "policy ticks skipped (busy)",

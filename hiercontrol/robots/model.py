@@ -133,8 +133,8 @@ class Robot:
 
         def feet(q: np.ndarray) -> list[np.ndarray]:
             qp[7:] = q[idx]
-            pin.framesForwardKinematics(model, data, qp)
-            return [data.oMf[f].translation for f in frames]
+            pin.forwardKinematics(model, data, qp)  # and the four feet's frames, not all of them
+            return [pin.updateFramePlacement(model, data, f).translation for f in frames]
 
         return feet
 
