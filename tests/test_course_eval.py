@@ -78,3 +78,17 @@ def test_eval_course_runs_each_start_and_tables_the_rate(tmp_path):
         {"segment": "finish", "why": "slow", "count": 2}
     ]
     assert json.loads(out.read_text())["runs"] == res["runs"]
+
+
+def test_a_diverged_start_is_counted_never_averaged(monkeypatch):
+    from hiercontrol.evaluation import course_eval
+    from hiercontrol.evaluation.run_setup import RunSetup
+
+    fine = _run(seed=0, cmd_vel=2.2)
+    blown = _run(seed=1, cmd_vel=2.2, diverged=True, fell=True, finished=False,
+                 mean_forward_velocity=None)  # fmt: skip
+    monkeypatch.setattr(course_eval, "_one", lambda s: [fine, blown][s.seed])
+    monkeypatch.setattr(course_eval, "policy_sha256", lambda p: "0" * 64)
+    res = course_eval.evaluate_course(course_eval.CourseEval(RunSetup(), (0, 1)))
+    assert res["diverged"] == 1 and res["mean_forward_velocity"] == 2.0
+    assert res["meets_floor"] == 1 and res["runs"][1]["miss"] == "diverged"

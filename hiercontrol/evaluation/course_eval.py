@@ -158,6 +158,8 @@ def evaluate_course(spec: CourseEval, workers: int = 1, progress: bool = False) 
     n = len(records)
     lo, hi = wilson(ok, n)
     misses = Counter((r["ended_in"], r["miss"]) for r in records if not r["meets_floor"])
+    vs = [r["mean_forward_velocity"] for r in records
+          if not r["diverged"] and r["mean_forward_velocity"] is not None]  # fmt: skip
     s = spec.setup
     return {
         "policy": s.policy,
@@ -178,9 +180,9 @@ def evaluate_course(spec: CourseEval, workers: int = 1, progress: bool = False) 
         "misses": [
             {"segment": seg, "why": why, "count": c} for (seg, why), c in misses.most_common()
         ],  # fmt: skip
-        "mean_forward_velocity": sum(r["mean_forward_velocity"] for r in records) / n
-        if n
-        else None,
+        # a diverged run has no velocity: it is counted, never averaged in
+        "diverged": sum(bool(r["diverged"]) for r in records),
+        "mean_forward_velocity": sum(vs) / len(vs) if vs else None,
         "runs": records,
     }
 
