@@ -4,10 +4,10 @@
 
 Arms: ``base`` (the shipped default, iteration 750), ``off`` (350 iterations more on the
 nominal model) and ``on`` (350 more with joint damping, friction loss, armature, motor strength
-and contact softness randomised). Everything through the 1 kHz controller. Prints three tables:
-the targets (course rates with Wilson intervals, flat ground, the 6 cm cell, 2.5 m/s), the
-model-error table at 2.0 m/s, and the course falls by segment and the state before them. A
-missing result prints as "-".
+and contact softness randomised). Everything through the 1 kHz controller. Prints the targets
+(course rates with Wilson intervals, flat ground, the 6 cm cell, 2.5 m/s), the model-error
+table at 2.0 m/s, and the course falls (ground truth, damped, EKF) by segment, the state before
+them and the first body down. A missing result prints as "-".
 """
 
 from __future__ import annotations
@@ -148,7 +148,10 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     print(targets_table(args.out), end="\n\n")
     print(model_table(args.out), end="\n\n")
-    print(falls_table(args.out))
+    for name, what in (("course_gt_100-149.json", "ground truth, nominal model"),
+                       ("course_damped_100-119.json", "damping 1 + friction loss 0.1"),
+                       ("course_ekf_100-119.json", "EKF")):  # fmt: skip
+        print(f"Course falls ({what}):\n\n{falls_table(args.out, name)}\n")
     return 0
 
 
