@@ -193,6 +193,7 @@ def run(setup: RunSetup) -> RunOutcome:
 
         ekf = {"config": parse_ekf(setup.ekf)}
     estimator = make_estimator(setup.estimator, robot, **ekf)
+    ekf_config = getattr(estimator, "config", None) if setup.estimator == "ekf" else None
     noise = setup.sensor_noise or ("default" if setup.estimator == "ekf" else "none")
     sensors = None
     if noise != "none":
@@ -276,7 +277,7 @@ def run(setup: RunSetup) -> RunOutcome:
         **({"course_overrides": list(setup.course_overrides)} if setup.course_overrides else {}),
         "reference": type(reference).__name__,
         "estimator": setup.estimator,
-        **({"ekf": estimator.config.model_dump()} if setup.estimator == "ekf" else {}),
+        **({"ekf": ekf_config.model_dump()} if ekf_config is not None else {}),
         "sensor_noise": noise,
         "cmd_vel": cmd,
         **({"cmd_vy": setup.cmd_vy} if setup.cmd_vy else {}),
