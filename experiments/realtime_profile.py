@@ -71,6 +71,7 @@ def main(argv: list[str] | None = None) -> int:
 
     class TimedSensors:  # a dunder is looked up on the type: wrap the object
         reset = sensors.reset
+        standing_gyro = sensors.standing_gyro  # the EKF's standing gyro calibration
         __call__ = staticmethod(timed(rec, "sensor model", sensors.__call__))
 
     estimator.update = timed(rec, "ctrl: estimator.update", estimator.update)

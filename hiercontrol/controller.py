@@ -15,7 +15,13 @@ from hiercontrol.interfaces import (
     Supervisor,
     SupervisorInput,
 )
-from hiercontrol.policies.observation import OBS_DIM, build_observation
+from hiercontrol.policies.observation import (
+    INPUT_DIM,
+    OBS_DIM,
+    build_observation,
+    observation_from_inputs,
+    pack_inputs,
+)
 from hiercontrol.rates import Rates
 from hiercontrol.types import Command, LawParams, Measurement, Reference, RobotState
 
@@ -36,7 +42,12 @@ class MultiRateController:
     An :class:`~hiercontrol.interfaces.AsyncPolicy` is never waited for: its observations are
     handed over and its actions enter the delay line at the first control tick after they are
     done. One done after its due step acts at once and counts in :attr:`late_actions`; the
-    policy's age runs from the step an action came back.
+    policy's age runs from the step an action came back. One that builds the observation itself
+    (``builds_observation``, a policy process) is handed the observation's inputs instead
+    (:func:`~hiercontrol.policies.observation.pack_inputs`: one copy in the tick) and
+    :attr:`last_obs` is built from them when read. A collected action's parameters are decoded
+    at once and the law prepares them (:meth:`~hiercontrol.interfaces.JointLaw.prepare`) for
+    the tick they take effect in.
     """
 
     def __init__(
@@ -61,6 +72,7 @@ class MultiRateController:
         self.rates = rates or Rates()
         self.supervisor = supervisor
         self._async = policy if isinstance(policy, AsyncPolicy) else None
+        self._remote_obs = self._async is not None and self._async.builds_observation
         self.late_actions = 0
         self._step = 0
         self.params: LawParams | None = None
@@ -68,9 +80,18 @@ class MultiRateController:
         self._pending: deque[tuple[int, LawParams]] = deque()
         self.state: RobotState | None = None
         self.ref: Reference | None = None
-        self.last_obs: np.ndarray | None = None
+        self._last_obs: np.ndarray | None = None
+        self._obs_inputs: np.ndarray | None = None  # when the policy builds the observation
+        self._inputs = np.zeros((0, INPUT_DIM))
         self.last_action: np.ndarray | None = None
         self._tau = np.zeros((0, 12))  # the torques held between control steps
+
+    @property
+    def last_obs(self) -> np.ndarray | None:
+        """The observation of the last policy tick (None before the first)."""
+        if self._last_obs is None and self._obs_inputs is not None:
+            self._last_obs = observation_from_inputs(self._obs_inputs)
+        return self._last_obs
 
     @property
     def step_count(self) -> int:
@@ -94,7 +115,11 @@ class MultiRateController:
         self.late_actions = 0
         self._t = np.zeros(meas.num_envs)
         self._tau = np.zeros((meas.num_envs, 12))  # step 0 is a control step: replaced at once
-        self.state = self.ref = self.last_obs = self.last_action = None
+        self.state = self.ref = self._last_obs = self._obs_inputs = self.last_action = None
+        if self._remote_obs:
+            n = meas.num_envs
+            self._inputs = np.empty((n, INPUT_DIM))
+            self._gait = np.tile([self.period, self.stance_ratio, self.h_torso_ref], (n, 1))
         if self.supervisor is not None:
             self.supervisor.reset(meas, self.rates)
 
@@ -115,6 +140,8 @@ class MultiRateController:
             if self._async is not None:  # before the policy tick: a collected one frees it
                 for action, due in self._async.collect():
                     self._deliver(action, due)
+                    if due > i:  # its selection now, not on the (busier) tick it acts in
+                        self.law.prepare(self._pending[-1][1], ref.stance)
             if i % r.policy_decimation == 0 and self.policy.ready():
                 lag = 0 if self._fresh else r.latency_steps
                 self._run_policy(state, ref, command, activate_at=i + lag)
@@ -139,10 +166,16 @@ class MultiRateController:
     def _run_policy(
         self, state: RobotState, ref: Reference, command: Command, activate_at: int
     ) -> None:
+        if self._remote_obs and not self._fresh and state.base_quat.dtype == np.float64:
+            # the worker builds the observation from these (the same function, numbers)
+            inputs = pack_inputs(state, ref, command, self._gait, self._inputs)
+            self._last_obs, self._obs_inputs = None, inputs
+            self._async.submit_inputs(inputs, activate_at)  # type: ignore[union-attr]
+            return
         obs = build_observation(
             state, ref, command, self.period, self.stance_ratio, self.h_torso_ref
         )
-        self.last_obs = obs
+        self._last_obs, self._obs_inputs = obs, None
         if self._async is not None and not self._fresh:
             self._async.submit(obs, activate_at)
         else:

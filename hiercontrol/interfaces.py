@@ -82,6 +82,12 @@ class JointLaw(ABC):
     def decode(self, action: Array) -> LawParams:
         """Map a policy action (N, action_dim) in [-1, 1] to law parameters."""
 
+    def prepare(self, params: LawParams, stance: Array) -> None:
+        """A hint: ``params`` take effect at a later tick, likely under these stance flags; a
+        law may compute now what its torques will need then (the same numbers). By default
+        nothing."""
+        return None
+
     def nominal(self, num_envs: int) -> LawParams:
         """Parameters of the zero action."""
         return self.decode(np.zeros((num_envs, self.action_dim)))
@@ -168,6 +174,15 @@ class AsyncPolicy(Policy):
     :meth:`collect` into its delay line. :meth:`act` stays synchronous: the first action after
     a reset acts at once, as in training.
     """
+
+    #: True where :meth:`submit_inputs` builds the observation beside the loop
+    builds_observation: bool = False
+
+    def submit_inputs(self, inputs: np.ndarray, due: int) -> None:
+        """:meth:`submit` of the observation of ``inputs``, the rows of
+        :func:`~hiercontrol.policies.observation.pack_inputs`, built where the policy runs
+        (with :func:`~hiercontrol.policies.observation.observation_from_inputs`)."""
+        raise NotImplementedError(f"{type(self).__name__} takes observations (submit)")
 
     @abstractmethod
     def submit(self, obs: np.ndarray, due: int) -> None:

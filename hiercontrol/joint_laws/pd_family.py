@@ -48,11 +48,33 @@ def _numpy_coefficients(
     return kp, sel["kd"], sel["tau_ff"] if has_ff else np.zeros_like(kp)
 
 
+def _per_phase(params: LawParams) -> tuple[np.ndarray, ...]:
+    """(kp, kd, kp q_offset + tau_ff) of each set, (N, 2, 12) each: what
+    :func:`_numpy_coefficients` selects, the products taken before the selection (the same
+    numbers: the selection picks elements, the arithmetic is elementwise)."""
+    has_ff, has_dq = bool(params.tau_ff.any()), bool(params.q_offset.any())
+    kp = params.kp
+    if has_dq:
+        offset = kp * params.q_offset
+        const = offset + params.tau_ff if has_ff else offset
+    else:
+        const = params.tau_ff if has_ff else np.zeros_like(kp)
+    return kp, params.kd, const
+
+
+def _select_sets(sets: tuple[np.ndarray, ...], stance: np.ndarray) -> tuple[np.ndarray, ...]:
+    swing = ~stance[:, _LEG_OF_JOINT]
+    return tuple(np.where(swing, a[:, 1], a[:, 0]) for a in sets)
+
+
 class PDFamilyLaw(JointLaw):
     """Base for laws that are affine in (q, qd): eq. 2 with per-phase parameter sets.
 
     The per-joint selection only changes when the parameters (50 Hz) or a stance flag change,
-    so it is cached; a 1 kHz tick is then a handful of array operations.
+    so it is cached; a 1 kHz tick is then a handful of array operations. :meth:`prepare` makes
+    it ahead for parameters still pending (a policy beside the loop delivers them ticks before
+    they act): the selection under the stance flags of then, and each set's coefficients, so
+    that other flags cost three ``where``.
     """
 
     def __init__(self, torque_limits: np.ndarray):
@@ -61,6 +83,14 @@ class PDFamilyLaw(JointLaw):
         self._sel_params: LawParams | None = None
         empty = np.zeros(0)  # never read: _key None makes the first call select
         self._sel: tuple[np.ndarray, np.ndarray, np.ndarray] = (empty, empty, empty)
+        # prepared: (params, their sets' coefficients, stance key, the selection under it)
+        self._next: tuple[LawParams, tuple, bytes, tuple] | None = None
+
+    def prepare(self, params: LawParams, stance: Array) -> None:
+        if not isinstance(stance, np.ndarray) or not isinstance(params.kp, np.ndarray):
+            return
+        sets = _per_phase(params)
+        self._next = (params, sets, stance.tobytes(), _select_sets(sets, stance))
 
     def _selected(self, params: LawParams, stance: Array) -> tuple[Array, ...]:
         if not isinstance(stance, np.ndarray):  # torch: no cache (its key would sync a GPU)
@@ -68,7 +98,13 @@ class PDFamilyLaw(JointLaw):
             return kp, kd, kp * dq + tau_ff
         key = stance.tobytes()
         if key != self._key or params is not self._sel_params:
-            self._sel = _numpy_coefficients(params, stance)
+            nxt = self._next
+            if nxt is None or params is not nxt[0]:
+                self._sel = _numpy_coefficients(params, stance)
+            elif key == nxt[2]:
+                self._sel = nxt[3]
+            else:
+                self._sel = _select_sets(nxt[1], stance)
             self._key, self._sel_params = key, params
         return self._sel
 

@@ -113,3 +113,64 @@ def build_observation(
 
 
 _SLICES = obs_slices()
+
+#: what :func:`build_observation` reads, in the order :func:`pack_inputs` lays it out in a row:
+#: (container, field, size); the stance flags as 0/1, the gait as (period, stance_ratio,
+#: h_torso_ref). A policy beside the loop (:class:`~hiercontrol.policies.process.ProcessPolicy`)
+#: is handed this row and builds the observation there, with the same function.
+INPUT_LAYOUT: tuple[tuple[str, str, int], ...] = (
+    ("state", "base_quat", 4),
+    ("state", "base_lin_vel", 3),
+    ("state", "base_ang_vel", 3),
+    ("state", "gravity", 3),
+    ("state", "q", 12),
+    ("state", "qd", 12),
+    ("ref", "q", 12),
+    ("ref", "qd", 12),
+    ("ref", "stance", 4),
+    ("command", "v_xy", 2),
+    ("command", "yaw_rate", 1),
+    ("command", "yaw", 1),
+    ("gait", "gait", 3),
+)
+INPUT_DIM = sum(size for _, _, size in INPUT_LAYOUT)
+
+
+def pack_inputs(
+    state: RobotState, ref: Reference, command: Command, gait: np.ndarray, out: np.ndarray
+) -> np.ndarray:
+    """:func:`build_observation`'s inputs as rows of ``out`` (N, :data:`INPUT_DIM`) float64:
+    one copy (numpy); ``gait`` (N, 3) is (period, stance_ratio, h_torso_ref) per env."""
+    return np.concatenate(
+        (state.base_quat, state.base_lin_vel, state.base_ang_vel, state.gravity, state.q,
+         state.qd, ref.q, ref.qd, ref.stance, command.v_xy, command.yaw_rate[:, None],
+         command.yaw[:, None], gait),
+        axis=1,
+        out=out,
+    )  # fmt: skip
+
+
+def unpack_inputs(inputs: np.ndarray) -> tuple[RobotState, Reference, Command, tuple]:
+    """(state, ref, command, (period, stance_ratio, h_torso_ref)) of rows packed by
+    :func:`pack_inputs`: each field a contiguous copy, as the loop's own arrays are, so that
+    :func:`build_observation` computes the same numbers on them. The fields it does not read
+    (base position, contacts, phase) are zeros."""
+    parts: dict[str, dict[str, np.ndarray]] = {"state": {}, "ref": {}, "command": {}, "gait": {}}
+    i, n = 0, inputs.shape[0]
+    for owner, name, size in INPUT_LAYOUT:
+        parts[owner][name] = inputs[:, i : i + size].copy()
+        i += size
+    st, rf, cm = parts["state"], parts["ref"], parts["command"]
+    state = RobotState.trusted(base_pos=np.zeros((n, 3)), contacts=np.zeros((n, 4), bool), **st)
+    stance = rf.pop("stance") != 0.0
+    ref = Reference.trusted(stance=stance, phase=np.zeros((n, 4)), **rf)
+    command = Command.trusted(v_xy=cm["v_xy"], yaw_rate=cm["yaw_rate"][:, 0].copy(),
+                              yaw=cm["yaw"][:, 0].copy())  # fmt: skip
+    gait = tuple(float(v) for v in parts["gait"]["gait"][0])
+    return state, ref, command, gait
+
+
+def observation_from_inputs(inputs: np.ndarray) -> np.ndarray:
+    """:func:`build_observation` of rows packed by :func:`pack_inputs` (the same numbers)."""
+    state, ref, command, gait = unpack_inputs(inputs)
+    return build_observation(state, ref, command, *gait)

@@ -4,7 +4,8 @@ real-time loop (:mod:`hiercontrol.evaluation.realtime`) that shares no interpret
 A policy thread (:class:`~hiercontrol.policies.threaded.ThreadedPolicy`) and the 1 kHz loop take
 turns at one GIL: whichever holds it, the other waits, so an inference stretches the loop's
 tick and the loop's ticks stretch the inference. A forked worker has its own interpreter; the
-two meet only in a shared page (the observation, the action, the timings) and two semaphores.
+two meet only in a shared page (the observation or its inputs, the action, the timings) and
+two semaphores.
 """
 
 from __future__ import annotations
@@ -21,11 +22,12 @@ from collections.abc import Sequence
 import numpy as np
 
 from hiercontrol.interfaces import AsyncPolicy, Policy
+from hiercontrol.policies.observation import INPUT_DIM, observation_from_inputs
 
 _NONE: tuple = ()
 # the shared page's int64 header
-_REQ, _DONE, _T0, _T1, _STOP, _GEN, _ERROR = range(7)
-_HEADER = 8  # slots, one spare: the buffers start 64 bytes in
+_REQ, _DONE, _T0, _T1, _STOP, _GEN, _ERROR, _INPUTS = range(8)
+_HEADER = 8  # slots: the buffers start 64 bytes in
 _ORPHAN_CHECK_S = 0.5  # an idle worker looks this often whether the loop's process is alive
 
 
@@ -35,7 +37,11 @@ class ProcessPolicy(AsyncPolicy):
     The worker is a copy of this process at :meth:`start`: it holds the same policy object
     (weights, trace, runtime session) without pickling it, and acts exactly as ``policy.act``
     would here. :meth:`submit` writes the observation into a shared buffer and posts the job
-    semaphore (``sem_post``: it never blocks); :meth:`collect` tries the result semaphore
+    semaphore (``sem_post``: it never blocks); :meth:`submit_inputs` writes the observation's
+    inputs instead (:func:`~hiercontrol.policies.observation.pack_inputs`, one row) and the
+    worker builds the observation from them with the loop's function
+    (:func:`~hiercontrol.policies.observation.observation_from_inputs`), out of the loop's
+    tick; :attr:`observation` is the one it built. :meth:`collect` tries the result semaphore
     without waiting (``sem_trywait``, a userspace atomic while nothing is there) and copies the
     action out. The semaphores order the buffers' writes and reads on any CPU. :meth:`ready`
     is false from a submit until its action is collected and counts those refusals in
@@ -51,6 +57,8 @@ class ProcessPolicy(AsyncPolicy):
     Per collected action it records the inference time and the turnaround (hand-over to done),
     in ns: :attr:`inference_ns`, :attr:`turnaround_ns`.
     """
+
+    builds_observation = True
 
     def __init__(
         self,
@@ -82,7 +90,7 @@ class ProcessPolicy(AsyncPolicy):
         probe = np.asarray(self.policy.act(np.zeros((1, self.obs_dim))))
         self._act_shape, self._act_dtype = probe.shape, probe.dtype
         obs_bytes = 8 * self.obs_dim
-        size = 8 * _HEADER + obs_bytes + probe.nbytes
+        size = 8 * _HEADER + obs_bytes + probe.nbytes + 8 * INPUT_DIM + 8
         pages = -(-size // mmap.PAGESIZE)
         self._buf = mmap.mmap(-1, pages * mmap.PAGESIZE)  # anonymous, shared with the child
         self._hdr = memoryview(self._buf).cast("B").cast("q")
@@ -91,6 +99,9 @@ class ProcessPolicy(AsyncPolicy):
         self._act = np.frombuffer(
             self._buf, probe.dtype, probe.size, 8 * _HEADER + obs_bytes
         ).reshape(probe.shape)
+        at = 8 * _HEADER + obs_bytes + probe.nbytes
+        at += -at % 8  # float64-aligned
+        self._inputs = np.frombuffer(self._buf, np.float64, INPUT_DIM, at).reshape(1, INPUT_DIM)
         ctx = mp.get_context("fork")
         self._job, self._result = ctx.Semaphore(0), ctx.Semaphore(0)
         self._errors_in, self._errors_out = ctx.Pipe(duplex=False)
@@ -159,7 +170,25 @@ class ProcessPolicy(AsyncPolicy):
             raise ValueError(f"ProcessPolicy takes one observation {self._obs.shape}, got "
                              f"{obs.shape}")  # fmt: skip
         self._obs[...] = obs
+        self._hand_over(due, 0)
+
+    def submit_inputs(self, inputs: np.ndarray, due: int) -> None:
+        if self._proc is None:
+            raise RuntimeError("ProcessPolicy.submit_inputs before start()")
+        if inputs.shape != self._inputs.shape:
+            raise ValueError(f"ProcessPolicy takes one row of inputs {self._inputs.shape}, got "
+                             f"{inputs.shape}")  # fmt: skip
+        self._inputs[...] = inputs
+        self._hand_over(due, 1)
+
+    @property
+    def observation(self) -> np.ndarray:
+        """The observation of the last collected action, as the worker had it (a copy)."""
+        return self._obs.copy()
+
+    def _hand_over(self, due: int, inputs: int) -> None:
         self._busy, self._due, self._handed = True, due, time.perf_counter_ns()
+        self._hdr[_INPUTS] = inputs
         self._hdr[_REQ] += 1
         self._job.release()
 
@@ -207,6 +236,7 @@ class ProcessPolicy(AsyncPolicy):
             zeros = np.zeros((1, self.obs_dim))
             for _ in range(self.warmup):
                 self.policy.act(zeros)
+                observation_from_inputs(np.zeros((1, INPUT_DIM)))
             gc.collect()
             gc.freeze()
             gc.disable()  # no collection in the middle of an inference
@@ -226,7 +256,10 @@ class ProcessPolicy(AsyncPolicy):
                 if hdr[_GEN] != gen:
                     gen = hdr[_GEN]
                     self.policy.reset()
-                obs[...] = self._obs
+                if hdr[_INPUTS]:  # built here, out of the loop's tick; the loop may read it
+                    self._obs[...] = obs[...] = observation_from_inputs(self._inputs)
+                else:
+                    obs[...] = self._obs
                 t0 = clock()
                 action = self.policy.act(obs)
                 t1 = clock()
