@@ -87,6 +87,7 @@ def main(argv: list[str] | None = None) -> int:
         worker = policy = ProcessPolicy(policy, cpu=cpus[-1])
         worker.submit = timed(rec, "ctrl: submit", worker.submit)
         worker.collect = timed(rec, "ctrl: collect", worker.collect)
+        worker.submit_inputs = timed(rec, "ctrl: submit_inputs", worker.submit_inputs)
     if supervisor is not None:
         supervisor.step = timed(rec, "ctrl: supervisor.step", supervisor.step)
         for d in supervisor.detectors:
@@ -99,6 +100,8 @@ def main(argv: list[str] | None = None) -> int:
     controller_mod.build_observation = timed(
         rec, "ctrl: build_observation", controller_mod.build_observation
     )
+    controller_mod.pack_inputs = timed(rec, "ctrl: pack_inputs", controller_mod.pack_inputs)
+    dep.law.prepare = timed(rec, "ctrl: law.prepare", dep.law.prepare)
     step = MultiRateController.step
     MultiRateController.step = timed(rec, "CONTROLLER (ctrl.step, all)", step)  # type: ignore[method-assign]
     advance = episode._advance
