@@ -88,3 +88,25 @@ def test_prepared_law_parameters_give_the_same_torques(dep, rng):
                 tau = law.torque(state.q, state.qd, ref, params)
                 assert np.array_equal(tau, plain.torque(state.q, state.qd, ref, params))
                 ref.stance = rng.random((1, 4)) < 0.5
+
+
+def test_a_held_job_goes_to_the_worker_when_posted_or_at_the_next_collect(dep, rng):
+    from hiercontrol.policies.process import ProcessPolicy
+
+    traced = dep.policy.traced()
+    with ProcessPolicy(traced) as pp:
+        pp.post_later = True
+        for k, post in enumerate((True, False)):
+            obs = rng.normal(0.0, 3.0, (1, traced.obs_dim))
+            pp.submit(obs, due=k)
+            assert not pp.ready()
+            if post:
+                pp.post()
+            give_up = time.monotonic() + 10.0
+            while not (out := pp.collect()):  # without post: the first collect posts it
+                assert time.monotonic() < give_up
+            [(action, due)] = out
+            assert due == k and np.array_equal(action, dep.policy.act(obs))
+        pp.submit(obs, due=2)
+        pp.reset()  # a held job is dropped without waiting for it
+        assert pp.ready()

@@ -78,6 +78,11 @@ class RealtimeConfig(BaseModel):
         description="process: the policy in a forked worker (its own GIL); thread: in a "
         "thread of the loop's process",
     )
+    hand_over: Literal["tick_end", "at_once"] = Field(
+        "tick_end",
+        description="tick_end: a policy process's job is posted after the policy tick's work "
+        "(its inference overlaps the loop's wait); at_once: when the controller submits it",
+    )
     fifo_priority: int | None = Field(
         None,
         ge=2,
@@ -148,6 +153,10 @@ class RealtimeRun:
         self.policy: ProcessPolicy | ThreadedPolicy = runner(
             policy, self.policy_cpu, cfg.torch_threads, fifo_priority=fifo
         )
+        self._post = None
+        if isinstance(self.policy, ProcessPolicy) and cfg.hand_over == "tick_end":
+            self.policy.post_later = True
+            self._post = self.policy.post
         self.supervisor = None if supervisor is None else TimedSupervisor(supervisor, steps)
         self.period_ns = round(rates.physics_dt * 1e9)
         self.decimation = rates.policy_decimation
@@ -233,6 +242,8 @@ class RealtimeRun:
         if tick:
             self.work[tick] = time.perf_counter_ns() - self._t0
             self.ticks = tick
+        if self._post is not None:
+            self._post()  # a policy tick's job, after its work
 
     def summary(self) -> dict:
         """``realtime``: the loop's timing (µs), the actions, the supervisor's cost."""

@@ -78,6 +78,10 @@ class ProcessPolicy(AsyncPolicy):
         self._busy = False
         self._due = 0
         self._handed = 0
+        #: hold a submitted job until :meth:`post` or the next :meth:`collect` (the real-time
+        #: loop posts it at its tick's end: the inference overlaps the loop's wait, not its tick)
+        self.post_later = False
+        self._unposted = False
         self.skipped = 0
         self.inference_ns: list[int] = []
         self.turnaround_ns: list[int] = []
@@ -149,7 +153,9 @@ class ProcessPolicy(AsyncPolicy):
     def reset(self, env_ids: np.ndarray | None = None) -> None:
         self.policy.reset(env_ids)
         if self._proc is not None:
-            if self._busy:  # the result of an observation handed over before the reset
+            if self._unposted:  # never handed over: nothing to wait for
+                self._unposted = False
+            elif self._busy:  # the result of an observation handed over before the reset
                 self._drop_in_flight()
             self._gen += 1
             self._hdr[_GEN] = self._gen
@@ -186,13 +192,27 @@ class ProcessPolicy(AsyncPolicy):
         """The observation of the last collected action, as the worker had it (a copy)."""
         return self._obs.copy()
 
+    def post(self) -> None:
+        """Hand a job held by :attr:`post_later` over to the worker (nothing if none is held)."""
+        if self._unposted:
+            self._unposted = False
+            self._handed = time.perf_counter_ns()
+            self._job.release()
+
     def _hand_over(self, due: int, inputs: int) -> None:
-        self._busy, self._due, self._handed = True, due, time.perf_counter_ns()
+        self._busy, self._due = True, due
         self._hdr[_INPUTS] = inputs
         self._hdr[_REQ] += 1
-        self._job.release()
+        if self.post_later:
+            self._unposted = True
+        else:
+            self._handed = time.perf_counter_ns()
+            self._job.release()
 
     def collect(self) -> Sequence[tuple[np.ndarray, int]]:
+        if self._unposted:  # held past its tick's end (a loop without the pacer's post)
+            self.post()
+            return _NONE
         if not self._busy or not self._result.acquire(False):
             return _NONE
         hdr = self._hdr
