@@ -30,6 +30,7 @@ VARIANTS: dict[str, dict] = {
     "torch_threads_default": {"torch_threads": None},
     "switch_interval_python": {"switch_interval_us": None},
     "eager_policy": {"trace_policy": False},
+    "hand_over_at_once": {"hand_over": "at_once"},
     "diagnostics": {"diagnostics": True},
     # beyond the defaults: what a robot computer adds (root only here), another policy runtime
     "fifo": {"fifo_priority": 50},
