@@ -82,7 +82,7 @@ class PDFamilyLaw(JointLaw):
         self._key: bytes | None = None
         self._sel_params: LawParams | None = None
         empty = np.zeros(0)  # never read: _key None makes the first call select
-        self._sel: tuple[np.ndarray, np.ndarray, np.ndarray] = (empty, empty, empty)
+        self._sel: tuple[np.ndarray, ...] = (empty, empty, empty)
         # prepared: (params, their sets' coefficients, stance key, the selection under it)
         self._next: tuple[LawParams, tuple, bytes, tuple] | None = None
 
