@@ -44,6 +44,11 @@ policies:
   command: bash experiments/ablation_seed.sh pd_lat0 1
   headline: course floor 1/10 = 10 % [2, 40]
   source: docs/results/course_rate/table.md
+- folder: actuator_ab/off
+  what: actuator A/B control arm from the default (iteration 750 + 350), the nominal model
+  command: bash experiments/actuator_ab.sh train off
+  headline: course floor 17/50 = 34 % [22, 48] from starts 100-149 (ground truth)
+  source: docs/results/actuator_ab/off/course_gt_100-149.json
 - folder: actuator_ab/on
   what: actuator A/B arm from the default (iteration 750 + 350), joint damping, friction loss, armature, motor strength and contact softness randomised
   command: bash experiments/actuator_ab.sh train on
