@@ -9,7 +9,7 @@
 #                                                     # 1100: 350 more, 1.0 simulated day);
 #                                                     # resumes its own run if stopped, then
 #                                                     # its checkpoint -> trained/actuator_ab/ARM
-#   bash experiments/actuator_ab.sh eval ARM [PART]   # ARM off|on|base (base: the shipped default)
+#   bash experiments/actuator_ab.sh eval ARM [PART]   # ARM off|on|narrow|base (base: the default)
 #                                                     # -> docs/results/actuator_ab/ARM/; PART one of
 #                                                     # course perturbed model flat cell ekf fast
 #                                                     # (default: all, each skipped once written)
@@ -24,12 +24,15 @@ START=runs/actuator/start.pt
 ON=(env.randomization.joint_damping=[0,2.5] env.randomization.frictionloss=[0,0.3]
     env.randomization.armature=[0.005,0.02] env.randomization.motor_strength=[0.9,1.1]
     env.randomization.solref_timeconst=[0.015,0.05])
+# arm `narrow`: `on` with the contact's time constant narrowed to U[0.015, 0.03] s (the softest
+# contacts took `on`'s curriculum from 1.53 to 0.89 m/s and kept it there)
+NARROW=("${ON[@]:0:4}" env.randomization.solref_timeconst=[0.015,0.03])
 what=${1:?train}
 arm=${2:?off or on}
 last=${3:-1100}
-case $arm in off) extra=() ;; on) extra=("${ON[@]}") ;;
+case $arm in off) extra=() ;; on) extra=("${ON[@]}") ;; narrow) extra=("${NARROW[@]}") ;;
   base) [[ $what == eval ]] || { echo "base is the shipped default: eval only" >&2; exit 2; } ;;
-  *) echo "unknown arm $arm: off or on (or base, for eval)" >&2; exit 2 ;; esac
+  *) echo "unknown arm $arm: off, on or narrow (or base, for eval)" >&2; exit 2 ;; esac
 run=runs/actuator/$arm
 if [[ $what == train ]]; then
   mkdir -p runs/actuator
