@@ -1,5 +1,5 @@
 # hiercontrol: 0.1.0
-# commit: b87a4d7b4794c0a8e93efa38e4ac7052c1ec22b2
+# commit: c69579ce032b3681885e75fb8ba966bba4bab3f7
 # mujoco: 4.0.1
 # pin: 4.1.0
 # example-robot-data: 6.0.0
@@ -9,6 +9,7 @@
 # pydantic: 2.14.4
 # array-api-compat: 1.16.0
 # mujoco-warp: 4.0.0
+# numba: 0.68.1
 # cpu: AMD EPYC (x86_64, avx2)
 name: a1_vi_lat20
 seed: 1
@@ -151,7 +152,7 @@ ppo:
   gamma: 0.99
   lam: 0.95
   value_loss_coef: 1.0
-  entropy_coef: 0.005
+  entropy_coef: 0.0
   learning_rate: 0.0003
   max_grad_norm: 1.0
   schedule: fixed
