@@ -21,8 +21,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from hiercontrol.interfaces import AsyncPolicy, Policy
+from hiercontrol.interfaces import Policy
 from hiercontrol.policies.observation import INPUT_DIM, observation_from_inputs
+from hiercontrol.policies.runner import PolicyRunner
 
 _NONE: tuple = ()
 # the shared page's int64 header
@@ -31,7 +32,7 @@ _HEADER = 8  # slots: the buffers start 64 bytes in
 _ORPHAN_CHECK_S = 0.5  # an idle worker looks this often whether the loop's process is alive
 
 
-class ProcessPolicy(AsyncPolicy):
+class ProcessPolicy(PolicyRunner):
     """Runs ``policy.act`` in a forked worker process, one inference at a time.
 
     The worker is a copy of this process at :meth:`start`: it holds the same policy object
@@ -50,12 +51,8 @@ class ProcessPolicy(AsyncPolicy):
     copy of the policy and, before its next inference, the worker's. A worker whose loop's
     process died without stopping it ends by itself within half a second.
 
-    ``cpu`` pins the worker to that core; ``torch_threads`` caps torch's intra-op threads;
-    ``fifo_priority`` runs it under ``SCHED_FIFO`` (Linux, needs CAP_SYS_NICE). Linux and
-    macOS (it forks). Use it as a context manager, or :meth:`start` and :meth:`close`.
-
-    Per collected action it records the inference time and the turnaround (hand-over to done),
-    in ns: :attr:`inference_ns`, :attr:`turnaround_ns`.
+    Linux and macOS (it forks). The options, the in-flight guard and the timings are
+    :class:`~hiercontrol.policies.runner.PolicyRunner`'s.
     """
 
     builds_observation = True
@@ -71,20 +68,15 @@ class ProcessPolicy(AsyncPolicy):
     ):
         if "fork" not in mp.get_all_start_methods():
             raise ValueError("ProcessPolicy forks its worker: use ThreadedPolicy on this system")
-        self.policy, self.cpu, self.torch_threads, self.warmup = policy, cpu, torch_threads, warmup
-        self.fifo_priority, self.start_timeout = fifo_priority, start_timeout
-        self.obs_dim, self.action_dim = policy.obs_dim, policy.action_dim
+        super().__init__(policy, cpu, torch_threads, warmup, fifo_priority)
+        self.start_timeout = start_timeout
         self._proc: mp.process.BaseProcess | None = None
-        self._busy = False
         self._due = 0
         self._handed = 0
         #: hold a submitted job until :meth:`post` or the next :meth:`collect` (the real-time
         #: loop posts it at its tick's end: the inference overlaps the loop's wait, not its tick)
         self.post_later = False
         self._unposted = False
-        self.skipped = 0
-        self.inference_ns: list[int] = []
-        self.turnaround_ns: list[int] = []
 
     # -- lifecycle -------------------------------------------------------------------------
     def start(self) -> ProcessPolicy:
@@ -126,7 +118,6 @@ class ProcessPolicy(AsyncPolicy):
         return self
 
     def close(self, timeout: float = 1.0) -> None:
-        """Stop the worker (an inference in progress ends first, for at most ``timeout`` s)."""
         proc, self._proc = self._proc, None
         if proc is None:
             return
@@ -138,18 +129,7 @@ class ProcessPolicy(AsyncPolicy):
             proc.join(timeout)
         self._errors_in.close()
 
-    def __enter__(self) -> ProcessPolicy:
-        return self.start()
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
     # -- Policy / AsyncPolicy --------------------------------------------------------------
-    def act(self, obs: np.ndarray) -> np.ndarray:
-        if self._busy:
-            raise RuntimeError("ProcessPolicy.act while an inference is in flight")
-        return self.policy.act(obs)
-
     def reset(self, env_ids: np.ndarray | None = None) -> None:
         self.policy.reset(env_ids)
         if self._proc is not None:
@@ -161,13 +141,9 @@ class ProcessPolicy(AsyncPolicy):
             self._hdr[_GEN] = self._gen
         self._busy = False
 
-    def ready(self) -> bool:
-        if self._busy:
-            self.skipped += 1
-            if self._proc is not None and self._proc.exitcode is not None:
-                raise RuntimeError(f"the policy process died (exit code {self._proc.exitcode})")
-            return False
-        return True
+    def _check_worker(self) -> None:
+        if self._proc is not None and self._proc.exitcode is not None:
+            raise RuntimeError(f"the policy process died (exit code {self._proc.exitcode})")
 
     def submit(self, obs: np.ndarray, due: int) -> None:
         if self._proc is None:
@@ -245,14 +221,7 @@ class ProcessPolicy(AsyncPolicy):
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the loop's to handle
         self._errors_in.close()
         try:
-            if self.cpu is not None:
-                os.sched_setaffinity(0, {self.cpu})
-            if self.fifo_priority is not None:
-                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.fifo_priority))
-            if self.torch_threads is not None:
-                import torch
-
-                torch.set_num_threads(self.torch_threads)
+            self._setup_worker()
             zeros = np.zeros((1, self.obs_dim))
             for _ in range(self.warmup):
                 self.policy.act(zeros)

@@ -3,7 +3,6 @@ real-time loop (:mod:`hiercontrol.evaluation.realtime`)."""
 
 from __future__ import annotations
 
-import os
 import queue
 import threading
 import time
@@ -12,25 +11,19 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from hiercontrol.interfaces import AsyncPolicy, Policy
+from hiercontrol.interfaces import Policy
+from hiercontrol.policies.runner import PolicyRunner
 
 _NONE: tuple = ()
 
 
-class ThreadedPolicy(AsyncPolicy):
+class ThreadedPolicy(PolicyRunner):
     """Runs ``policy.act`` in a worker thread, one inference at a time.
 
     :meth:`submit` and :meth:`collect` take no lock the worker holds for long: the job goes
     through a ``SimpleQueue`` and the result comes back on a ``deque`` (both atomic under the
-    GIL). :meth:`ready` is false from a submit until its action is collected, and counts those
-    refusals in :attr:`skipped`. An exception in the worker is raised by the next
-    :meth:`collect`. ``cpu`` pins the worker to that core; ``torch_threads`` caps torch's
-    intra-op threads (one thread avoids a pool's wake-up cost at batch 1); ``fifo_priority``
-    runs it under ``SCHED_FIFO`` (Linux, needs CAP_SYS_NICE). Use it as a context manager, or
-    :meth:`start` and :meth:`close`.
-
-    Per collected action it records the inference time and the turnaround (hand-over to done),
-    in ns: :attr:`inference_ns`, :attr:`turnaround_ns`.
+    GIL). An exception in the worker is raised by the next :meth:`collect`. The options, the
+    in-flight guard and the timings are :class:`~hiercontrol.policies.runner.PolicyRunner`'s.
     """
 
     def __init__(
@@ -41,22 +34,15 @@ class ThreadedPolicy(AsyncPolicy):
         warmup: int = 50,
         fifo_priority: int | None = None,
     ):
-        self.policy, self.cpu, self.torch_threads, self.warmup = policy, cpu, torch_threads, warmup
-        self.fifo_priority = fifo_priority
-        self.obs_dim, self.action_dim = policy.obs_dim, policy.action_dim
+        super().__init__(policy, cpu, torch_threads, warmup, fifo_priority)
         self._jobs: queue.SimpleQueue = queue.SimpleQueue()
         self._done: deque = deque()
         self._thread: threading.Thread | None = None
         self._warm = threading.Event()
         self._error: BaseException | None = None
         self._gen = 0  # a reset drops the results of observations handed over before it
-        self._busy = False
-        self.skipped = 0
-        self.inference_ns: list[int] = []
-        self.turnaround_ns: list[int] = []
 
     def start(self) -> ThreadedPolicy:
-        """Start the worker and wait until it has warmed the policy up (before the clock)."""
         if self._thread is None:
             self._thread = threading.Thread(target=self._serve, name="policy", daemon=True)
             self._thread.start()
@@ -67,33 +53,15 @@ class ThreadedPolicy(AsyncPolicy):
         return self
 
     def close(self, timeout: float = 1.0) -> None:
-        """Stop the worker (an inference in progress ends first, for at most ``timeout`` s)."""
         if self._thread is not None:
             self._jobs.put(None)
             self._thread.join(timeout)
             self._thread = None
 
-    def __enter__(self) -> ThreadedPolicy:
-        return self.start()
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
-    def act(self, obs: np.ndarray) -> np.ndarray:
-        if self._busy:
-            raise RuntimeError("ThreadedPolicy.act while an inference is in flight")
-        return self.policy.act(obs)
-
     def reset(self, env_ids: np.ndarray | None = None) -> None:
         self.policy.reset(env_ids)
         self._gen += 1
         self._busy = False
-
-    def ready(self) -> bool:
-        if self._busy:
-            self.skipped += 1
-            return False
-        return True
 
     def submit(self, obs: np.ndarray, due: int) -> None:
         if self._thread is None:
@@ -118,14 +86,7 @@ class ThreadedPolicy(AsyncPolicy):
 
     def _serve(self) -> None:
         try:
-            if self.cpu is not None:
-                os.sched_setaffinity(0, {self.cpu})  # 0: this thread
-            if self.fifo_priority is not None:
-                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.fifo_priority))
-            if self.torch_threads is not None:
-                import torch
-
-                torch.set_num_threads(self.torch_threads)
+            self._setup_worker()
             zeros = np.zeros((1, self.obs_dim))
             for _ in range(self.warmup):
                 self.policy.act(zeros)
