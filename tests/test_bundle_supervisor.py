@@ -208,7 +208,8 @@ def _edit(bundle: Path, tmp_path: Path, edit) -> Path:
         (lambda s: s["config"].update(speed=1.0),
          "deploy.yaml: supervisor.config.speed: unknown key (expected one of range_margin, "),
         (lambda s: s.update(schema_version=0),
-         "deploy.yaml supervisor.schema_version 0: this bundle's supervisor reads version 1"),
+         f"deploy.yaml supervisor.schema_version 0: this bundle's supervisor reads version "
+         f"{SCHEMA_VERSION}"),
     ],
 )  # fmt: skip
 def test_a_bad_config_in_the_bundle_is_one_line_naming_the_field_and_its_range(

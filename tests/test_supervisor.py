@@ -23,6 +23,7 @@ from hiercontrol.supervisor.detectors import (
     NonFinite,
     PolicyAge,
     Saturation,
+    Tracking,
 )
 from hiercontrol.supervisor.safe_mode import SafeMode
 
@@ -99,7 +100,7 @@ def first_fire(detector, trot, edit=None, config=None):
 
 
 @pytest.mark.parametrize("detector", [EncoderDetector, Imu, EstimatorGate, PolicyAge, NonFinite,
-                                      Fall, Saturation])  # fmt: skip
+                                      Fall, Saturation, Tracking])  # fmt: skip
 def test_every_detector_is_quiet_on_a_clean_trot(trot, detector):
     assert first_fire(detector, trot) is None
 
@@ -252,6 +253,55 @@ def test_torque_saturation_fires_only_when_held(trot):
 
     assert first_fire(Saturation, trot, saturate(hold - 1)) is None
     assert first_fire(Saturation, trot, saturate(hold)) == AT + hold - 1
+
+
+def test_a_joint_off_its_target_fires_only_when_held(trot):
+    c = SupervisorConfig()
+    hold = round(c.tracking_s / RATES.physics_dt)
+
+    def off(upto, by=c.tracking_error + 0.05):
+        def edit(i, x):  # the FR calf reads `by` away from its reference: locked or unpowered
+            q = x.meas.q.copy()
+            q[:, 2] = x.ref.q[:, 2] + (by if i < AT + upto else 0.0)
+            return meas_edit(x, q=q)
+
+        return edit
+
+    assert first_fire(Tracking, trot, off(hold - 1)) is None
+    assert first_fire(Tracking, trot, off(hold)) == AT + hold - 1
+    assert first_fire(Tracking, trot, off(10 * hold, by=c.tracking_error - 0.05)) is None
+
+
+def test_a_joint_held_still_off_its_target_is_left_to_the_policy(trot):
+    # a locked actuator: the reading stays (true) where it stopped, the target moves 0.8 away
+    held = trot[1][AT].meas.q[:, 2].copy()
+
+    def stopped(wobble):
+        def edit(i, x):
+            q, r = x.meas.q.copy(), x.ref.q.copy()
+            q[:, 2] = held + wobble * np.sin(0.1 * (i - AT))
+            r[:, 2] = held + 0.8
+            return dataclasses.replace(meas_edit(x, q=q), ref=dataclasses.replace(x.ref, q=r))
+
+        return edit
+
+    assert first_fire(Tracking, trot, stopped(0.002)) is None  # rattling in 2 mrad: locked
+    assert first_fire(Tracking, trot, stopped(0.1)) is not None  # moving: loose
+
+
+def test_tracking_targets_the_laws_offset_of_the_active_set(trot):
+    # a law whose offset moves the target (fixed PD): a reading at the offset target is on it
+    offset = 0.8
+
+    def shifted(i, x):
+        q_off = np.zeros_like(x.params.q_offset)
+        q_off[:, 0, 2] = q_off[:, 1, 2] = offset
+        q = x.meas.q.copy()
+        q[:, 2] = x.ref.q[:, 2] + offset
+        return dataclasses.replace(meas_edit(x, q=q), params=dataclasses.replace(
+            x.params, q_offset=q_off))  # fmt: skip
+
+    assert first_fire(Tracking, trot, shifted) is None
 
 
 def test_trip_state_is_per_env_and_reset_clears_it(trot):

@@ -200,26 +200,23 @@ class MujocoRobot:
         self.trunk_geom = (m.body_weldid == m.body_weldid[m.body("base").id])[m.geom_bodyid]
         self.faults: list[SensorFault] = []
 
-    def fell(self) -> bool:
+    def _touches(self, part: np.ndarray) -> bool:
+        """A geom of ``part`` (a per-geom mask) touches the world (not the robot itself)."""
         n = self.data.ncon
         if n == 0:
             return False
         g = self.data.contact.geom[:n]
-        hit = (self.bad_geom[g[:, 0]] & ~self.robot_geom[g[:, 1]]) | (
-            self.bad_geom[g[:, 1]] & ~self.robot_geom[g[:, 0]]
+        hit = (part[g[:, 0]] & ~self.robot_geom[g[:, 1]]) | (
+            part[g[:, 1]] & ~self.robot_geom[g[:, 0]]
         )
         return bool(hit.any())
 
+    def fell(self) -> bool:
+        return self._touches(self.bad_geom)
+
     def trunk_touches(self) -> bool:
         """The trunk (the bodies welded to the base) touches the world."""
-        n = self.data.ncon
-        if n == 0:
-            return False
-        g = self.data.contact.geom[:n]
-        hit = (self.trunk_geom[g[:, 0]] & ~self.robot_geom[g[:, 1]]) | (
-            self.trunk_geom[g[:, 1]] & ~self.robot_geom[g[:, 0]]
-        )
-        return bool(hit.any())
+        return self._touches(self.trunk_geom)
 
     def reset(self, q: np.ndarray, base_pos) -> None:
         mujoco.mj_resetData(self.model, self.data)
@@ -398,7 +395,8 @@ class Safety:
         )  # fmt: skip
         tick = SimpleNamespace(
             tick=i, time=i * dt, meas=self._meas(meas), state=est,
-            ref=SimpleNamespace(q=ref[0][None], qd=ref[1][None], tau_ff=ref[3][None]),
+            ref=SimpleNamespace(q=ref[0][None], qd=ref[1][None], stance=np.asarray(ref[2])[None],
+                                tau_ff=ref[3][None]),
             params=self.seen[1], action=self.action[1], tau=tau[None], policy_age=age,
             estimator=None,
         )  # fmt: skip

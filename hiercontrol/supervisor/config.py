@@ -78,6 +78,11 @@ class SupervisorConfig(BaseModel):
         0.99, gt=0, le=1, description="|torque| at this share of its limit is saturated"
     )
     saturation_s: float = Field(0.2, gt=0, le=10, description="saturated this long, s")
+    # a loose joint: moving, but not where its law drives it
+    tracking_error: float = Field(
+        0.5, gt=0, le=3.2, description="|target - reading| of a moving joint above this, rad"
+    )
+    tracking_s: float = Field(0.05, gt=0, le=10, description="... for this long, s")
     safe_mode: SafeModeConfig = Field(default_factory=SafeModeConfig)
 
 

@@ -175,9 +175,66 @@ class Saturation(Detector):
         return hit
 
 
+class Tracking(Detector):
+    """A joint off its target by over ``tracking_error`` for ``tracking_s`` on end while it
+    moves: an unpowered (loose) joint, whose sensors read true. The target is the reference
+    plus the law's offset of the leg's active set (stance or swing; zero for eq. 3). A joint
+    still off its target (within :data:`STILL` of one reading all through the hold: a locked
+    actuator) is left to the policy: the safe mode's collapse onto a locked leg strikes the
+    hip, where the policy walks on (docs/robustness.md)."""
+
+    name = "tracking"
+
+    def reset(self, meas: Measurement, rates: Rates) -> None:
+        super().reset(meas, rates)
+        self._ok = np.zeros((self.n, 12), np.int64)  # the tick a joint was last on target
+        self._moved = np.zeros((self.n, 12), np.int64)  # ... last moved by over STILL
+        self._anchor = np.array(meas.q, dtype=float)  # ... to this reading
+        self._limit = self._ticks(self.config.tracking_s)
+        self._level = self.config.tracking_error
+        self._params: object = None  # held, so no new object reuses an id
+        self._off: np.ndarray | None = None
+
+    def error(self, x: SupervisorInput) -> np.ndarray:
+        """(N, 12) |target - reading|, rad."""
+        if x.params is not self._params:
+            off = np.asarray(x.params.q_offset).reshape(self.n, 2, 12)
+            self._params, self._off = x.params, off if off.any() else None
+        target = x.ref.q
+        if self._off is not None:
+            swing = np.repeat(~np.asarray(x.ref.stance, bool), 3, axis=1)
+            target = target + np.where(swing, self._off[:, 1], self._off[:, 0])
+        return np.abs(target - x.meas.q)
+
+    def check(self, x: SupervisorInput) -> np.ndarray | None:
+        t, err = x.tick, self.error(x)
+        moved = np.abs(x.meas.q - self._anchor) > STILL
+        np.copyto(self._moved, t, where=moved)
+        np.copyto(self._anchor, x.meas.q, where=moved)
+        if err.max() <= self._level:  # the quiet case: every joint on target
+            self._ok.fill(t)
+            return None
+        np.copyto(self._ok, t, where=err <= self._level)
+        held: np.ndarray = t - self._ok
+        over = (held >= self._limit) & (t - self._moved < self._limit)
+        if not over.any():
+            return None
+        hit = np.asarray(over.any(axis=1))
+        for i in np.flatnonzero(hit):
+            j = int(np.flatnonzero(over[i])[0])
+            self.why[i] = (f"{joint_label(self.robot, j)} off its target by {err[i, j]:.3f} rad "
+                           f"for {held[i, j]} ticks (limit {self._level:g} rad)")  # fmt: skip
+        return hit
+
+
+#: rad: a joint off its target whose reading stays this close to one value is held (locked),
+#: not loose (a joint locked by its limits rattles at up to 0.7 rad/s within 3 mrad)
+STILL = 0.02
+
+
 #: in the order a tick's reasons are reported when several fire together
 DETECTORS: tuple[type[Detector], ...] = (NonFinite, Encoders, Imu, EstimatorGate, PolicyAge,
-                                         Fall, Saturation)  # fmt: skip
+                                         Fall, Saturation, Tracking)  # fmt: skip
 
 __all__ = ["DETECTORS", "Detector", "Encoders", "EstimatorGate", "Fall", "GatedEstimator", "Imu",
-           "NonFinite", "PolicyAge", "Saturation"]  # fmt: skip
+           "NonFinite", "PolicyAge", "Saturation", "Tracking"]  # fmt: skip
