@@ -63,12 +63,20 @@ if __name__ == "__main__":
     out, n = sys.argv[1], int(sys.argv[2]) if len(sys.argv) > 2 else 4
     arrays = {}
     for name, c in CASES.items():
+        faults = tuple(parse_fault(f) for f in c["faults"])
         spec = grid.GridSpec(policy="default", velocities=(c["v"],), heights=(c["h"],),
-                             length=c["length"], episodes=n, faults=tuple(parse_fault(f) for f in c["faults"]),
-                             supervisor="default")
+                             length=c["length"], episodes=n, faults=faults,
+                             supervisor="default")  # fmt: skip
         for e in range(n):
             ep = grid.run_one(spec, c["v"], c["h"], e)
             arrays[f"{name}_{e}"] = np.array(LOG)
-            print(name, e, ep.outcome, ep.fell, ep.supervisor and ep.supervisor.get("reason"),
-                  len(LOG), flush=True)
+            print(
+                name,
+                e,
+                ep.outcome,
+                ep.fell,
+                ep.supervisor and ep.supervisor.get("reason"),
+                len(LOG),
+                flush=True,
+            )
     np.savez_compressed(out, **arrays)
