@@ -126,8 +126,8 @@ def tables(out: Path) -> str:
     if pushes:
         lines += ["| push (0.1 s at 2.0 s) | direction | cmd (m/s) | " + HEAD,
                   "|---" * (3 + HEAD.count("|")) + "|"]  # fmt: skip
-        for name, off, on in sorted(pushes, key=lambda p: tuple(map(int, p[0].split("_")[1:]))):
-            force, deg = name.split("_")[1:]
+        for name, off, on in sorted(pushes, key=lambda p: tuple(map(float, p[0].split("_")[1:]))):
+            force, deg = name.split("_")[1:3]
             c0, c1 = cells(off), cells(on)
             for v in sorted(set(c0) | set(c1)):
                 d = DIRECTIONS.get(float(deg), f"{deg}°")

@@ -49,13 +49,18 @@ if [[ $what == clean || $what == all ]]; then
   n=${CLEAN_EPISODES:-$EPISODES}
   grid clean_flat default "$n" --velocities 1.0,2.2
   grid clean_uneven default "$n" --velocities 2.2 --heights 0.06 --length 10  # (last wins)
+  grid clean_flat-5m default "$n" --velocities 2.2 --length 5  # the 2.2 m/s push rows' ground
 fi
 
 if [[ $what == pushes || $what == all ]]; then
+  # one file per force, direction and command; at 2.2 m/s 5 m of ground (the finish at about
+  # 3.3 s: 1 m would end at 1.67 s, before the push), with its clean row clean_flat-5m
   for f in "${PUSH_FORCES[@]}"; do
     for d in "${PUSH_DIRECTIONS[@]}"; do
-      both "push_${f}_${d}" "${PUSH_EPISODES:-$EPISODES}" --velocities 1.0,2.2 --push-force "$f" \
+      both "push_${f}_${d}_1.0" "${PUSH_EPISODES:-$EPISODES}" --velocities 1.0 --push-force "$f" \
         --push-direction "$d"
+      both "push_${f}_${d}_2.2" "${PUSH_EPISODES:-$EPISODES}" --velocities 2.2 --length 5 \
+        --push-force "$f" --push-direction "$d"  # (the last --length wins)
     done
   done
 fi
