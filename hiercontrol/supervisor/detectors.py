@@ -176,20 +176,20 @@ class Saturation(Detector):
 
 
 class Tracking(Detector):
-    """A joint off its target by over ``tracking_error`` for ``tracking_s`` on end while it
-    moves: an unpowered (loose) joint, whose sensors read true. The target is the reference
-    plus the law's offset of the leg's active set (stance or swing; zero for eq. 3). A joint
-    still off its target (within :data:`STILL` of one reading all through the hold: a locked
-    actuator) is left to the policy: the safe mode's collapse onto a locked leg strikes the
-    hip, where the policy walks on (docs/robustness.md)."""
+    """A joint off its target by over ``tracking_error`` for ``tracking_s`` on end, moving: an
+    unpowered (loose) joint, whose sensors read true. The target is the reference plus the
+    law's offset of the leg's active set (stance or swing; zero for eq. 3). A joint that stays
+    within :data:`STILL` of where it went off target (a locked actuator) is left to the
+    policy: the safe mode's collapse onto a locked leg strikes the hip, where the policy walks
+    on (docs/robustness.md)."""
 
     name = "tracking"
 
     def reset(self, meas: Measurement, rates: Rates) -> None:
         super().reset(meas, rates)
         self._ok = np.zeros((self.n, 12), np.int64)  # the tick a joint was last on target
-        self._moved = np.zeros((self.n, 12), np.int64)  # ... last moved by over STILL
-        self._anchor = np.array(meas.q, dtype=float)  # ... to this reading
+        self._anchor = np.array(meas.q, dtype=float)  # its reading as it went off target
+        self._spread = np.zeros((self.n, 12))  # how far it has moved from there since
         self._limit = self._ticks(self.config.tracking_s)
         self._level = self.config.tracking_error
         self._params: object = None  # held, so no new object reuses an id
@@ -208,15 +208,17 @@ class Tracking(Detector):
 
     def check(self, x: SupervisorInput) -> np.ndarray | None:
         t, err = x.tick, self.error(x)
-        moved = np.abs(x.meas.q - self._anchor) > STILL
-        np.copyto(self._moved, t, where=moved)
-        np.copyto(self._anchor, x.meas.q, where=moved)
         if err.max() <= self._level:  # the quiet case: every joint on target
             self._ok.fill(t)
             return None
-        np.copyto(self._ok, t, where=err <= self._level)
+        q, off = x.meas.q, err > self._level
+        fresh = off & (self._ok == t - 1)  # on target until the last tick
+        np.copyto(self._anchor, q, where=fresh)
+        self._spread = np.where(off & ~fresh, np.maximum(self._spread, np.abs(q - self._anchor)),
+                                0.0)  # fmt: skip
+        np.copyto(self._ok, t, where=~off)
         held: np.ndarray = t - self._ok
-        over = (held >= self._limit) & (t - self._moved < self._limit)
+        over = (held >= self._limit) & (self._spread > STILL)
         if not over.any():
             return None
         hit = np.asarray(over.any(axis=1))
@@ -227,7 +229,7 @@ class Tracking(Detector):
         return hit
 
 
-#: rad: a joint off its target whose reading stays this close to one value is held (locked),
+#: rad: a joint off its target that stays this close to where it went off is held (locked),
 #: not loose (a joint locked by its limits rattles at up to 0.7 rad/s within 3 mrad)
 STILL = 0.02
 
