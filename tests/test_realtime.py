@@ -25,7 +25,8 @@ RT_FIELDS = ("ticks", "tick_lateness_p50_us", "tick_lateness_p99_us", "tick_late
              "policy_inference_p99_us", "policy_inference_max_us", "supervisor_p50_us",
              "supervisor_p99_us", "supervisor_max_us", "controller_work_p50_us",
              "controller_work_p99_us", "controller_work_max_us", "simulator_work_p50_us",
-             "simulator_work_p99_us", "policy_runner", "loadavg_1min")  # fmt: skip
+             "simulator_work_p99_us", "policy_runner", "loadavg_1min", "overrun_ticks",
+             "preemptions", "steal_ms")  # fmt: skip
 
 
 @pytest.fixture(scope="module")
@@ -294,6 +295,9 @@ def test_cli_realtime_run_reports_the_loop_with_ekf_and_supervisor(capsys):
     assert rt["ticks"] == 1999 and 0 <= rt["overruns"] <= rt["ticks"]
     assert sum(rt["overruns_by_phase"]) == rt["overruns"] and len(rt["overruns_by_phase"]) == 20
     assert len(rt["tick_work_p50_by_phase_us"]) == 20
+    slow = rt["overrun_ticks"]  # each overrunning tick, the first 50
+    assert len(slow) == min(rt["overruns"], 50)
+    assert all(t["work_us"] > rt["period_us"] and t["phase"] == t["tick"] % 20 for t in slow)
     if run["supervisor"]["fired"]:  # only a loaded machine's starved policy thread trips it
         assert run["supervisor"]["reason"] == "policy" and rt["skipped_policy_ticks"] > 0
     else:

@@ -170,10 +170,12 @@ class RealtimeRun:
         self.ctrl: MultiRateController | None = None
         self.loadavg: tuple[float, float, float] | None = None
         self._start = self._t0 = 0
+        self._preempted0 = self._preempted1 = self._steal0 = self._steal1 = None
 
     def __enter__(self) -> RealtimeRun:
         cfg = self.config
         self.loadavg = os.getloadavg()
+        self._preempted0, self._steal0 = _preemptions(), _steal_ms()
         self._saved = (os.sched_getaffinity(0), sys.getswitchinterval(), gc.isenabled())
         try:
             if self.loop_cpu is not None:
@@ -198,6 +200,7 @@ class RealtimeRun:
         return self
 
     def __exit__(self, *exc) -> None:
+        self._preempted1, self._steal1 = _preemptions(), _steal_ms()
         affinity, interval, enabled = self._saved
         if enabled:
             gc.enable()
@@ -260,6 +263,14 @@ class RealtimeRun:
         by_phase = [round(float(np.median(work[phase == k])) / 1000.0, 1) if (phase == k).any()
                     else None for k in range(self.decimation)]  # fmt: skip
         over = np.bincount(phase[work > period], minlength=self.decimation)
+        slow = np.flatnonzero(work > period)[:OVERRUNS_KEPT] + 1  # the ticks themselves
+        overrun_ticks = [{"tick": int(t), "phase": int(t % self.decimation),
+                          "work_us": round(self.work[t] / 1000.0, 1),
+                          "controller_us": round(self.ctrl_work[t] / 1000.0, 1),
+                          "supervisor_us": None if self.supervisor is None
+                          else round(self.supervisor.ns[t] / 1000.0, 1),
+                          "lateness_us": round(self.lateness[t] / 1000.0, 1)}
+                         for t in slow]  # fmt: skip
         return {"realtime": {
             "ticks": n,
             "period_us": us,
@@ -279,6 +290,11 @@ class RealtimeRun:
             "simulator_work_p99_us": sim_share["p99"],
             "tick_work_p50_by_phase_us": by_phase,
             "overruns_by_phase": [int(v) for v in over],
+            "overrun_ticks": overrun_ticks,  # the first OVERRUNS_KEPT
+            # what took the loop's CPU from it: its involuntary context switches, and the
+            # hypervisor's steal time over all CPUs (Linux; None where unknown)
+            "preemptions": _delta(self._preempted0, self._preempted1 or _preemptions()),
+            "steal_ms": _delta(self._steal0, self._steal1 or _steal_ms()),
             # the benchmark-style figure: the share of the period the loop's slow ticks use
             "work_p99_to_period": None if wrk["p99"] is None else round(wrk["p99"] / us, 4),
             "actions": len(pol.inference_ns) + 1,  # and the first, inferred at tick 0
@@ -301,6 +317,33 @@ class RealtimeRun:
         }}  # fmt: skip
 
 
+#: the overrunning ticks a run's record lists, the first ones
+OVERRUNS_KEPT = 50
+
+
+def _preemptions() -> int | None:
+    try:
+        import resource
+
+        return resource.getrusage(resource.RUSAGE_SELF).ru_nivcsw
+    except (ImportError, OSError):
+        return None
+
+
+def _steal_ms() -> int | None:
+    """The machine's CPU time stolen by the hypervisor so far, ms (Linux's /proc/stat)."""
+    try:
+        with open("/proc/stat") as f:
+            fields = f.readline().split()
+        return int(fields[8]) * 1000 // os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return None
+
+
+def _delta(a: int | None, b: int | None) -> int | None:
+    return None if a is None or b is None else b - a
+
+
 def format_summary(rt: dict) -> str:
     """The ``realtime`` record as a few lines for people."""
 
@@ -319,7 +362,9 @@ def format_summary(rt: dict) -> str:
         f"max {f('controller_work_max_us')} µs of it (the simulator's share p50 "
         f"{f('simulator_work_p50_us')}  p99 {f('simulator_work_p99_us')} µs)",
         "  overruns by tick of the policy period (0: the policy tick): "
-        + (", ".join(f"{k}: {v}" for k, v in enumerate(rt["overruns_by_phase"]) if v) or "none"),
+        + (", ".join(f"{k}: {v}" for k, v in enumerate(rt["overruns_by_phase"]) if v) or "none")
+        + f"; the loop preempted {rt.get('preemptions')} times, {rt.get('steal_ms')} ms stolen "
+        "by the hypervisor",
         f"  supervisor     p50 {f('supervisor_p50_us')}  p99 {f('supervisor_p99_us')}  "
         f"max {f('supervisor_max_us')} µs per tick",
         f"  policy {rt.get('policy_runner', 'thread'):7s} inference p50 "
