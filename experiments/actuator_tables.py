@@ -3,8 +3,10 @@
     .venv/bin/python experiments/actuator_tables.py [docs/results/actuator_ab]
 
 Arms: ``base`` (the shipped default, iteration 750), ``off`` (350 iterations more on the
-nominal model) and ``on`` (350 more with joint damping, friction loss, armature, motor strength
-and contact softness randomised). Everything through the 1 kHz controller. Prints the targets
+nominal model), ``on`` (350 more with joint damping, friction loss, armature, motor strength
+and contact softness randomised), ``ent0`` (``off`` without the entropy bonus) and
+``narrow_ent0`` (``on`` with the contact's time constant narrowed, without the entropy bonus);
+an arm without results is left out. Everything through the 1 kHz controller. Prints the targets
 (course rates with Wilson intervals, flat ground, the 6 cm cell, 2.5 m/s), the model-error
 table at 2.0 m/s, and the course falls (ground truth, damped, EKF) by segment, the state before
 them and the first body down. A missing result prints as "-".
@@ -19,7 +21,14 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "docs" / "results" / "actuator_ab"
-ARMS = ("base", "off", "on")
+ARMS = ("base", "off", "on", "ent0", "narrow_ent0")
+
+
+def arms(out: Path) -> tuple[str, ...]:
+    """The arms with results under ``out``."""
+    return tuple(a for a in ARMS if (out / a).is_dir())
+
+
 #: the model-error rows at 2.0 m/s (file suffix, label)
 MODEL_ROWS = (
     ("nominal", "nominal"),
@@ -80,7 +89,7 @@ def targets_table(out: Path) -> str:
         "| 6 cm cell at 2.2 m/s (50) | 2.5 m/s course: mean >= 2.2 (means; f: fell) |",
         "|---|---|---|---|---|---|---|",
     ]
-    for arm in ARMS:
+    for arm in arms(out):
         d = out / arm
         cell = grid_cell(_load(d / "cell_2.2_0.06.json"))
         cell_text = "-" if cell is None else (
@@ -97,11 +106,11 @@ def targets_table(out: Path) -> str:
 
 def model_table(out: Path) -> str:
     """Mean velocity over the row's 10 flat episodes at 2.0 m/s (falls of 10)."""
-    rows = ["| model (flat, 2.0 m/s, 10 episodes) | " + " | ".join(ARMS) + " |",
-            "|---|" + "---|" * len(ARMS)]  # fmt: skip
+    rows = ["| model (flat, 2.0 m/s, 10 episodes) | " + " | ".join(arms(out)) + " |",
+            "|---|" + "---|" * len(arms(out))]  # fmt: skip
     for suffix, label in MODEL_ROWS:
         cells = []
-        for arm in ARMS:
+        for arm in arms(out):
             c = grid_cell(_load(out / arm / f"model_2.0_{suffix}.json"))
             if c is None:
                 cells.append("-")
@@ -118,7 +127,7 @@ def falls_table(out: Path, name: str = "course_gt_100-149.json") -> str:
     last 0.3 s) and the first body down."""
     rows = ["| arm | falls | by segment | state before the fall | first body down |",
             "|---|---|---|---|---|"]  # fmt: skip
-    for arm in ARMS:
+    for arm in arms(out):
         res = _load(out / arm / name)
         if res is None:
             rows.append(f"| {arm} | - | - | - | - |")
