@@ -92,3 +92,24 @@ def test_a_diverged_start_is_counted_never_averaged(monkeypatch):
     res = course_eval.evaluate_course(course_eval.CourseEval(RunSetup(), (0, 1)))
     assert res["diverged"] == 1 and res["mean_forward_velocity"] == 2.0
     assert res["meets_floor"] == 1 and res["runs"][1]["miss"] == "diverged"
+
+
+def test_a_supervised_evaluation_counts_the_trips_by_reason(monkeypatch):
+    from hiercontrol.evaluation import course_eval
+    from hiercontrol.evaluation.run_setup import RunSetup
+
+    quiet = {"fired": False, "reason": None, "tick": None, "time": None}
+    trip = {"fired": True, "reason": "fall", "detail": "tilt 46 deg", "tick": 7000, "time": 7.0,
+            "phase": "rest"}  # fmt: skip
+    runs = [_run(seed=0, cmd_vel=2.2, supervisor=quiet),
+            _run(seed=1, cmd_vel=2.2, fell=True, finished=False, supervisor=trip)]  # fmt: skip
+    monkeypatch.setattr(course_eval, "_one", lambda s: runs[s.seed])
+    monkeypatch.setattr(course_eval, "policy_sha256", lambda p: "0" * 64)
+    res = course_eval.evaluate_course(course_eval.CourseEval(RunSetup(supervisor="default"),
+                                                             (0, 1)))  # fmt: skip
+    assert res["supervisor"] == "default" and res["trips"] == {"fall": 1}
+    assert res["runs"][1]["supervisor"] == {"fired": True, "reason": "fall",
+                                            "detail": "tilt 46 deg", "time": 7.0}  # fmt: skip
+    assert "tripped in 1 of 2 runs (fall 1)" in course_eval.report(res)
+    unsupervised = course_eval.evaluate_course(course_eval.CourseEval(RunSetup(), (0,)))
+    assert "trips" not in unsupervised

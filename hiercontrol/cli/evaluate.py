@@ -89,6 +89,9 @@ def add(sub) -> None:
     )
     c.add_argument("--perturb", metavar="FIELD=V[,...]", help="model error, as in `run --perturb`")
     c.add_argument("--ekf", metavar="FIELD=V[,...]", help="EKFConfig fields, as in `run --ekf`")
+    c.add_argument("--supervisor", default="none", type=choice("supervisor", SUPERVISORS),
+                   choices=SUPERVISORS, help="the safety supervisor in every run, as in `run`; "
+                   "the result counts its trips and their reasons")  # fmt: skip
     c.add_argument("--workers", type=int, default=1, help="processes")
     c.add_argument("--out", metavar="FILE.json", help="also write the result here")
     c.add_argument("--json", action="store_true")
@@ -110,7 +113,7 @@ def course(args) -> int:
 
     setup = RunSetup(policy=args.policy, estimator=args.estimator, cmd_vel=args.cmd_vel,
                      course_config=args.course_config, perturb=args.perturb,
-                     ekf=args.ekf)  # fmt: skip
+                     ekf=args.ekf, supervisor=args.supervisor)  # fmt: skip
     spec = CourseEval(setup, parse_starts(args.starts), args.floor or FLOOR,
                       args.lateral_bound, args.per_segment)  # fmt: skip
     res = evaluate_course(spec, args.workers, progress=True)  # on stderr

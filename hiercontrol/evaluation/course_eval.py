@@ -20,6 +20,8 @@ from hiercontrol.evaluation.run_setup import RunSetup
 
 #: m/s: the paper's headline floor at the 2.2 m/s command
 FLOOR = 1.8
+#: what a supervised run's record keeps of its ``supervisor`` record
+SUPERVISOR_RECORD = ("fired", "reason", "detail", "time")
 #: what each run's record keeps of its ``hiercontrol run --json`` summary
 RECORD = ("seed", "mean_forward_velocity", "sim_time", "fell", "finished", "stuck", "diverged",
           "max_lateral_offset")  # fmt: skip
@@ -151,6 +153,8 @@ def evaluate_course(spec: CourseEval, workers: int = 1, progress: bool = False) 
         for k in ("fall", "drift", "estimator_velocity_rmse", "estimator_height_rmse"):
             if k in r:
                 rec[k] = r[k]
+        if r.get("supervisor") is not None:
+            rec["supervisor"] = {k: r["supervisor"].get(k) for k in SUPERVISOR_RECORD}
         rec["segments"] = [{k: s.get(k) for k in ("name", "passed", "mean_forward_velocity")}
                            for s in r.get("segments", [])]  # fmt: skip
         records.append(rec)
@@ -180,6 +184,16 @@ def evaluate_course(spec: CourseEval, workers: int = 1, progress: bool = False) 
         "misses": [
             {"segment": seg, "why": why, "count": c} for (seg, why), c in misses.most_common()
         ],  # fmt: skip
+        **(
+            {
+                "supervisor": s.supervisor,
+                "trips": dict(
+                    Counter(r["supervisor"]["reason"] for r in records if r["supervisor"]["fired"])
+                ),
+            }
+            if s.supervisor != "none"
+            else {}
+        ),  # fmt: skip
         # a diverged run has no velocity: it is counted, never averaged in
         "diverged": sum(bool(r["diverged"]) for r in records),
         "mean_forward_velocity": sum(vs) / len(vs) if vs else None,
@@ -198,6 +212,10 @@ def report(res: dict) -> str:
         f", no fall, every segment passed, within {res['lateral_bound']} m of the centre line): "
         f"{res['meets_floor']}/{res['n']} = {res['rate']:.0%} [{lo:.0%}, {hi:.0%}]",
     ]
+    if "trips" in res:
+        trips = ", ".join(f"{k} {v}" for k, v in res["trips"].items()) or "none"
+        lines.append(f"supervisor {res['supervisor']}: tripped in {sum(res['trips'].values())} "
+                     f"of {res['n']} runs ({trips})")  # fmt: skip
     if res["misses"]:
         lines += ["", "| segment | why | runs |", "| --- | --- | --- |"]
         lines += [f"| {m['segment']} | {m['why']} | {m['count']} |" for m in res["misses"]]
