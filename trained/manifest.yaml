@@ -54,6 +54,11 @@ policies:
   command: bash experiments/actuator_ab.sh train on
   headline: course floor 19/50 = 38 % [26, 52] from starts 100-149 (ground truth)
   source: docs/results/actuator_ab/on/course_gt_100-149.json
+- folder: actuator_ab/ent0
+  what: actuator A/B arm from the default (iteration 750 + 350), the nominal model without the entropy bonus (ppo.entropy_coef=0)
+  command: bash experiments/actuator_ab.sh train ent0
+  headline: course floor 35/50 = 70 % [56, 81] from starts 100-149 (ground truth); EKF 12/20
+  source: docs/results/actuator_ab/ent0/course_gt_100-149.json
 - folder: finetune/paper
   what: fine-tune A/B arm from the default, the paper's curriculum (eq. 6)
   command: bash experiments/finetune_ab.sh train paper
