@@ -13,22 +13,7 @@ import time
 
 import numpy as np
 
-from hiercontrol.interfaces import Supervisor
-
-
-class Recorder(Supervisor):
-    """Keeps every tick and lets the law's torques through."""
-
-    def reset(self, meas, rates):
-        self.meas0, self.rates, self.ticks = meas, rates, []
-
-    @property
-    def tripped(self):
-        return np.zeros(1, bool)
-
-    def step(self, tick):
-        self.ticks.append(tick)
-        return tick.tau
+from hiercontrol.supervisor.recorder import TickRecorder
 
 
 def record(ticks: int):
@@ -38,7 +23,7 @@ def record(ticks: int):
     from hiercontrol.sim.sensors import SensorModel, SensorNoiseConfig
 
     dep = load_deployment("default")
-    rec = Recorder()
+    rec = TickRecorder()
     run_episode(dep.robot, make_estimator("ekf", dep.robot), dep.reference("auto", 1.0),
                 dep.law, dep.policy, 1.0, ticks / 1000, rates=dep.rates,
                 sensors=SensorModel(SensorNoiseConfig.default()), supervisor=rec)  # fmt: skip

@@ -1,7 +1,12 @@
-"""Probe for a joint-tracking detector: per tick, every joint's reading, its reference and the
-law's torque, in clean and faulty grid episodes (the grid's own run, its supervisor wrapped).
+"""The data behind the supervisor's tracking detector: per tick, every joint's reading and its
+reference in clean and faulty grid episodes (the grid's own runs, the default supervisor
+wrapped in a :class:`~hiercontrol.supervisor.recorder.TickRecorder`).
 
-    .venv/bin/python experiments/tracking_probe.py OUT.npz  # clean 1.0/2.2 flat, 6 cm, faults
+    .venv/bin/python experiments/tracking_probe.py OUT.npz [EPISODES]  # default 4 per case
+
+Prints each case's largest |reference - reading| of any joint (after the first 0.5 s for the
+clean cases, after the 2.0 s onset for the faults) and the longest it stays over the
+detector's threshold, and saves the arrays (q, qd, q_ref, qd_ref, tau per tick) to OUT.npz.
 """
 
 from __future__ import annotations
@@ -12,43 +17,9 @@ import numpy as np
 
 from hiercontrol.evaluation import grid
 from hiercontrol.evaluation import supervision as sup_mod
-from hiercontrol.interfaces import Supervisor
 from hiercontrol.sim.faults import parse_fault
-
-LOG: list = []
-
-
-class Recorder(Supervisor):
-    def __init__(self, inner):
-        self.inner = inner
-
-    def reset(self, meas, rates):
-        LOG.clear()
-        self.inner.reset(meas, rates)
-
-    def step(self, x):
-        LOG.append(np.concatenate([x.meas.q[0], x.meas.qd[0], x.ref.q[0], x.ref.qd[0], x.tau[0]]))
-        return self.inner.step(x)
-
-    @property
-    def tripped(self):
-        return self.inner.tripped
-
-    def record(self, env=0):
-        return self.inner.record(env)
-
-    def phase(self, env, tick):
-        return self.inner.phase(env, tick)
-
-
-def supervision(name, robot):
-    s, _ = orig("default", robot)
-    r = Recorder(s)
-    return r, [sup_mod.SupervisorMonitor(r)]
-
-
-orig = sup_mod.supervision
-sup_mod.supervision = supervision
+from hiercontrol.supervisor import SupervisorConfig
+from hiercontrol.supervisor.recorder import TickRecorder
 
 CASES = {
     "clean_1.0": dict(v=1.0, h=0.0, length=1.0, faults=()),
@@ -58,9 +29,30 @@ CASES = {
     "free_FR_calf": dict(v=1.0, h=0.0, length=1.0, faults=("free:FR_calf@2",)),
     "locked_FR_thigh": dict(v=1.0, h=0.0, length=1.0, faults=("locked:FR_thigh@2",)),
 }
+RECORDERS: list[TickRecorder] = []
+_supervision = sup_mod.supervision
 
-if __name__ == "__main__":
-    out, n = sys.argv[1], int(sys.argv[2]) if len(sys.argv) > 2 else 4
+
+def recorded(name, robot):
+    sup, _ = _supervision("default", robot)
+    RECORDERS.append(TickRecorder(sup))
+    return RECORDERS[-1], [sup_mod.SupervisorMonitor(RECORDERS[-1])]
+
+
+def longest_over(err: np.ndarray, level: float) -> int:
+    """The longest run of ticks any joint's ``err`` (T, 12) stays over ``level``."""
+    best = 0
+    for j in range(err.shape[1]):
+        run = 0
+        for over in err[:, j] > level:
+            run = run + 1 if over else 0
+            best = max(best, run)
+    return best
+
+
+def main(out: str, n: int) -> None:
+    sup_mod.supervision = recorded  # the grid's run_one asks for its supervisor here
+    level = SupervisorConfig().tracking_error
     arrays = {}
     for name, c in CASES.items():
         faults = tuple(parse_fault(f) for f in c["faults"])
@@ -69,14 +61,17 @@ if __name__ == "__main__":
                              supervisor="default")  # fmt: skip
         for e in range(n):
             ep = grid.run_one(spec, c["v"], c["h"], e)
-            arrays[f"{name}_{e}"] = np.array(LOG)
-            print(
-                name,
-                e,
-                ep.outcome,
-                ep.fell,
-                ep.supervisor and ep.supervisor.get("reason"),
-                len(LOG),
-                flush=True,
-            )
+            ticks = RECORDERS[-1].ticks
+            a = np.array([np.concatenate([x.meas.q[0], x.meas.qd[0], x.ref.q[0], x.ref.qd[0],
+                                          x.tau[0]]) for x in ticks])  # fmt: skip
+            arrays[f"{name}_{e}"] = a
+            start = 2000 if c["faults"] else 500
+            err = np.abs(a[:, 24:36] - a[:, :12])
+            print(f"{name} {e}: {ep.outcome}, max error {err[start:].max():.3f} rad, longest "
+                  f"over {level:g} rad {longest_over(err[start:], level)} ticks (from 0: "
+                  f"{longest_over(err, level)})", flush=True)  # fmt: skip
     np.savez_compressed(out, **arrays)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1], int(sys.argv[2]) if len(sys.argv) > 2 else 4)

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from hiercontrol.interfaces import Supervisor, SupervisorInput
+from hiercontrol.interfaces import SupervisorInput
 from hiercontrol.rates import Rates
 from hiercontrol.supervisor import DefaultSupervisor, SafeModeConfig, SupervisorConfig
 from hiercontrol.supervisor.detectors import Encoders as EncoderDetector
@@ -25,25 +25,11 @@ from hiercontrol.supervisor.detectors import (
     Saturation,
     Tracking,
 )
+from hiercontrol.supervisor.recorder import TickRecorder
 from hiercontrol.supervisor.safe_mode import SafeMode
 
 RATES = Rates()
 AT = 300  # the tick a corruption starts
-
-
-class Recorder(Supervisor):
-    """Keeps every tick and lets the law's torques through."""
-
-    def reset(self, meas, rates):
-        self.meas0, self.ticks = meas, []
-
-    @property
-    def tripped(self):
-        return np.zeros(1, bool)
-
-    def step(self, tick):
-        self.ticks.append(tick)
-        return tick.tau
 
 
 @pytest.fixture(scope="module")
@@ -56,7 +42,7 @@ def trot():
     from hiercontrol.types import Command
 
     dep = load_deployment("default")
-    rec = Recorder()
+    rec = TickRecorder()
     reference = dep.reference("trot", 1.0)
     ctrl = MultiRateController(GroundTruthEstimator(), reference, dep.law, dep.policy, dep.rates,
                                supervisor=rec)  # fmt: skip
@@ -456,3 +442,15 @@ def test_one_env_trips_as_a_batch_does(trot, kind):
     assert rec == two.record(0) == two.record(1)
     for d1, d2 in zip(one.detectors, two.detectors, strict=True):
         assert d1.describe(0) == d2.describe(0) == d2.describe(1), d1.name
+
+
+def test_the_tick_recorder_keeps_every_tick_and_hands_it_on(trot):
+    meas0, ticks, robot = trot
+    inner = DefaultSupervisor(robot)
+    rec = TickRecorder(inner)
+    rec.reset(meas0, RATES)
+    lost = [meas_edit(x, q=np.where(np.arange(12) == 2, 0.0, x.meas.q)) for x in ticks[:5]]
+    outs = [rec.step(x) for x in ticks[:AT] + lost]
+    assert rec.ticks == ticks[:AT] + lost and rec.tripped.tolist() == [True]
+    assert rec.record()["reason"] == "encoder" and rec.phase(0, AT) == inner.phase(0, AT)
+    assert outs[0] is ticks[0].tau and not np.array_equal(outs[-1], lost[-1].tau)

@@ -188,6 +188,7 @@ class Tracking(Detector):
     def reset(self, meas: Measurement, rates: Rates) -> None:
         super().reset(meas, rates)
         self._ok = np.zeros((self.n, 12), np.int64)  # the tick a joint was last on target
+        self._quiet = 0  # ... or every joint was
         self._anchor = np.array(meas.q, dtype=float)  # its reading as it went off target
         self._spread = np.zeros((self.n, 12))  # how far it has moved from there since
         self._limit = self._ticks(self.config.tracking_s)
@@ -197,21 +198,34 @@ class Tracking(Detector):
 
     def error(self, x: SupervisorInput) -> np.ndarray:
         """(N, 12) |target - reading|, rad."""
-        if x.params is not self._params:
-            off = np.asarray(x.params.q_offset).reshape(self.n, 2, 12)
-            self._params, self._off = x.params, off if off.any() else None
+        self._offsets(x)
         target = x.ref.q
         if self._off is not None:
             swing = np.repeat(~np.asarray(x.ref.stance, bool), 3, axis=1)
             target = target + np.where(swing, self._off[:, 1], self._off[:, 0])
         return np.abs(target - x.meas.q)
 
+    def _offsets(self, x: SupervisorInput) -> None:
+        if x.params is not self._params:
+            off = np.asarray(x.params.q_offset).reshape(self.n, 2, 12)
+            self._params, self._off = x.params, off if off.any() else None
+
     def check(self, x: SupervisorInput) -> np.ndarray | None:
-        t, err = x.tick, self.error(x)
-        if err.max() <= self._level:  # the quiet case: every joint on target
-            self._ok.fill(t)
+        t, level = x.tick, self._level
+        self._offsets(x)
+        if self.n == 1 and self._off is None:  # the quiet case on Python floats
+            for r, m in zip(x.ref.q.ravel().tolist(), x.meas.q.ravel().tolist(), strict=True):
+                if not -level <= r - m <= level:
+                    break
+            else:
+                self._quiet = t
+                return None
+        err = self.error(x)
+        if err.max() <= level:  # every joint on target
+            self._quiet = t
             return None
-        q, off = x.meas.q, err > self._level
+        np.maximum(self._ok, self._quiet, out=self._ok)  # on target at the last quiet tick
+        q, off = x.meas.q, err > level
         fresh = off & (self._ok == t - 1)  # on target until the last tick
         np.copyto(self._anchor, q, where=fresh)
         self._spread = np.where(off & ~fresh, np.maximum(self._spread, np.abs(q - self._anchor)),
