@@ -241,8 +241,23 @@ def test_torque_saturation_fires_only_when_held(trot):
     assert first_fire(Saturation, trot, saturate(hold)) == AT + hold - 1
 
 
+ON_TARGET = SupervisorConfig(tracking_error=0.5)  # the tracking detector is off by default
+
+
+def test_the_tracking_detector_is_off_by_default(trot):
+    assert SupervisorConfig().tracking_error == 0.0
+
+    def lost(i, x):  # a loose calf: far off its target and moving
+        q = x.meas.q.copy()
+        q[:, 2] = x.ref.q[:, 2] + 1.0 + 0.1 * np.sin(0.1 * i)
+        return meas_edit(x, q=q)
+
+    assert first_fire(Tracking, trot, lost) is None
+    assert first_fire(Tracking, trot, lost, ON_TARGET) is not None
+
+
 def test_a_joint_off_its_target_fires_only_when_held(trot):
-    c = SupervisorConfig()
+    c = ON_TARGET
     hold = round(c.tracking_s / RATES.physics_dt)
 
     def off(upto, by=c.tracking_error + 0.05):
@@ -253,9 +268,9 @@ def test_a_joint_off_its_target_fires_only_when_held(trot):
 
         return edit
 
-    assert first_fire(Tracking, trot, off(hold - 1)) is None
-    assert first_fire(Tracking, trot, off(hold)) == AT + hold - 1
-    assert first_fire(Tracking, trot, off(10 * hold, by=c.tracking_error - 0.05)) is None
+    assert first_fire(Tracking, trot, off(hold - 1), c) is None
+    assert first_fire(Tracking, trot, off(hold), c) == AT + hold - 1
+    assert first_fire(Tracking, trot, off(10 * hold, by=c.tracking_error - 0.05), c) is None
 
 
 def test_a_joint_held_still_off_its_target_is_left_to_the_policy(trot):
@@ -271,8 +286,8 @@ def test_a_joint_held_still_off_its_target_is_left_to_the_policy(trot):
 
         return edit
 
-    assert first_fire(Tracking, trot, stopped(0.002)) is None  # rattling in 2 mrad: locked
-    assert first_fire(Tracking, trot, stopped(0.1)) is not None  # moving: loose
+    assert first_fire(Tracking, trot, stopped(0.002), ON_TARGET) is None  # rattling: locked
+    assert first_fire(Tracking, trot, stopped(0.1), ON_TARGET) is not None  # moving: loose
 
 
 def test_tracking_targets_the_laws_offset_of_the_active_set(trot):
@@ -287,7 +302,7 @@ def test_tracking_targets_the_laws_offset_of_the_active_set(trot):
         return dataclasses.replace(meas_edit(x, q=q), params=dataclasses.replace(
             x.params, q_offset=q_off))  # fmt: skip
 
-    assert first_fire(Tracking, trot, shifted) is None
+    assert first_fire(Tracking, trot, shifted, ON_TARGET) is None
 
 
 def test_trip_state_is_per_env_and_reset_clears_it(trot):

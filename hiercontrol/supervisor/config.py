@@ -78,9 +78,13 @@ class SupervisorConfig(BaseModel):
         0.99, gt=0, le=1, description="|torque| at this share of its limit is saturated"
     )
     saturation_s: float = Field(0.2, gt=0, le=10, description="saturated this long, s")
-    # a loose joint: moving, but not where its law drives it
+    # a loose joint: moving, but not where its law drives it (off by default: on the course
+    # the variable-impedance policy holds its joints up to 1.2 rad off the reference)
     tracking_error: float = Field(
-        0.5, gt=0, le=3.2, description="|target - reading| of a moving joint above this, rad"
+        0.0,
+        ge=0,
+        le=3.2,
+        description="|target - reading| of a moving joint above this, rad (0: off)",
     )
     tracking_s: float = Field(0.05, gt=0, le=10, description="... for this long, s")
     safe_mode: SafeModeConfig = Field(default_factory=SafeModeConfig)

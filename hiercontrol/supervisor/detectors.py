@@ -176,12 +176,13 @@ class Saturation(Detector):
 
 
 class Tracking(Detector):
-    """A joint off its target by over ``tracking_error`` for ``tracking_s`` on end, moving: an
-    unpowered (loose) joint, whose sensors read true. The target is the reference plus the
-    law's offset of the leg's active set (stance or swing; zero for eq. 3). A joint that stays
-    within :data:`STILL` of where it went off target (a locked actuator) is left to the
-    policy: the safe mode's collapse onto a locked leg strikes the hip, where the policy walks
-    on (docs/robustness.md)."""
+    """A joint off its target by over ``tracking_error`` (0, the default: never) for
+    ``tracking_s`` on end, moving: an unpowered (loose) joint, whose sensors read true. The
+    target is the reference plus the law's offset of the leg's active set (stance or swing;
+    zero for eq. 3). A joint that stays within :data:`STILL` of where it went off target (a
+    locked actuator) is left to the policy: the safe mode's collapse onto a locked leg strikes
+    the hip, where the policy walks on. Off by default: on the course the shipped policy holds
+    joints up to 1.2 rad off the reference for 50 ms (docs/robustness.md)."""
 
     name = "tracking"
 
@@ -212,6 +213,8 @@ class Tracking(Detector):
 
     def check(self, x: SupervisorInput) -> np.ndarray | None:
         t, level = x.tick, self._level
+        if not level:  # off
+            return None
         self._offsets(x)
         if self.n == 1 and self._off is None:  # the quiet case on Python floats
             for r, m in zip(x.ref.q.ravel().tolist(), x.meas.q.ravel().tolist(), strict=True):
