@@ -60,6 +60,34 @@ def test_cli_an_encoder_loss_trips_it_at_once_and_ends_in_a_controlled_stop(caps
     assert "supervisor: env 0 tripped at tick 2000" in caplog.text  # the log says why too
 
 
+def test_cli_supervisor_config_turns_the_tracking_detector_on_for_a_loose_calf(capsys):
+    from hiercontrol.cli import main
+
+    base = ["run", "--course", "flat", "--cmd-vel", "1.0", "--duration", "3", "--fault",
+            "free:FR_calf@1", "--supervisor", "default", "--json"]  # fmt: skip
+    assert main(base) == 0
+    assert not json.loads(capsys.readouterr().out)["supervisor"]["fired"]  # off by default
+    assert main([*base, "--supervisor-config", "tracking_error=0.5"]) == 0
+    run = json.loads(capsys.readouterr().out)
+    rec = run["supervisor"]
+    assert rec["fired"] and rec["reason"] == "tracking" and "FR_calf" in rec["detail"]
+    assert 1.05 <= rec["time"] <= 1.5 and run["supervisor_config"] == "tracking_error=0.5"
+
+
+@pytest.mark.parametrize(
+    ("text", "says"),
+    [("tracking_error=9", "tracking_error"), ("nope=1", "unknown field 'nope'"),
+     ("safe_mode.kd=0", "kd")],
+)  # fmt: skip
+def test_cli_a_bad_supervisor_config_names_the_field(capsys, text, says):
+    from hiercontrol.cli import main
+
+    rc = main(["run", "--course", "flat", "--duration", "0.1", "--supervisor", "default",
+               "--supervisor-config", text])  # fmt: skip
+    err = capsys.readouterr().err
+    assert rc != 0 and says in err
+
+
 class PassThrough(Supervisor):
     """Sees every tick, never acts."""
 

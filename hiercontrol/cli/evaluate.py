@@ -63,6 +63,11 @@ def _common(p, velocities: str, heights: str) -> None:
     r.add_argument("--supervisor", default="none", type=choice("supervisor", SUPERVISORS),
                    choices=SUPERVISORS, help="the safety supervisor in every episode, as in "
                    "`run`; cells add its trips, false alarms and detection latency")  # fmt: skip
+    r.add_argument(
+        "--supervisor-config",
+        metavar="FIELD=V[,...]",
+        help="SupervisorConfig fields, as in `run --supervisor-config`",
+    )
 
 
 def add(sub) -> None:
@@ -92,6 +97,11 @@ def add(sub) -> None:
     c.add_argument("--supervisor", default="none", type=choice("supervisor", SUPERVISORS),
                    choices=SUPERVISORS, help="the safety supervisor in every run, as in `run`; "
                    "the result counts its trips and their reasons")  # fmt: skip
+    c.add_argument(
+        "--supervisor-config",
+        metavar="FIELD=V[,...]",
+        help="SupervisorConfig fields, as in `run --supervisor-config`",
+    )
     c.add_argument("--workers", type=int, default=1, help="processes")
     c.add_argument("--out", metavar="FILE.json", help="also write the result here")
     c.add_argument("--json", action="store_true")
@@ -113,7 +123,8 @@ def course(args) -> int:
 
     setup = RunSetup(policy=args.policy, estimator=args.estimator, cmd_vel=args.cmd_vel,
                      course_config=args.course_config, perturb=args.perturb,
-                     ekf=args.ekf, supervisor=args.supervisor)  # fmt: skip
+                     ekf=args.ekf, supervisor=args.supervisor,
+                     supervisor_config=args.supervisor_config)  # fmt: skip
     spec = CourseEval(setup, parse_starts(args.starts), args.floor or FLOOR,
                       args.lateral_bound, args.per_segment)  # fmt: skip
     res = evaluate_course(spec, args.workers, progress=True)  # on stderr
@@ -163,6 +174,7 @@ def main(args) -> int:
         faults=tuple(parse_fault(t) for t in args.fault),
         perturbation=parse_perturbation(args.perturb) if args.perturb else None,
         supervisor=args.supervisor,
+        supervisor_config=args.supervisor_config,
     )
     if args.eval == "velocity" and len(spec.heights) != 1:
         raise ValueError(f"eval velocity takes one --heights value, got {spec.heights}")

@@ -129,6 +129,9 @@ def add(sub) -> None:
         help="default: watch every tick for sensor, estimator, policy and torque faults and "
         "falls, and stop the robot safely (docs/robustness.md)",
     )
+    p.add_argument("--supervisor-config", metavar="FIELD=V[,...]",
+                   help="SupervisorConfig fields (safe_mode.FIELD for the safe mode's), e.g. "
+                   "tracking_error=0.5,safe_mode.kd=5")  # fmt: skip
     p.add_argument(
         "--realtime",
         action="store_true",
@@ -206,6 +209,7 @@ def setup_from_args(args) -> RunSetup:
         perturb=args.perturb,
         ekf=args.ekf,
         supervisor=args.supervisor,
+        supervisor_config=args.supervisor_config,
         video=str(output_file(args.video, "run", "run.mp4")) if args.video else None,
         video_progress=sys.stderr.isatty(),
         viewer=args.viewer,

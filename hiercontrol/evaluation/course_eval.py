@@ -165,6 +165,8 @@ def evaluate_course(spec: CourseEval, workers: int = 1, progress: bool = False) 
     vs = [r["mean_forward_velocity"] for r in records
           if not r["diverged"] and r["mean_forward_velocity"] is not None]  # fmt: skip
     s = spec.setup
+    trips = dict(Counter(r["supervisor"]["reason"] for r in records
+                         if r.get("supervisor") and r["supervisor"]["fired"]))  # fmt: skip
     return {
         "policy": s.policy,
         "policy_sha256": policy_sha256(s.policy),
@@ -185,12 +187,7 @@ def evaluate_course(spec: CourseEval, workers: int = 1, progress: bool = False) 
             {"segment": seg, "why": why, "count": c} for (seg, why), c in misses.most_common()
         ],  # fmt: skip
         **(
-            {
-                "supervisor": s.supervisor,
-                "trips": dict(
-                    Counter(r["supervisor"]["reason"] for r in records if r["supervisor"]["fired"])
-                ),
-            }
+            {"supervisor": s.supervisor, "supervisor_config": s.supervisor_config, "trips": trips}
             if s.supervisor != "none"
             else {}
         ),  # fmt: skip

@@ -77,6 +77,8 @@ class GridSpec(BaseModel):
     faults: tuple[Fault, ...] = ()
     perturbation: ModelPerturbation | None = None
     supervisor: str = "none"
+    #: SupervisorConfig fields, ``FIELD=V[,...]`` (None: the defaults)
+    supervisor_config: str | None = None
 
     def disturbed(self) -> bool:
         """A push with a force, a fault or a model error acts on every episode."""
@@ -104,6 +106,14 @@ class GridSpec(BaseModel):
     def _sup(cls, v: str) -> str:
         if v not in SUPERVISORS:
             raise ValueError(f"supervisor must be one of {', '.join(SUPERVISORS)}, got {v!r}")
+        return v
+
+    @field_validator("supervisor_config")
+    @classmethod
+    def _sup_config(cls, v: str | None) -> str | None:
+        from hiercontrol.supervisor.config import parse_supervisor_config
+
+        parse_supervisor_config(v)  # a bad field is refused before any episode runs
         return v
 
     @field_validator("heights")
@@ -185,7 +195,7 @@ def run_one(spec: GridSpec, cmd_vel: float, height: float, episode: int) -> Epis
     dep = _deployment(spec)
     seed = spec.seed0 + episode
     cfg = uneven_course(height, spec.length, seed)
-    supervisor, watch = supervision(spec.supervisor, dep.robot)
+    supervisor, watch = supervision(spec.supervisor, dep.robot, spec.supervisor_config)
     run = run_course(
         dep.robot,
         GroundTruthEstimator(),

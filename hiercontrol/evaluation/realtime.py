@@ -170,7 +170,10 @@ class RealtimeRun:
         self.ctrl: MultiRateController | None = None
         self.loadavg: tuple[float, float, float] | None = None
         self._start = self._t0 = 0
-        self._preempted0 = self._preempted1 = self._steal0 = self._steal1 = None
+        self._preempted0: int | None = None
+        self._preempted1: int | None = None
+        self._steal0: int | None = None
+        self._steal1: int | None = None
 
     def __enter__(self) -> RealtimeRun:
         cfg = self.config

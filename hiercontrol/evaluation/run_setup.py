@@ -39,7 +39,8 @@ class RunSetup:
     ``default`` with the EKF and ``none`` otherwise. ``pushes``, ``faults`` and ``perturb``
     are the texts of ``--push``, ``--fault`` and ``--perturb``, ``ekf`` that of ``--ekf``
     (EKFConfig fields); ``supervisor`` names the
-    safety supervisor (``default`` or ``none``), whose record the summary then holds.
+    safety supervisor (``default`` or ``none``), whose record the summary then holds, and
+    ``supervisor_config`` is the text of ``--supervisor-config`` (SupervisorConfig fields).
     ``realtime`` holds the loop to the wall clock with the policy in its own thread
     (:mod:`hiercontrol.evaluation.realtime`, tuned by ``realtime_config``) and adds its
     ``realtime`` record; the fall cause and the estimator's error are left out then, unless
@@ -71,6 +72,7 @@ class RunSetup:
     perturb: str | None = None
     ekf: str | None = None
     supervisor: str = "none"
+    supervisor_config: str | None = None
     #: record the run to this file (``.mp4``/``.gif``), with a progress bar or not
     video: str | None = None
     video_progress: bool = False
@@ -231,7 +233,7 @@ def run(setup: RunSetup) -> RunOutcome:
         monitors.append(LiveViewer())
     from hiercontrol.evaluation.supervision import supervision
 
-    supervisor, watch = supervision(setup.supervisor, robot)
+    supervisor, watch = supervision(setup.supervisor, robot, setup.supervisor_config)
     monitors += watch
 
     pacer = None
@@ -285,6 +287,7 @@ def run(setup: RunSetup) -> RunOutcome:
         "latency_ms": dep.latency_ms,
         "seed": setup.seed,
         **({"perturbation": perturbation.label()} if perturbation is not None else {}),
+        **({"supervisor_config": setup.supervisor_config} if setup.supervisor_config else {}),
         **res.summary(),
     }
     return RunOutcome(summary=with_stuck(out, cmd), course_run=course_run)

@@ -66,11 +66,18 @@ class SupervisorMonitor:
         return {"supervisor": rec}
 
 
-def supervision(name: str, robot: Robot) -> tuple[Supervisor | None, list[SupervisorMonitor]]:
+def supervision(
+    name: str, robot: Robot, config: str | None = None
+) -> tuple[Supervisor | None, list[SupervisorMonitor]]:
     """The supervisor named ``name`` (``default`` or ``none``, see
-    :func:`~hiercontrol.supervisor.make_supervisor`) and the monitor that records it and ends a
-    tripped run at rest; ``(None, [])`` for ``none``. One per run: both keep its state."""
+    :func:`~hiercontrol.supervisor.make_supervisor`) with ``config`` (``FIELD=V[,...]``, see
+    :func:`~hiercontrol.supervisor.config.parse_supervisor_config`) and the monitor that
+    records it and ends a tripped run at rest; ``(None, [])`` for ``none``. One per run: both
+    keep its state."""
     from hiercontrol.supervisor import make_supervisor
+    from hiercontrol.supervisor.config import parse_supervisor_config
 
-    supervisor = make_supervisor(name, robot)
+    if config and name == "none":
+        raise ValueError("--supervisor-config tunes a supervisor: it needs --supervisor default")
+    supervisor = make_supervisor(name, robot, parse_supervisor_config(config))
     return supervisor, [] if supervisor is None else [SupervisorMonitor(supervisor)]

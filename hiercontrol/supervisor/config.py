@@ -90,4 +90,23 @@ class SupervisorConfig(BaseModel):
     safe_mode: SafeModeConfig = Field(default_factory=SafeModeConfig)
 
 
-__all__ = ["SCHEMA_VERSION", "SafeModeConfig", "SupervisorConfig"]
+def parse_supervisor_config(text: str | None) -> SupervisorConfig:
+    """``FIELD=V[,...]`` (``--supervisor-config``; ``safe_mode.FIELD=V`` for the safe mode's) as
+    a :class:`SupervisorConfig`: the defaults with those fields. None or empty: the defaults."""
+    top: dict[str, str] = {}
+    safe: dict[str, str] = {}
+    for item in filter(None, (t.strip() for t in (text or "").split(","))):
+        key, sep, value = item.partition("=")
+        if not sep or not key or not value:
+            raise ValueError(f"--supervisor-config: {item!r} is not FIELD=VALUE")
+        group, model, name = (safe, SafeModeConfig, key[10:]) if key.startswith(
+            "safe_mode.") else (top, SupervisorConfig, key)  # fmt: skip
+        if name not in model.model_fields or name == "safe_mode":
+            names = ", ".join(f for f in SupervisorConfig.model_fields if f != "safe_mode")
+            raise ValueError(f"--supervisor-config: unknown field {key!r}; fields: {names} "
+                             "and safe_mode.FIELD")  # fmt: skip
+        group[name] = value
+    return SupervisorConfig(**top, safe_mode=SafeModeConfig(**safe))
+
+
+__all__ = ["SCHEMA_VERSION", "SafeModeConfig", "SupervisorConfig", "parse_supervisor_config"]
