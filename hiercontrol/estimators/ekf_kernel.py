@@ -508,7 +508,9 @@ def warm_up(cf: np.ndarray, ci: np.ndarray) -> None:
     compiler."""
     fs, ist, vals, con = np.zeros(FS_SIZE), np.zeros(IST_SIZE, np.int64), np.zeros(34), None
     fs[QUAT] = 1.0
-    for stance in (None, np.ones((1, 4), bool)):
+    frozen = np.ones((1, 4), bool)
+    frozen.flags.writeable = False  # a reference's stance flags may be a read-only view
+    for stance in (None, np.ones((1, 4), bool), frozen):
         con = np.empty((1, 4), bool)
         tick(vals, stance, fs, ist, cf, ci, con, OK_SCREENED)
     filter_step(vals, fs, ist, cf, ci, np.zeros(WK_SIZE), np.zeros((1, 13)))
