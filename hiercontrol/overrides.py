@@ -170,6 +170,32 @@ def override_model(obj: M, overrides: Iterable[str], prefix: str = "") -> M:
     return cls.model_validate(apply_overrides(obj.model_dump(), items, cls, prefix))
 
 
+def split_fields(text: str | None) -> list[str]:
+    """``"a=1,b=[0, 1],c.d=2"`` -> ``["a=1", "b=[0, 1]", "c.d=2"]``: the commas outside
+    brackets separate the items (a flag's ``FIELD=V[,...]``)."""
+    items, depth, start = [], 0, 0
+    text = text or ""
+    for i, ch in enumerate(text):
+        depth += (ch in "[{") - (ch in "]}")
+        if ch == "," and depth == 0:
+            items.append(text[start:i])
+            start = i + 1
+    items.append(text[start:])
+    return [t.strip() for t in items if t.strip()]
+
+
+def override_fields(obj: M, text: str | None, flag: str) -> M:
+    """``obj`` with the ``FIELD=V[,...]`` of a command-line ``flag`` (dotted keys for nested
+    models) applied and validated; any error is a ``ValueError`` in one line naming ``flag``,
+    the field and its allowed range."""
+    try:
+        return override_model(obj, split_fields(text))
+    except ValidationError as e:
+        raise ValueError(f"{flag}: {format_validation_error(e)}") from None
+    except ValueError as e:
+        raise ValueError(f"{flag}: {e}") from None
+
+
 def format_validation_error(err: ValidationError, prefix: str = "") -> str:
     """A pydantic error in one line per problem: ``key: reason (got value)``, no links."""
     lines = []
@@ -188,8 +214,10 @@ def format_validation_error(err: ValidationError, prefix: str = "") -> str:
 __all__ = [
     "apply_overrides",
     "format_validation_error",
+    "override_fields",
     "override_model",
     "parse_overrides",
     "parse_value",
+    "split_fields",
     "valid_keys",
 ]

@@ -135,3 +135,20 @@ def test_run_cli_course_overrides_are_checked_before_loading(capsys):
     assert "unrecognized arguments: --nosuch" in capsys.readouterr().err
     assert main(["eval", "grid", "x=1"]) == 2  # only train and run take overrides
     assert "unrecognized arguments: x=1" in capsys.readouterr().err
+
+
+def test_a_flags_fields_split_on_the_commas_outside_brackets_and_errors_name_the_flag():
+    from hiercontrol.overrides import override_fields, split_fields
+    from hiercontrol.supervisor import SupervisorConfig
+
+    assert split_fields("a=1, b=[0, 1.2, -2.6],c.d={x: 1}") == ["a=1", "b=[0, 1.2, -2.6]",
+                                                                "c.d={x: 1}"]  # fmt: skip
+    assert split_fields(None) == split_fields(" , ") == []
+    cfg = override_fields(SupervisorConfig(), "max_tilt_deg=30,safe_mode.lying_pose=[0,1,-2.5]",
+                          "--supervisor-config")  # fmt: skip
+    assert cfg.max_tilt_deg == 30 and cfg.safe_mode.lying_pose == (0.0, 1.0, -2.5)
+    with pytest.raises(ValueError, match=r"^--supervisor-config: max_tilt_deg: .*less than or "
+                       r"equal to 180 \(got 200\)$"):  # fmt: skip
+        override_fields(SupervisorConfig(), "max_tilt_deg=200", "--supervisor-config")
+    with pytest.raises(ValueError, match="^--x: unknown key 'speed'"):
+        override_fields(SupervisorConfig(), "speed=1", "--x")

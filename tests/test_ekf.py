@@ -452,5 +452,5 @@ def test_calibrate_sets_the_bias_a_reset_starts_from(a1, streams):
         from hiercontrol.estimators.ekf_config import parse_ekf
 
         parse_ekf("gyro_calibration_s=20")
-    with pytest.raises(ValueError, match="unknown field 'gyro'"):
+    with pytest.raises(ValueError, match="unknown key 'gyro'"):
         parse_ekf("gyro=1")

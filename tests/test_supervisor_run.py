@@ -76,7 +76,7 @@ def test_cli_supervisor_config_turns_the_tracking_detector_on_for_a_loose_calf(c
 
 @pytest.mark.parametrize(
     ("text", "says"),
-    [("tracking_error=9", "tracking_error"), ("nope=1", "unknown field 'nope'"),
+    [("tracking_error=9", "tracking_error"), ("nope=1", "unknown key 'nope'"),
      ("safe_mode.kd=0", "kd")],
 )  # fmt: skip
 def test_cli_a_bad_supervisor_config_names_the_field(capsys, text, says):

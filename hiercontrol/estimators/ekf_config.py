@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from hiercontrol.overrides import override_fields
+
 
 class EKFConfig(BaseModel):
     """Noise model and limits of :class:`EKFEstimator` (SI units; std per sample at the filter
@@ -49,13 +51,4 @@ class EKFConfig(BaseModel):
 
 def parse_ekf(text: str) -> EKFConfig:
     """``FIELD=V[,...]`` (``--ekf``) as an :class:`EKFConfig`: the defaults with those fields."""
-    fields: dict[str, str] = {}
-    for item in filter(None, (t.strip() for t in text.split(","))):
-        key, sep, value = item.partition("=")
-        if not sep or not key or not value:
-            raise ValueError(f"--ekf: {item!r} is not FIELD=VALUE")
-        if key not in EKFConfig.model_fields:
-            names = ", ".join(EKFConfig.model_fields)
-            raise ValueError(f"--ekf: unknown field {key!r}; fields: {names}")
-        fields[key] = value
-    return EKFConfig(**fields)
+    return override_fields(EKFConfig(), text, "--ekf")

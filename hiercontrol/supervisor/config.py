@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from hiercontrol.overrides import override_fields
 from hiercontrol.supervisor.schema import SCHEMA_VERSION, ramp_fits
 
 
@@ -93,20 +94,7 @@ class SupervisorConfig(BaseModel):
 def parse_supervisor_config(text: str | None) -> SupervisorConfig:
     """``FIELD=V[,...]`` (``--supervisor-config``; ``safe_mode.FIELD=V`` for the safe mode's) as
     a :class:`SupervisorConfig`: the defaults with those fields. None or empty: the defaults."""
-    top: dict[str, str] = {}
-    safe: dict[str, str] = {}
-    for item in filter(None, (t.strip() for t in (text or "").split(","))):
-        key, sep, value = item.partition("=")
-        if not sep or not key or not value:
-            raise ValueError(f"--supervisor-config: {item!r} is not FIELD=VALUE")
-        group, model, name = (safe, SafeModeConfig, key[10:]) if key.startswith(
-            "safe_mode.") else (top, SupervisorConfig, key)  # fmt: skip
-        if name not in model.model_fields or name == "safe_mode":
-            names = ", ".join(f for f in SupervisorConfig.model_fields if f != "safe_mode")
-            raise ValueError(f"--supervisor-config: unknown field {key!r}; fields: {names} "
-                             "and safe_mode.FIELD")  # fmt: skip
-        group[name] = value
-    return SupervisorConfig(**top, safe_mode=SafeModeConfig(**safe))
+    return override_fields(SupervisorConfig(), text, "--supervisor-config")
 
 
 __all__ = ["SCHEMA_VERSION", "SafeModeConfig", "SupervisorConfig", "parse_supervisor_config"]
