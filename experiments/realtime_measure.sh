@@ -7,7 +7,8 @@
 #
 #   PAUSE="PID ..." OUT=docs/results/realtime bash experiments/realtime_measure.sh [idle|busy|both]
 #   (PAUSE_MATCH='hiercontrol (train|eval)': the processes to stop, by pgrep -f, at each try;
-#   QUIET_MAX=5 QUIET_TRIES=20: wait until the rest of the machine is quiet too)
+#   QUIET_MAX=5 QUIET_TRIES=20: wait until the rest of the machine is quiet too;
+#   RT_CONFIG=nice=-20: RealtimeConfig fields, `run --realtime-config`)
 set -euo pipefail
 cd "${ROOT:-$(dirname "$0")/..}"
 # this checkout's code, not the one the shared venv was installed from
@@ -48,7 +49,8 @@ run() {  # run NAME: one real-time run; its JSON gains the machine's load before
   local load
   load="$(cut -d' ' -f1-3 /proc/loadavg); CPUs busy ${busy}% with \$PAUSE stopped"
   $HC run --realtime --estimator ekf --supervisor default --course flat --cmd-vel 1.0 \
-    --duration "$DURATION" --seed 0 --json --no-plot > "$OUT/$1.json"
+    --duration "$DURATION" --seed 0 ${RT_CONFIG:+--realtime-config "$RT_CONFIG"} --json \
+    --no-plot > "$OUT/$1.json"
   $PY - "$OUT/$1.json" "$load" "$1" <<'PYEOF'
 import json, sys
 from hiercontrol.evaluation.realtime import format_summary

@@ -279,6 +279,25 @@ def test_config_errors_name_the_field_and_range():
     assert msg.startswith("spin_us: ") and "1000" in msg and "\n" not in msg
     with pytest.raises(ValidationError, match="gc"):
         RealtimeConfig(gc="sometimes")
+    with pytest.raises(ValidationError, match="nice"):
+        RealtimeConfig(nice=-21)
+
+
+def test_cli_realtime_config_sets_the_loops_nice_value_and_restores_it(capsys):
+    import os
+
+    from hiercontrol.cli import main
+
+    before = os.getpriority(os.PRIO_PROCESS, 0)
+    rc = main(["run", "--realtime", "--realtime-config", f"nice={min(before + 2, 19)}",
+               "--course", "flat", "--duration", "0.3", "--json"])  # fmt: skip
+    assert rc == 0
+    rt = json.loads(capsys.readouterr().out)["realtime"]
+    assert rt["nice"] == min(before + 2, 19)
+    if os.geteuid() == 0:  # an unprivileged process cannot lower its nice value again
+        assert os.getpriority(os.PRIO_PROCESS, 0) == before
+    assert main(["run", "--realtime-config", "nice=1", "--duration", "0.1"]) != 0
+    assert "needs --realtime" in capsys.readouterr().err
 
 
 def test_cli_realtime_run_reports_the_loop_with_ekf_and_supervisor(capsys):

@@ -132,6 +132,9 @@ def add(sub) -> None:
     p.add_argument("--supervisor-config", metavar="FIELD=V[,...]",
                    help="SupervisorConfig fields (safe_mode.FIELD for the safe mode's), e.g. "
                    "tracking_error=0.5,safe_mode.kd=5")  # fmt: skip
+    p.add_argument("--realtime-config", metavar="FIELD=V[,...]",
+                   help="RealtimeConfig fields for --realtime, e.g. nice=-20,spin_us=200 "
+                   "(docs/evaluation.md)")  # fmt: skip
     p.add_argument(
         "--realtime",
         action="store_true",
@@ -181,6 +184,18 @@ def _check_args(args) -> None:
         )
 
 
+def realtime_config(text: str | None, realtime: bool):
+    """``--realtime-config`` as a RealtimeConfig (None without the flag)."""
+    if not text:
+        return None
+    if not realtime:
+        raise ValueError("--realtime-config tunes the real-time loop: it needs --realtime")
+    from hiercontrol.evaluation.realtime import RealtimeConfig
+    from hiercontrol.overrides import override_fields
+
+    return override_fields(RealtimeConfig(), text, "--realtime-config")
+
+
 def setup_from_args(args) -> RunSetup:
     """The :class:`RunSetup` the parsed flags describe."""
     return RunSetup(
@@ -214,6 +229,7 @@ def setup_from_args(args) -> RunSetup:
         video_progress=sys.stderr.isatty(),
         viewer=args.viewer,
         realtime=args.realtime,
+        realtime_config=realtime_config(args.realtime_config, args.realtime),
     )
 
 

@@ -90,6 +90,14 @@ class RealtimeConfig(BaseModel):
         description="SCHED_FIFO priority of the 1 kHz thread (the policy "
         "thread's one less; Linux, needs CAP_SYS_NICE); None: the normal scheduler",
     )
+    nice: int | None = Field(
+        None,
+        ge=-20,
+        le=19,
+        description="the nice value of the 1 kHz thread and of the policy worker it starts "
+        "(under -0 needs CAP_SYS_NICE); None: as started. Unlike SCHED_FIFO it leaves the "
+        "kernel's real-time throttling out of a spinning loop",
+    )
 
 
 class TimedSupervisor(Supervisor):
@@ -170,6 +178,7 @@ class RealtimeRun:
         self.ctrl: MultiRateController | None = None
         self.loadavg: tuple[float, float, float] | None = None
         self._start = self._t0 = 0
+        self._nice: int | None = None  # the nice value before the run, to restore
         self._preempted0: int | None = None
         self._preempted1: int | None = None
         self._steal0: int | None = None
@@ -189,6 +198,12 @@ class RealtimeRun:
                 except PermissionError as e:
                     raise ValueError("fifo_priority needs CAP_SYS_NICE (root, or a raised "
                                      "RLIMIT_RTPRIO)") from e  # fmt: skip
+            if cfg.nice is not None:
+                self._nice = os.getpriority(os.PRIO_PROCESS, 0)  # 0: this thread (Linux)
+                try:
+                    os.setpriority(os.PRIO_PROCESS, 0, cfg.nice)
+                except PermissionError as e:
+                    raise ValueError(f"nice {cfg.nice} needs CAP_SYS_NICE (root)") from e
             if cfg.gc != "on":
                 gc.collect()
                 gc.freeze()  # never scanned again; nor copied on write by a forked worker
@@ -211,6 +226,12 @@ class RealtimeRun:
         sys.setswitchinterval(interval)
         if self.config.fifo_priority is not None:
             os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        if self._nice is not None:
+            try:
+                os.setpriority(os.PRIO_PROCESS, 0, self._nice)
+            except PermissionError:  # unprivileged: a raised nice value cannot come down
+                pass
+            self._nice = None
         os.sched_setaffinity(0, affinity)
         self.policy.close()
 
