@@ -219,7 +219,7 @@ def test_a_fall_in_progress_fires_on_tilt_height_or_rate(trot):
     tilt = np.radians(50.0)
     tilted = [[np.sin(tilt), 0.0, -np.cos(tilt)]]
     lying = np.tile([0.0, 1.3, -2.69], 4)[None]  # folded: the trunk 11 cm up
-    spin = np.array([[12.0, 0.0, 0.0]])  # rad/s
+    spin = np.array([[16.0, 0.0, 0.0]])  # rad/s
     for edit in (state_edit(gravity=np.array(tilted)), state_edit(q=lying),
                  state_edit(base_ang_vel=spin)):  # fmt: skip
         assert first_fire(Fall, trot, edit) == AT
@@ -429,7 +429,7 @@ def _corruptions(trot) -> dict:
         "gate": lambda i, x: dataclasses.replace(x, estimator=FakeGated(2e3, 0.1)),
         "gate_std": lambda i, x: dataclasses.replace(x, estimator=FakeGated(1.0, np.nan)),
         "tilt": state_edit(gravity=np.array([[np.sin(0.8), 0.0, -np.cos(0.8)]])),
-        "spin": state_edit(base_ang_vel=np.array([[0.0, 10.5, 0.0]])),
+        "spin": state_edit(base_ang_vel=np.array([[0.0, 15.5, 0.0]])),
         "saturation": saturate,
         "nan_torque": lambda i, x: dataclasses.replace(x, tau=np.full_like(x.tau, np.nan)),
     }

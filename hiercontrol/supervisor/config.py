@@ -73,7 +73,8 @@ class SupervisorConfig(BaseModel):
     # a fall in progress
     max_tilt_deg: float = Field(45.0, gt=0, le=180, description="torso tilt from upright, deg")
     min_height: float = Field(0.12, ge=0, le=1, description="torso height over its lowest foot, m")
-    max_tilt_rate: float = Field(10.0, gt=0, le=100, description="roll-pitch rate, rad/s")
+    # 10 rad/s tripped a stair stumble the policy recovered from (course start 131: 10.2)
+    max_tilt_rate: float = Field(15.0, gt=0, le=100, description="roll-pitch rate, rad/s")
     # torque saturation
     saturation_share: float = Field(
         0.99, gt=0, le=1, description="|torque| at this share of its limit is saturated"
