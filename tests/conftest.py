@@ -38,3 +38,31 @@ def random_state():
         )
 
     return make
+
+
+class TrajectoryRecorder:
+    """A run's Monitor: the torques applied at every physics step, the base pose and joints
+    after every 20th (as ``deploy_mujoco.py --out`` records them)."""
+
+    def __init__(self):
+        self.tau, self.base, self.q, self.n = [], [], [], 0
+
+    def reset(self, sim, ctrl):
+        self.n = 0
+
+    def step(self, sim, ctrl):
+        self.n += 1
+        self.tau.append(sim.data.ctrl[:12].copy())
+        if self.n % 20 == 0:
+            self.base.append(sim.data.qpos[:7].copy())
+            self.q.append(sim.data.qpos[sim.qpos_adr].copy())
+        return False
+
+    def summary(self):
+        return {}
+
+
+@pytest.fixture
+def trajectory_recorder():
+    """:class:`TrajectoryRecorder`, the class (a test makes one per run)."""
+    return TrajectoryRecorder

@@ -88,28 +88,9 @@ def test_the_portable_modules_import_numpy_and_each_other_only():
             assert not bad, f"{name} imports {bad} at run time"
 
 
-class _Recorder:
-    """The torques applied at every physics step, the pose after every 20th (as the script)."""
-
-    def __init__(self):
-        self.tau, self.base, self.q, self.n = [], [], [], 0
-
-    def reset(self, sim, ctrl):
-        self.n = 0
-
-    def step(self, sim, ctrl):
-        self.n += 1
-        self.tau.append(sim.data.ctrl[:12].copy())
-        if self.n % 20 == 0:
-            self.base.append(sim.data.qpos[:7].copy())
-            self.q.append(sim.data.qpos[sim.qpos_adr].copy())
-        return False
-
-    def summary(self):
-        return {}
-
-
-def test_a_fault_trips_the_bundle_as_it_trips_hiercontrol_run(bundle, tmp_path, capsys):
+def test_a_fault_trips_the_bundle_as_it_trips_hiercontrol_run(
+    bundle, tmp_path, capsys, trajectory_recorder
+):
     from hiercontrol.cli import main
     from hiercontrol.deploy import load_deployment
     from hiercontrol.estimators import GroundTruthEstimator
@@ -144,7 +125,7 @@ def test_a_fault_trips_the_bundle_as_it_trips_hiercontrol_run(bundle, tmp_path, 
     config = SupervisorConfig.model_validate(
         json.loads((bundle / "deploy.yaml").read_text())["supervisor"]["config"]
     )
-    sup, mine = DefaultSupervisor(dep.robot, config), _Recorder()
+    sup, mine = DefaultSupervisor(dep.robot, config), trajectory_recorder()
     run_episode(dep.robot, GroundTruthEstimator(), dep.reference("auto", 0.0), dep.law, dep.policy,
                 0.0, 2.0, rates=dep.rates, monitors=[mine, SupervisorMonitor(sup)],
                 disturbances=[Faults([parse_fault(FAULT)])], supervisor=sup)  # fmt: skip

@@ -98,26 +98,6 @@ runpy.run_path(sys.argv[0], run_name="__main__")
 """
 
 
-class _Recorder:
-    """Base pose and joints after every 20th physics step, as deploy_mujoco.py records."""
-
-    def __init__(self):
-        self.base, self.q, self.n = [], [], 0
-
-    def reset(self, sim, ctrl):
-        self.n = 0
-
-    def step(self, sim, ctrl):
-        self.n += 1
-        if self.n % 20 == 0:
-            self.base.append(sim.data.qpos[:7].copy())
-            self.q.append(sim.data.qpos[sim.qpos_adr].copy())
-        return False
-
-    def summary(self):
-        return {}
-
-
 #: a committed checkpoint per law; a law without one (cubic-spring, or one registered later)
 #: is trained for 2 iterations, so the parity below covers every law the bundle deploys
 COMMITTED = {"variable-impedance": "default", "fixed-pd": "trained/a1_pd_lat20_s1/checkpoint.pt"}
@@ -147,7 +127,7 @@ def _deploy_script(bundle: Path, tmp_path: Path, *args: str) -> subprocess.Compl
     return proc
 
 
-def _matches_hiercontrol_run(bundle, tmp_path, capsys, cmd: float, exact_until: int) -> None:
+def _matches_hiercontrol_run(bundle, tmp_path, capsys, recorder, cmd: float, exact_until: int):
     """The script's trajectory against ``run_episode`` with the same ONNX file, and its summary
     against ``hiercontrol run --policy bundle/policy.onnx``."""
 
@@ -163,7 +143,7 @@ def _matches_hiercontrol_run(bundle, tmp_path, capsys, cmd: float, exact_until: 
     proc = _deploy_script(bundle, tmp_path, "--cmd-vel", str(cmd), "--duration", "2",
                           "--out", str(out), "--no-supervisor")  # fmt: skip
     got = np.load(out)
-    rec = _Recorder()
+    rec = recorder()
     run_episode(dep.robot, GroundTruthEstimator(), dep.reference("auto", cmd), dep.law,
                 dep.policy, cmd, 2.0, rates=dep.rates, monitors=[rec])  # fmt: skip
     base, q = np.array(rec.base), np.array(rec.q)
@@ -191,7 +171,9 @@ def _laws() -> list[str]:
 
 
 @pytest.mark.parametrize("law", _laws())
-def test_bundle_runs_standalone_and_matches_hiercontrol_run(law, tmp_path, capsys):
+def test_bundle_runs_standalone_and_matches_hiercontrol_run(
+    law, tmp_path, capsys, trajectory_recorder
+):
     from hiercontrol.cli import main
     from hiercontrol.deploy.deploy_mujoco import TORQUE_FORMS
 
@@ -208,13 +190,13 @@ def test_bundle_runs_standalone_and_matches_hiercontrol_run(law, tmp_path, capsy
     assert deploy["rates"]["latency_steps"] == 20 and len(deploy["joint_names"]) == 12
     assert len(deploy["torque_limits"]) == 12 and len(deploy["stand_pose"]) == 12
     # the trot exercises both parameter sets; the default law also stands, and runs paced
-    _matches_hiercontrol_run(bundle, tmp_path, capsys, 0.5, exact_until=20)
+    _matches_hiercontrol_run(bundle, tmp_path, capsys, trajectory_recorder, 0.5, exact_until=20)
     if law != "variable-impedance":
         return
     assert deploy["law_params"]["kp0"] == 12.0
     assert main(["export", "--bundle", str(bundle)]) == 2  # no silent replacement
     assert "--force" in capsys.readouterr().err
-    _matches_hiercontrol_run(bundle, tmp_path, capsys, 0.0, exact_until=100)
+    _matches_hiercontrol_run(bundle, tmp_path, capsys, trajectory_recorder, 0.0, exact_until=100)
 
     # real time: wall-clock paced, the policy in its own thread; jitter reported
     traj = tmp_path / "rt.npz"
