@@ -210,4 +210,7 @@ def test_bundle_runs_standalone_and_matches_hiercontrol_run(
     assert rt["tick_lateness_median_us"] >= 0 and rt["tick_lateness_p99_us"] >= 0
     assert rt["min_torso_height"] > 0.15  # it still walks with a thread-delivered policy
     assert {"overruns", "late_actions", "policy_compute_p99_us"} <= set(rt)
+    assert rt["tick_lateness_max_us"] >= rt["tick_lateness_p99_us"]
+    assert 0 < rt["tick_work_median_us"] <= rt["tick_work_p99_us"] and rt["overruns"] <= 1000
+    assert 0 < rt["supervisor_median_us"] <= rt["supervisor_p99_us"] <= rt["supervisor_max_us"]
     assert rt["supervisor"]["fired"] is False  # watched in the paced loop too, quiet

@@ -15,8 +15,9 @@ parameters (``law_outputs``); they act ``latency_ms`` later (the very first ones
 mirrors hiercontrol's ``MultiRateController`` with the ground-truth estimator; on a real robot,
 replace ``read_state`` and ``apply_torque``.
 ``--realtime`` paces the 1 kHz loop by the wall clock and runs the policy in its own thread, as
-on a robot computer, and reports the tick jitter (lateness against each tick's deadline,
-overruns of a whole period) and how late the policy's actions came.
+on a robot computer, and reports the tick jitter (lateness against each tick's deadline, p50,
+p99 and max), each tick's work and the overruns (ticks whose work passed the period), the
+supervisor's cost per tick and how late the policy's actions came.
 
 The safety supervisor (``supervisor`` of ``deploy.yaml``; null: none) watches every physics
 tick and takes the robot over on a fault: hiercontrol's own detectors and safe mode, the files
@@ -567,7 +568,8 @@ def run_realtime(
     if safety is not None:
         safety.reset(state)
     steps = round(duration * r["physics_hz"])
-    late, compute, lateness, overruns, waiting = 0, [], np.zeros(steps), 0, {}
+    late, compute, waiting = 0, [], {}
+    lateness, work, sup_ns = np.zeros(steps), np.zeros(steps), np.zeros(steps)
     tau, delivered, meas = np.zeros(12), 0, state
     traj, fell = Trajectory(robot), False
     start = time.perf_counter()
@@ -577,7 +579,6 @@ def run_realtime(
             if deadline - now > 2e-4:
                 time.sleep(deadline - now - 1.5e-4)
         lateness[i] = now - deadline
-        overruns += lateness[i] > dt
         if i > 0:
             meas = robot.read_state()
         if i % cdec == 0:
@@ -594,16 +595,22 @@ def run_realtime(
                 delivered = i
             late += sum(1 for due in waiting if due == i)  # due now, not there yet
             tau = bundle.torque(state["q"], state["qd"], ref, params)
-        out = tau if safety is None else safety.step(i, meas, state, ref, params, action, tau,
-                                                     i - delivered)  # fmt: skip
+        if safety is None:
+            out = tau
+        else:
+            t0 = time.perf_counter_ns()
+            out = safety.step(i, meas, state, ref, params, action, tau, i - delivered)
+            sup_ns[i] = time.perf_counter_ns() - t0
         robot.apply_torque(out)
         traj.tau.append(out)
         fell = robot.fell() if safety is None else safety.fell(robot)
         if (i + 1) % pdec == 0 or fell:
             traj.record(robot)
+        work[i] = time.perf_counter() - now
         if fell:
-            lateness = lateness[: i + 1]
             break
+    n = i + 1
+    lateness, work, sup_us = lateness[:n], work[:n], sup_ns[:n] / 1000.0
     wall = time.perf_counter() - start
     jobs.put(None)
     worker.join(timeout=1.0)
@@ -617,7 +624,20 @@ def run_realtime(
         "wall_time": wall,
         "tick_lateness_median_us": float(np.median(lateness) * us),
         "tick_lateness_p99_us": float(np.percentile(lateness, 99) * us),
-        "overruns": int(overruns),
+        "tick_lateness_max_us": float(lateness.max() * us),
+        "tick_work_median_us": float(np.median(work) * us),
+        "tick_work_p99_us": float(np.percentile(work, 99) * us),
+        # a tick whose work (sensors, law, supervisor, physics) passed the period
+        "overruns": int((work > dt).sum()),
+        **(
+            {
+                "supervisor_median_us": float(np.median(sup_us)),
+                "supervisor_p99_us": float(np.percentile(sup_us, 99)),
+                "supervisor_max_us": float(sup_us.max()),
+            }
+            if safety is not None
+            else {}
+        ),
         "policy_compute_median_us": float(np.median(compute) * us) if compute else None,
         "policy_compute_p99_us": float(np.percentile(compute, 99) * us) if compute else None,
         "late_actions": int(late),
