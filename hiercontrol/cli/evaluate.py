@@ -60,10 +60,14 @@ def _common(p, velocities: str, heights: str) -> None:
     r.add_argument("--perturb", metavar="FIELD=V[,...]",
                    help="model error: joint_damping, frictionloss, armature, motor_strength, "
                    "solref_timeconst, solref_dampratio, cone, impratio, mass_scale")  # fmt: skip
-    r.add_argument("--supervisor", default="none", type=choice("supervisor", SUPERVISORS),
-                   choices=SUPERVISORS, help="the safety supervisor in every episode, as in "
-                   "`run`; cells add its trips, false alarms and detection latency")  # fmt: skip
-    r.add_argument(
+    _supervisor_args(r, "episode; cells add its trips, false alarms and detection latency")
+
+
+def _supervisor_args(p, what: str) -> None:
+    p.add_argument("--supervisor", default="none", type=choice("supervisor", SUPERVISORS),
+                   choices=SUPERVISORS, help=f"the safety supervisor in every {what} (as in "
+                   "`run`)")  # fmt: skip
+    p.add_argument(
         "--supervisor-config",
         metavar="FIELD=V[,...]",
         help="SupervisorConfig fields, as in `run --supervisor-config`",
@@ -94,14 +98,7 @@ def add(sub) -> None:
     )
     c.add_argument("--perturb", metavar="FIELD=V[,...]", help="model error, as in `run --perturb`")
     c.add_argument("--ekf", metavar="FIELD=V[,...]", help="EKFConfig fields, as in `run --ekf`")
-    c.add_argument("--supervisor", default="none", type=choice("supervisor", SUPERVISORS),
-                   choices=SUPERVISORS, help="the safety supervisor in every run, as in `run`; "
-                   "the result counts its trips and their reasons")  # fmt: skip
-    c.add_argument(
-        "--supervisor-config",
-        metavar="FIELD=V[,...]",
-        help="SupervisorConfig fields, as in `run --supervisor-config`",
-    )
+    _supervisor_args(c, "run; the result counts its trips and their reasons")
     c.add_argument("--workers", type=int, default=1, help="processes")
     c.add_argument("--out", metavar="FILE.json", help="also write the result here")
     c.add_argument("--json", action="store_true")
