@@ -363,6 +363,7 @@ def _course_eval(ok: int, n: int, falls: list[tuple[str, str, str]]) -> dict:
 def test_actuator_tables_read_the_arms(tmp_path):
     on = tmp_path / "on"
     on.mkdir()
+    (tmp_path / "base").mkdir()  # an arm without results yet: its cells "-"; no folder: no row
     falls = [("stairs", "toe catch", "FL_hip"), ("stairs", "foot slip", "trunk"),
              ("slippery", "foot slip", "RR_thigh")]  # fmt: skip
     (on / "course_gt_100-149.json").write_text(json.dumps(_course_eval(40, 50, falls)))
@@ -379,3 +380,5 @@ def test_actuator_tables_read_the_arms(tmp_path):
     assert "stairs 2, slippery 1" in falls_row and "foot slip 2, toe catch 1" in falls_row
     assert "hip 1" in falls_row and "trunk 1" in falls_row and "thigh 1" in falls_row
     assert "| base | - | - | - | - |" in lines
+    assert not any(x.startswith("| off |") for x in lines)
+    assert "| model (flat, 2.0 m/s, 10 episodes) | base | on |" in lines
