@@ -375,7 +375,7 @@ def test_actuator_tables_read_the_arms(tmp_path):
     lines = proc.stdout.splitlines()
     target = next(x for x in lines if x.startswith("| on |") and "%" in x)
     assert "40/50 = 80 % [70, 90]" in target and "| 3/4 (1.00f, 2.30, 2.30, 2.30) |" in target
-    assert "| damping 2 | - | - | 1.90 (2 fell) |" in lines
+    assert "| damping 2 | - | 1.90 (2 fell) |" in lines
     falls_row = [x for x in lines if x.startswith("| on | 3/50 |")][0]
     assert "stairs 2, slippery 1" in falls_row and "foot slip 2, toe catch 1" in falls_row
     assert "hip 1" in falls_row and "trunk 1" in falls_row and "thigh 1" in falls_row
