@@ -6,7 +6,10 @@ wrapped in a :class:`~hiercontrol.supervisor.recorder.TickRecorder`).
 
 Prints each case's largest |reference - reading| of any joint (after the first 0.5 s for the
 clean cases, after the 2.0 s onset for the faults) and the longest it stays over the
-detector's threshold, and saves the arrays (q, qd, q_ref, qd_ref, tau per tick) to OUT.npz.
+detector's threshold, the FR calf's response gain (the slope of its acceleration on its
+torque, least squares over 100 ms windows every 20 ms: median and 5th percentile, rad/s² per
+Nm; a joint the motor moves has one, a loose or locked one none), and saves the arrays (q, qd,
+q_ref, qd_ref, tau per tick) to OUT.npz.
 """
 
 from __future__ import annotations
@@ -18,7 +21,6 @@ import numpy as np
 from hiercontrol.evaluation import grid
 from hiercontrol.evaluation import supervision as sup_mod
 from hiercontrol.sim.faults import parse_fault
-from hiercontrol.supervisor import SupervisorConfig
 from hiercontrol.supervisor.recorder import TickRecorder
 
 CASES = {
@@ -50,9 +52,21 @@ def longest_over(err: np.ndarray, level: float) -> int:
     return best
 
 
+def response_gain(qd: np.ndarray, tau: np.ndarray, window: int = 100, every: int = 20):
+    """Slopes of d(qd)/dt on ``tau`` (one joint's ticks), least squares per window."""
+    qdd = np.gradient(qd) * 1000.0  # 1 kHz ticks
+    out = []
+    for s in range(0, len(qd) - window, every):
+        t, y = tau[s : s + window], qdd[s : s + window]
+        tc = t - t.mean()
+        v = float((tc * tc).sum())
+        out.append(float((tc * (y - y.mean())).sum()) / v if v > 1e-9 else np.nan)
+    return np.array(out)
+
+
 def main(out: str, n: int) -> None:
     sup_mod.supervision = recorded  # the grid's run_one asks for its supervisor here
-    level = SupervisorConfig().tracking_error
+    level = 0.5  # the threshold tried (the detector is off by default)
     arrays = {}
     for name, c in CASES.items():
         faults = tuple(parse_fault(f) for f in c["faults"])
@@ -67,9 +81,12 @@ def main(out: str, n: int) -> None:
             arrays[f"{name}_{e}"] = a
             start = 2000 if c["faults"] else 500
             err = np.abs(a[:, 24:36] - a[:, :12])
+            gain = response_gain(a[start:, 12 + 2], a[start:, 48 + 2])  # the FR calf
             print(f"{name} {e}: {ep.outcome}, max error {err[start:].max():.3f} rad, longest "
                   f"over {level:g} rad {longest_over(err[start:], level)} ticks (from 0: "
-                  f"{longest_over(err, level)})", flush=True)  # fmt: skip
+                  f"{longest_over(err, level)}); FR calf gain median "
+                  f"{np.nanmedian(gain):.1f}, p5 {np.nanpercentile(gain, 5):.1f}",
+                  flush=True)  # fmt: skip
     np.savez_compressed(out, **arrays)
 
 
