@@ -35,8 +35,8 @@ RECORDERS: list[TickRecorder] = []
 _supervision = sup_mod.supervision
 
 
-def recorded(name, robot):
-    sup, _ = _supervision("default", robot)
+def recorded(name, robot, config=None):
+    sup, _ = _supervision("default", robot, config)
     RECORDERS.append(TickRecorder(sup))
     return RECORDERS[-1], [sup_mod.SupervisorMonitor(RECORDERS[-1])]
 
