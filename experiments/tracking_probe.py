@@ -3,6 +3,7 @@ reference in clean and faulty grid episodes (the grid's own runs, the default su
 wrapped in a :class:`~hiercontrol.supervisor.recorder.TickRecorder`).
 
     .venv/bin/python experiments/tracking_probe.py OUT.npz [EPISODES]  # default 4 per case
+    .venv/bin/python experiments/tracking_probe.py --course 100-102   # course starts instead
 
 Prints each case's largest |reference - reading| of any joint (after the first 0.5 s for the
 clean cases, after the 2.0 s onset for the faults) and the longest it stays over the
@@ -90,5 +91,30 @@ def main(out: str, n: int) -> None:
     np.savez_compressed(out, **arrays)
 
 
+def course(starts: str) -> None:
+    """The same figures over whole course runs (``hiercontrol run --seed N``, ground truth), for
+    every joint: the response gain's median and 5th percentile per run, the lowest over joints."""
+    from hiercontrol.evaluation.course_eval import parse_starts
+    from hiercontrol.evaluation.run_setup import RunSetup, run
+
+    sup_mod.supervision = recorded
+    for seed in parse_starts(starts):
+        out = run(RunSetup(seed=seed, supervisor="default")).summary
+        ticks = RECORDERS[-1].ticks
+        tau = np.array([x.tau[0] for x in ticks])
+        qd = np.array([x.meas.qd[0] for x in ticks])
+        gains = [response_gain(qd[500:, j], tau[500:, j]) for j in range(12)]
+        med = [float(np.nanmedian(g)) for g in gains]
+        p5 = [float(np.nanpercentile(g, 5)) for g in gains]
+        j = int(np.argmin(med))
+        print(f"course start {seed}: fell {out['fell']} at {out['sim_time']:.2f} s; response "
+              f"gain median per joint {min(med):.1f} (joint {j}) to "
+              f"{max(med):.1f}, lowest 5th percentile {min(p5):.1f}; calves "
+              f"{[round(med[k], 1) for k in (2, 5, 8, 11)]}", flush=True)  # fmt: skip
+
+
 if __name__ == "__main__":
-    main(sys.argv[1], int(sys.argv[2]) if len(sys.argv) > 2 else 4)
+    if sys.argv[1] == "--course":
+        course(sys.argv[2])
+    else:
+        main(sys.argv[1], int(sys.argv[2]) if len(sys.argv) > 2 else 4)
