@@ -59,6 +59,11 @@ policies:
   command: bash experiments/actuator_ab.sh train ent0
   headline: course floor 35/50 = 70 % [56, 81] from starts 100-149 (ground truth); EKF 12/20
   source: docs/results/actuator_ab/ent0/course_gt_100-149.json
+- folder: actuator_ab/narrow_ent0
+  what: actuator A/B arm from the default (iteration 750 + 350), ent0's recipe with joint damping, friction loss, armature, motor strength and contact softness (U[0.015, 0.03] s) randomised
+  command: bash experiments/actuator_ab.sh train narrow_ent0
+  headline: course floor 0/50 from starts 100-149 (ground truth); damped course (damping 1 + friction loss 0.1) 10/20
+  source: docs/results/actuator_ab/narrow_ent0/course_gt_100-149.json
 - folder: finetune/paper
   what: fine-tune A/B arm from the default, the paper's curriculum (eq. 6)
   command: bash experiments/finetune_ab.sh train paper
