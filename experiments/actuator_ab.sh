@@ -9,7 +9,7 @@
 #                                                     # 1100: 350 more, 1.0 simulated day);
 #                                                     # resumes its own run if stopped, then
 #                                                     # its checkpoint -> trained/actuator_ab/ARM
-#   bash experiments/actuator_ab.sh eval ARM [PART]   # ARM off|on|narrow|ent0|narrow_ent0|base
+#   bash experiments/actuator_ab.sh eval ARM [PART]   # ARM off|on|narrow|ent0|narrow_ent0|low_ent0|base
 #                                                     # -> docs/results/actuator_ab/ARM/; PART one of
 #                                                     # course perturbed model flat cell ekf fast
 #                                                     # (default: all, each skipped once written)
@@ -31,14 +31,19 @@ NARROW=("${ON[@]:0:4}" env.randomization.solref_timeconst=[0.015,0.03])
 # std grew linearly from the default's 0.73 to 1.14 and 1.08 by iteration 1100
 # arm `narrow_ent0`: `narrow` without the entropy bonus: the actuator and contact terms on the
 # recipe of `ent0`, against it
+# arm `low_ent0`: `narrow_ent0` with damping U[0, 1.2] Nms/rad and friction loss U[0, 0.15] Nm
+# (narrow_ent0's U[0, 2.5] / U[0, 0.3] made legs that need damping: the nominal course 0/50)
+LOW=(env.randomization.joint_damping=[0,1.2] env.randomization.frictionloss=[0,0.15]
+     "${NARROW[@]:2}")
 what=${1:?train}
 arm=${2:?off or on}
 last=${3:-1100}
 case $arm in off) extra=() ;; on) extra=("${ON[@]}") ;; narrow) extra=("${NARROW[@]}") ;;
   ent0) extra=(ppo.entropy_coef=0) ;;
   narrow_ent0) extra=("${NARROW[@]}" ppo.entropy_coef=0) ;;
+  low_ent0) extra=("${LOW[@]}" ppo.entropy_coef=0) ;;
   base) [[ $what == eval ]] || { echo "base is the shipped default: eval only" >&2; exit 2; } ;;
-  *) echo "unknown arm $arm: off, on, narrow, ent0 or narrow_ent0 (or base, for eval)" >&2; exit 2 ;; esac
+  *) echo "unknown arm $arm: off, on, narrow, ent0, narrow_ent0 or low_ent0 (or base, for eval)" >&2; exit 2 ;; esac
 run=runs/actuator/$arm
 if [[ $what == train ]]; then
   mkdir -p runs/actuator

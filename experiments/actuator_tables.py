@@ -5,7 +5,8 @@
 Arms: ``base`` (the shipped default, iteration 750), ``off`` (350 iterations more on the
 nominal model), ``on`` (350 more with joint damping, friction loss, armature, motor strength
 and contact softness randomised), ``ent0`` (``off`` without the entropy bonus) and
-``narrow_ent0`` (``on`` with the contact's time constant narrowed, without the entropy bonus);
+``narrow_ent0`` (``on`` with the contact's time constant narrowed, without the entropy bonus),
+``low_ent0`` (``narrow_ent0`` with damping and friction loss at half their range);
 an arm without results is left out. Everything through the 1 kHz controller. Prints the targets
 (course rates with Wilson intervals, flat ground, the 6 cm cell, 2.5 m/s), the model-error
 table at 2.0 m/s, and the course falls (ground truth, damped, EKF) by segment, the state before
@@ -21,7 +22,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "docs" / "results" / "actuator_ab"
-ARMS = ("base", "off", "on", "ent0", "narrow_ent0")
+ARMS = ("base", "off", "on", "ent0", "narrow_ent0", "low_ent0")
 
 
 def arms(out: Path) -> tuple[str, ...]:
