@@ -3,7 +3,7 @@ reference in clean and faulty grid episodes (the grid's own runs, the default su
 wrapped in a :class:`~hiercontrol.supervisor.recorder.TickRecorder`).
 
     .venv/bin/python experiments/tracking_probe.py OUT.npz [EPISODES]  # default 4 per case
-    .venv/bin/python experiments/tracking_probe.py --course 100-102   # course starts instead
+    .venv/bin/python experiments/tracking_probe.py --course 100-102 [OUT.npz]  # course starts
 
 Prints each case's largest |reference - reading| of any joint (after the first 0.5 s for the
 clean cases, after the 2.0 s onset for the faults) and the longest it stays over the
@@ -91,30 +91,38 @@ def main(out: str, n: int) -> None:
     np.savez_compressed(out, **arrays)
 
 
-def course(starts: str) -> None:
+def course(starts: str, out: str | None = None) -> None:
     """The same figures over whole course runs (``hiercontrol run --seed N``, ground truth), for
-    every joint: the response gain's median and 5th percentile per run, the lowest over joints."""
+    every joint: the response gain's median and 5th percentile per run, the lowest over joints;
+    with ``out``, each run's ticks (q, qd, q_ref, qd_ref, tau) and its fall flag saved there."""
     from hiercontrol.evaluation.course_eval import parse_starts
     from hiercontrol.evaluation.run_setup import RunSetup, run
 
     sup_mod.supervision = recorded
+    arrays = {}
     for seed in parse_starts(starts):
-        out = run(RunSetup(seed=seed, supervisor="default")).summary
+        summary = run(RunSetup(seed=seed, supervisor="default")).summary
         ticks = RECORDERS[-1].ticks
+        if out:
+            arrays[f"course_{seed}"] = np.array([np.concatenate([x.meas.q[0], x.meas.qd[0],
+                x.ref.q[0], x.ref.qd[0], x.tau[0]]) for x in ticks])  # fmt: skip
+            arrays[f"course_{seed}_fell"] = np.array(bool(summary["fell"]))
         tau = np.array([x.tau[0] for x in ticks])
         qd = np.array([x.meas.qd[0] for x in ticks])
         gains = [response_gain(qd[500:, j], tau[500:, j]) for j in range(12)]
         med = [float(np.nanmedian(g)) for g in gains]
         p5 = [float(np.nanpercentile(g, 5)) for g in gains]
         j = int(np.argmin(med))
-        print(f"course start {seed}: fell {out['fell']} at {out['sim_time']:.2f} s; response "
-              f"gain median per joint {min(med):.1f} (joint {j}) to "
+        print(f"course start {seed}: fell {summary['fell']} at {summary['sim_time']:.2f} s; "
+              f"response gain median per joint {min(med):.1f} (joint {j}) to "
               f"{max(med):.1f}, lowest 5th percentile {min(p5):.1f}; calves "
               f"{[round(med[k], 1) for k in (2, 5, 8, 11)]}", flush=True)  # fmt: skip
+    if out:
+        np.savez_compressed(out, **arrays)
 
 
 if __name__ == "__main__":
     if sys.argv[1] == "--course":
-        course(sys.argv[2])
+        course(sys.argv[2], sys.argv[3] if len(sys.argv) > 3 else None)
     else:
         main(sys.argv[1], int(sys.argv[2]) if len(sys.argv) > 2 else 4)

@@ -198,6 +198,7 @@ class Measurement(_Batched):
     q: np.ndarray  # (N, 12) encoder positions
     qd: np.ndarray  # (N, 12) encoder velocities
     foot_force: np.ndarray  # (N, 4) normal contact force per foot, N
+    tau: np.ndarray | None = None  # (N, 12) the motors' torque readings (a drive's current), Nm
     qpos: np.ndarray | None = None  # (N, 19)
     qvel: np.ndarray | None = None  # (N, 18)
     true_lin_vel: np.ndarray | None = None  # (N, 3) body frame
@@ -210,6 +211,7 @@ class Measurement(_Batched):
         "q": (None, NUM_JOINTS),
         "qd": (None, NUM_JOINTS),
         "foot_force": (None, NUM_LEGS),
+        "tau": (None, NUM_JOINTS),
         "qpos": (None, 19),
         "qvel": (None, 18),
         "true_lin_vel": (None, 3),

@@ -20,6 +20,7 @@ from hiercontrol.supervisor.detectors import (
     EstimatorGate,
     Fall,
     Imu,
+    Motor,
     NonFinite,
     PolicyAge,
     Saturation,
@@ -85,8 +86,8 @@ def first_fire(detector, trot, edit=None, config=None):
     return None
 
 
-@pytest.mark.parametrize("detector", [EncoderDetector, Imu, EstimatorGate, PolicyAge, NonFinite,
-                                      Fall, Saturation, Tracking])  # fmt: skip
+@pytest.mark.parametrize("detector", [EncoderDetector, Motor, Imu, EstimatorGate, PolicyAge,
+                                      NonFinite, Fall, Saturation, Tracking])  # fmt: skip
 def test_every_detector_is_quiet_on_a_clean_trot(trot, detector):
     assert first_fire(detector, trot) is None
 
@@ -242,6 +243,49 @@ def test_torque_saturation_fires_only_when_held(trot):
 
 
 ON_TARGET = SupervisorConfig(tracking_error=0.5)  # the tracking detector is off by default
+
+
+def test_the_clean_trot_reads_the_torque_it_commanded(trot):
+    # the motors' readings answer the last tick's command (torque limits clamp both alike)
+    ticks = trot[1]
+    assert all(x.meas.tau is not None for x in ticks)
+    for prev, x in zip(ticks[:-1], ticks[1:], strict=True):
+        np.testing.assert_allclose(x.meas.tau, prev.tau, atol=1e-9)
+
+
+def _dead_motor(j: int, wobble: float, share: float = 0.0):
+    """From :data:`AT` on, joint ``j``'s motor delivers ``share`` of the command while the
+    joint's reading moves ``wobble`` rad about where it was at :data:`AT`."""
+    held: list[np.ndarray] = []
+
+    def edit(i, x):
+        tau, q = x.meas.tau.copy(), x.meas.q.copy()
+        if not held:
+            held.append(q[:, j].copy())
+        tau[:, j] *= share
+        q[:, j] = held[0] + wobble * np.sin(0.05 * (i - AT))
+        return meas_edit(x, tau=tau, q=q)
+
+    return edit
+
+
+def test_a_motor_short_of_its_command_fires_once_held(trot):
+    c = SupervisorConfig()
+    hold = round(c.motor_s / RATES.physics_dt)
+    fired = first_fire(Motor, trot, _dead_motor(2, 0.1))
+    assert fired is not None and AT + hold - 1 <= fired <= AT + 60
+    assert first_fire(Motor, trot, _dead_motor(2, 0.1, share=0.5)) is None  # half: a weak motor
+    assert first_fire(Motor, trot, _dead_motor(2, 0.1), c.model_copy(
+        update={"motor_share": 0.0})) is None  # off  # fmt: skip
+
+
+def test_a_dead_motor_on_a_still_joint_is_left_to_the_policy(trot):
+    # a locked joint reads no torque either, but the safe mode's collapse onto it strikes a hip
+    assert first_fire(Motor, trot, _dead_motor(2, 0.002)) is None
+
+
+def test_without_torque_readings_the_motor_detector_is_quiet(trot):
+    assert first_fire(Motor, trot, lambda i, x: meas_edit(x, tau=None)) is None
 
 
 def test_the_tracking_detector_is_off_by_default(trot):
@@ -432,12 +476,14 @@ def _corruptions(trot) -> dict:
         "spin": state_edit(base_ang_vel=np.array([[0.0, 15.5, 0.0]])),
         "saturation": saturate,
         "nan_torque": lambda i, x: dataclasses.replace(x, tau=np.full_like(x.tau, np.nan)),
+        "motor": _dead_motor(2, 0.1),
     }
 
 
 @pytest.mark.parametrize("kind", ["encoder_lost", "encoder_jump", "encoder_nan", "encoder_stuck",
                                   "imu_frozen", "imu_nan", "imu_not_unit", "gate", "gate_std",
-                                  "tilt", "spin", "saturation", "nan_torque"])  # fmt: skip
+                                  "tilt", "spin", "saturation", "nan_torque",
+                                  "motor"])  # fmt: skip
 def test_one_env_trips_as_a_batch_does(trot, kind):
     """The detectors' one-env path (Python floats) and the batched one (numpy) trip at the same
     tick for the same reason, with the same detail and safe-mode torques."""

@@ -60,18 +60,34 @@ def test_cli_an_encoder_loss_trips_it_at_once_and_ends_in_a_controlled_stop(caps
     assert "supervisor: env 0 tripped at tick 2000" in caplog.text  # the log says why too
 
 
-def test_cli_supervisor_config_turns_the_tracking_detector_on_for_a_loose_calf(capsys):
+def test_the_motor_detector_trips_a_loose_calf_within_its_window(capsys):
     from hiercontrol.cli import main
 
     base = ["run", "--course", "flat", "--cmd-vel", "1.0", "--duration", "3", "--fault",
             "free:FR_calf@1", "--supervisor", "default", "--json"]  # fmt: skip
     assert main(base) == 0
+    run = json.loads(capsys.readouterr().out)
+    rec = run["supervisor"]
+    assert rec["fired"] and rec["reason"] == "motor" and "FR_calf motor delivers 0.00" in rec[
+        "detail"]  # fmt: skip
+    # motor_s (20 ms) after the first tick the command is over motor_min_torque
+    assert 1.02 <= rec["time"] <= 1.06 and not run["fell"] and rec["final_height"] < 0.12
+
+
+def test_cli_supervisor_config_turns_the_tracking_detector_on_for_a_loose_calf(capsys):
+    from hiercontrol.cli import main
+
+    base = ["run", "--course", "flat", "--cmd-vel", "1.0", "--duration", "3", "--fault",
+            "free:FR_calf@1", "--supervisor", "default", "--json", "--supervisor-config",
+            "motor_share=0"]  # fmt: skip
+    assert main(base) == 0
     assert not json.loads(capsys.readouterr().out)["supervisor"]["fired"]  # off by default
-    assert main([*base, "--supervisor-config", "tracking_error=0.5"]) == 0
+    assert main([*base[:-1], "motor_share=0,tracking_error=0.5"]) == 0
     run = json.loads(capsys.readouterr().out)
     rec = run["supervisor"]
     assert rec["fired"] and rec["reason"] == "tracking" and "FR_calf" in rec["detail"]
-    assert 1.05 <= rec["time"] <= 1.5 and run["supervisor_config"] == "tracking_error=0.5"
+    assert 1.05 <= rec["time"] <= 1.5
+    assert run["supervisor_config"] == "motor_share=0,tracking_error=0.5"
 
 
 @pytest.mark.parametrize(

@@ -193,6 +193,7 @@ def write_bundle(
             "ctrl": "ctrl[0:12] = joint torques in joint_names order (motor_<joint>)",
             "joint_pos_sensors": [f"q_{j}" for j in names],
             "joint_vel_sensors": [f"qd_{j}" for j in names],
+            "joint_torque_sensors": [f"tau_{j}" for j in names],
             "base_lin_vel_sensor": "true_lin_vel",
             "gravity_sensor": "true_gravity",
             "imu_sensors": {"quat": "imu_quat", "gyro": "gyro", "accel": "accel"},

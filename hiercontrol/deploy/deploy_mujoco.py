@@ -189,6 +189,9 @@ class MujocoRobot:
 
         self.s_q = span(mj["joint_pos_sensors"][0], 12)
         self.s_qd = span(mj["joint_vel_sensors"][0], 12)
+        # the motors' torque readings (a bundle from before they existed has none)
+        tau_s = mj.get("joint_torque_sensors")
+        self.s_tau = span(tau_s[0], 12) if tau_s else None
         self.s_v, self.s_g = span(mj["base_lin_vel_sensor"]), span(mj["gravity_sensor"])
         imu = mj.get("imu_sensors", {"quat": "imu_quat", "gyro": "gyro", "accel": "accel"})
         self.s_imu = {k: span(name) for k, name in imu.items()}
@@ -237,6 +240,7 @@ class MujocoRobot:
             "gravity": s[self.s_g],
             "q": s[self.s_q],
             "qd": s[self.s_qd],
+            "tau": None if self.s_tau is None else s[self.s_tau],
             **{f"imu_{k}": s[sl] for k, sl in self.s_imu.items()},
         }
         for f in self.faults:
@@ -368,7 +372,9 @@ class Safety:
 
     @staticmethod
     def _meas(state: dict) -> SimpleNamespace:
+        tau = state.get("tau")
         return SimpleNamespace(q=state["q"][None], qd=state["qd"][None],
+                               tau=None if tau is None else tau[None],
                                imu_quat=state["imu_quat"][None], gyro=state["imu_gyro"][None],
                                accel=state["imu_accel"][None], num_envs=1)  # fmt: skip
 

@@ -199,6 +199,13 @@ def build_mj_spec(robot: RobotDescription, trim_shanks: bool = True) -> mujoco.M
         spec.add_sensor(
             name=f"qd_{jname}", type=S.mjSENS_JOINTVEL, objtype=OBJ.mjOBJ_JOINT, objname=jname
         )
+    for jname in robot.joint_names:  # the motor's delivered torque: a drive reports its current
+        spec.add_sensor(
+            name=f"tau_{jname}",
+            type=S.mjSENS_JOINTACTFRC,
+            objtype=OBJ.mjOBJ_JOINT,
+            objname=jname,
+        )
     for site in body_touch:  # after the foot touches: the batched env reads them as one block
         spec.add_sensor(
             name=f"touch_{site}", type=S.mjSENS_TOUCH, objtype=OBJ.mjOBJ_SITE, objname=site

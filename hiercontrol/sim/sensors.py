@@ -16,7 +16,8 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from hiercontrol.types import Measurement
 
-_SENSOR_FIELDS = ("imu_quat", "gyro", "accel", "q", "qd", "foot_force")
+#: delayed with the rest; the motors' torque readings (``tau``) carry no noise model
+_SENSOR_FIELDS = ("imu_quat", "gyro", "accel", "q", "qd", "foot_force", "tau")
 
 
 class SensorNoiseConfig(BaseModel):
@@ -163,6 +164,7 @@ class SensorModel:
             meas.q + noise[:, 6:18],
             meas.qd + noise[:, 18:30],
             meas.foot_force + noise[:, 30:34],
+            meas.tau,
         )
         if not self._buf:  # before any history exists, the sensor reports its first reading
             self._buf.extend([reading] * self.latency_steps)

@@ -67,6 +67,7 @@ class Simulation:
             ("q", span(f"q_{robot.joint_names[0]}", 12)),
             ("qd", span(f"qd_{robot.joint_names[0]}", 12)),
             ("foot_force", span(f"touch_{robot.foot_names[0]}", 4)),
+            ("tau", span(f"tau_{robot.joint_names[0]}", 12)),
             ("true_lin_vel", span("true_lin_vel")),
             ("true_gravity", span("true_gravity")),
             ("qpos", slice(ns, ns + m.nq)),

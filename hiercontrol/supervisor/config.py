@@ -54,6 +54,15 @@ class SupervisorConfig(BaseModel):
     stuck_torque: float = Field(
         0.5, gt=0, le=100, description="... or the torque on it changed more since, Nm"
     )
+    # motors: a torque reading short of the command (a loose joint)
+    motor_share: float = Field(
+        0.25,
+        ge=0,
+        le=1,
+        description="torque reading under this share of the command is a shortfall (0: off)",
+    )
+    motor_min_torque: float = Field(2.0, ge=0, le=100, description="... of a command over this, Nm")
+    motor_s: float = Field(0.02, gt=0, le=1, description="... for this long, s")
     # IMU and estimator
     imu_frozen_s: float = Field(0.01, gt=0, le=1, description="IMU readings unchanged, s")
     imu_quat_tolerance: float = Field(

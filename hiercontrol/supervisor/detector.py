@@ -79,6 +79,13 @@ class Detector:
         return max(1, round(seconds / self.dt))
 
 
+#: rad: a faulty joint that stays this close to where its fault showed is held (locked), not
+#: loose (a joint locked by its limits rattles at up to 0.7 rad/s within 3 mrad): the safe
+#: mode's collapse onto a locked leg strikes the hip where the policy walks on, so the motor
+#: and tracking detectors leave it to the policy
+STILL = 0.02
+
+
 def joint_label(robot: SupervisedRobot, j: int) -> str:
     """``FR_calf`` for canonical joint ``j``."""
     return robot.joint_names[j].removesuffix("_joint")

@@ -10,8 +10,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .detector import Detector, SupervisedRobot, joint_label
-from .sensors import Encoders, EstimatorGate, GatedEstimator, Imu
+from .detector import STILL, Detector, SupervisedRobot, joint_label
+from .sensors import Encoders, EstimatorGate, GatedEstimator, Imu, Motor
 
 if TYPE_CHECKING:
     from hiercontrol.interfaces import SupervisorInput
@@ -246,14 +246,9 @@ class Tracking(Detector):
         return hit
 
 
-#: rad: a joint off its target that stays this close to where it went off is held (locked),
-#: not loose (a joint locked by its limits rattles at up to 0.7 rad/s within 3 mrad)
-STILL = 0.02
-
-
 #: in the order a tick's reasons are reported when several fire together
-DETECTORS: tuple[type[Detector], ...] = (NonFinite, Encoders, Imu, EstimatorGate, PolicyAge,
-                                         Fall, Saturation, Tracking)  # fmt: skip
+DETECTORS: tuple[type[Detector], ...] = (NonFinite, Encoders, Motor, Imu, EstimatorGate,
+                                         PolicyAge, Fall, Saturation, Tracking)  # fmt: skip
 
 __all__ = ["DETECTORS", "Detector", "Encoders", "EstimatorGate", "Fall", "GatedEstimator", "Imu",
-           "NonFinite", "PolicyAge", "Saturation", "Tracking"]  # fmt: skip
+           "Motor", "NonFinite", "PolicyAge", "Saturation", "Tracking"]  # fmt: skip

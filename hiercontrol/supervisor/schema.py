@@ -17,7 +17,7 @@ from typing import Any
 
 #: the version of :class:`~hiercontrol.supervisor.config.SupervisorConfig`'s fields and their
 #: meaning; a bundle refuses a config written for another
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 
 
 def ramp_fits(ramp_s: float, crouch_s: float) -> str | None:

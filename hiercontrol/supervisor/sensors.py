@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, Protocol, cast, runtime_checkable
 
 import numpy as np
 
-from .detector import Detector, joint_label
+from .detector import STILL, Detector, joint_label
 
 if TYPE_CHECKING:
     from hiercontrol.interfaces import SupervisorInput
@@ -130,6 +130,58 @@ class Encoders(Detector):
             else:
                 self.why[i] = (f"{name} stuck at {v:.3f} rad for {still[i, j]} ticks "
                                "while it moves")  # fmt: skip
+        return hit
+
+
+class Motor(Detector):
+    """A motor that no longer delivers: its torque reading (``meas.tau``, a drive's current)
+    under ``motor_share`` of the last tick's command while that command is over
+    ``motor_min_torque``, for ``motor_s`` on end, the joint moving meanwhile (over
+    :data:`~hiercontrol.supervisor.detector.STILL` from where it was when the shortfall began: a
+    loose joint; a locked one is left to the policy). Never trips without readings
+    (``meas.tau`` None) or with ``motor_share`` 0."""
+
+    name = "motor"
+
+    def reset(self, meas: Measurement, rates: Rates) -> None:
+        super().reset(meas, rates)
+        c = self.config
+        self._share, self._min, self._limit = c.motor_share, c.motor_min_torque, self._ticks(
+            c.motor_s)  # fmt: skip
+        self._cmd: np.ndarray | None = None  # the torque the reading answers (last tick's)
+        self._ok = np.zeros((self.n, 12), np.int64)  # the tick a joint last delivered
+        self._quiet = 0  # ... or every joint did
+        self._anchor = np.array(meas.q, dtype=float)
+        self._spread = np.zeros((self.n, 12))
+
+    def check(self, x: SupervisorInput) -> np.ndarray | None:
+        reading, cmd = x.meas.tau, self._cmd
+        self._cmd = np.array(x.tau, dtype=float)  # the law may reuse its array
+        if reading is None or cmd is None or not self._share:
+            return None
+        t, asked = x.tick, np.abs(cmd)
+        # NaN in a reading fails >=: short
+        short = (asked > self._min) & ~(np.abs(reading) >= self._share * asked)
+        if not short.any():
+            self._quiet = t
+            return None
+        np.maximum(self._ok, self._quiet, out=self._ok)
+        q = x.meas.q
+        fresh = short & (self._ok == t - 1)
+        np.copyto(self._anchor, q, where=fresh)
+        self._spread = np.where(short & ~fresh, np.maximum(self._spread, np.abs(q - self._anchor)),
+                                0.0)  # fmt: skip
+        np.copyto(self._ok, t, where=~short)
+        held: np.ndarray = t - self._ok
+        over = (held >= self._limit) & (self._spread > STILL)
+        if not over.any():
+            return None
+        hit = np.asarray(over.any(axis=1))
+        for i in np.flatnonzero(hit):
+            j = int(np.flatnonzero(over[i])[0])
+            self.why[i] = (f"{joint_label(self.robot, j)} motor delivers {reading[i, j]:.2f} Nm "
+                           f"of {cmd[i, j]:.2f} for {held[i, j]} ticks (limit "
+                           f"{self._share:g} of the command)")  # fmt: skip
         return hit
 
 
