@@ -9,7 +9,8 @@
 #                                                     # 1100: 350 more, 1.0 simulated day);
 #                                                     # resumes its own run if stopped, then
 #                                                     # its checkpoint -> trained/actuator_ab/ARM
-#   bash experiments/actuator_ab.sh eval ARM [PART]   # ARM off|on|narrow|ent0|narrow_ent0|low_ent0|base
+#   bash experiments/actuator_ab.sh eval ARM [PART]   # ARM off|on|narrow|ent0|narrow_ent0|low_ent0|
+#                                                     # low_ent0_long|base
 #                                                     # -> docs/results/actuator_ab/ARM/; PART one of
 #                                                     # course perturbed model flat cell ekf fast
 #                                                     # (default: all, each skipped once written)
@@ -35,20 +36,26 @@ NARROW=("${ON[@]:0:4}" env.randomization.solref_timeconst=[0.015,0.03])
 # (narrow_ent0's U[0, 2.5] / U[0, 0.3] made legs that need damping: the nominal course 0/50)
 LOW=(env.randomization.joint_damping=[0,1.2] env.randomization.frictionloss=[0,0.15]
      "${NARROW[@]:2}")
+# arm `low_ent0_long`: `low_ent0` trained on from its iteration 1100 (with its optimiser state):
+# whether the randomised arms' course comes back with budget (their curricula were still rising)
 what=${1:?train}
 arm=${2:?off or on}
 last=${3:-1100}
 case $arm in off) extra=() ;; on) extra=("${ON[@]}") ;; narrow) extra=("${NARROW[@]}") ;;
   ent0) extra=(ppo.entropy_coef=0) ;;
   narrow_ent0) extra=("${NARROW[@]}" ppo.entropy_coef=0) ;;
-  low_ent0) extra=("${LOW[@]}" ppo.entropy_coef=0) ;;
+  low_ent0|low_ent0_long) extra=("${LOW[@]}" ppo.entropy_coef=0) ;;
   base) [[ $what == eval ]] || { echo "base is the shipped default: eval only" >&2; exit 2; } ;;
-  *) echo "unknown arm $arm: off, on, narrow, ent0, narrow_ent0 or low_ent0 (or base, for eval)" >&2; exit 2 ;; esac
+  *) echo "unknown arm $arm: off, on, narrow, ent0, narrow_ent0, low_ent0 or low_ent0_long (or base, for eval)" >&2; exit 2 ;; esac
 run=runs/actuator/$arm
 if [[ $what == train ]]; then
   mkdir -p runs/actuator
   [[ -f $START ]] || git show 178cbff:trained/seeds/a1_vi_lat20_s1/checkpoint.pt > "$START"
   resume=$START
+  if [[ $arm == low_ent0_long ]]; then
+    resume=runs/actuator/low_ent0/checkpoint.pt
+    require_iter "$resume" 1100
+  fi
   [[ -f $run/checkpoint.pt ]] && resume=$run/checkpoint.pt
   left=$((last - $(checkpoint_iter "$resume")))
   if ((left > 0)); then
