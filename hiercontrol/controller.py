@@ -128,6 +128,8 @@ class MultiRateController:
         if self.params is None:
             raise RuntimeError("MultiRateController.reset() must be called before step()")
         r, i = self.rates, self._step
+        if self.supervisor is not None:
+            command = self.supervisor.command(command)
         if i % r.control_decimation == 0:
             if command.v_xy.shape[0] != self._t.shape[0]:
                 raise ValueError(

@@ -230,6 +230,11 @@ class Supervisor(ABC):
     def tripped(self) -> np.ndarray:
         """(N,) bool: the env has been taken over since the last reset."""
 
+    def command(self, command: Command) -> Command:
+        """The command the controller runs on at the next tick: ``command``, unless the
+        supervisor has the policy stop the gait itself (the default one, on a locked joint)."""
+        return command
+
     def record(self, env: int = 0) -> dict:
         """JSON summary of one env: ``fired``, and when it did ``reason``, ``tick``, ``time``."""
         return {"fired": bool(self.tripped[env])}

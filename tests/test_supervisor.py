@@ -28,6 +28,7 @@ from hiercontrol.supervisor.detectors import (
 )
 from hiercontrol.supervisor.recorder import TickRecorder
 from hiercontrol.supervisor.safe_mode import SafeMode
+from hiercontrol.types import Command
 
 RATES = Rates()
 AT = 300  # the tick a corruption starts
@@ -279,9 +280,72 @@ def test_a_motor_short_of_its_command_fires_once_held(trot):
         update={"motor_share": 0.0})) is None  # off  # fmt: skip
 
 
-def test_a_dead_motor_on_a_still_joint_is_left_to_the_policy(trot):
-    # a locked joint reads no torque either, but the safe mode's collapse onto it strikes a hip
-    assert first_fire(Motor, trot, _dead_motor(2, 0.002)) is None
+def test_a_dead_motor_on_a_still_joint_is_a_locked_one(trot):
+    # a locked joint reads no torque either; it fires as locked, or not at all with the policy
+    # stop off (the safe mode's damped stop at speed onto a locked leg strikes a hip)
+    meas0, ticks, robot = trot
+    det = Motor(robot, SupervisorConfig())
+    det.reset(meas0, RATES)
+    edit, fired = _dead_motor(2, 0.002), None
+    for i, x in enumerate(ticks):
+        if det.check(edit(i, x) if i >= AT else x) is not None:
+            fired = i
+            break
+    assert fired is not None and det.locked[0] and "held still (locked)" in det.describe(0)
+    off = SupervisorConfig(locked_stop_s=0.0)
+    assert first_fire(Motor, trot, _dead_motor(2, 0.002), off) is None
+    det.reset(meas0, RATES)  # a loose joint is loose, not locked
+    assert first_fire(Motor, trot, _dead_motor(2, 0.1)) is not None
+
+
+STOP = SupervisorConfig(locked_stop_s=0.1, locked_stand_s=0.05)
+
+
+def _run(sup, ticks, edit):
+    """Step ``sup`` through ``ticks`` (``edit`` from :data:`AT` on): torques and the command
+    scales it gave before each tick."""
+    taus, scales = [], []
+    for i, x in enumerate(ticks):
+        scales.append(sup.command_scale())
+        x = edit(i, x) if i >= AT else x
+        taus.append((sup.step(x), x.tau))
+    return taus, scales
+
+
+def test_a_locked_joint_has_the_policy_stop_the_gait_then_the_safe_mode(trot):
+    meas0, ticks, robot = trot
+    sup = DefaultSupervisor(robot, STOP)
+    sup.reset(meas0, RATES)
+    taus, scales = _run(sup, ticks, _dead_motor(2, 0.002))
+    rec = sup.record()
+    t0 = rec["tick"]
+    assert rec["reason"] == "motor" and rec["policy_stop"] and rec["escalation"] is None
+    stop, end = round(0.1 / RATES.physics_dt), round(0.15 / RATES.physics_dt)
+    assert all(s is None for s in scales[: t0 + 1])
+    # the command ramps to zero over locked_stop_s and stays there
+    assert scales[t0 + 1][0] == pytest.approx(1 - 1 / stop) and scales[t0 + stop][0] == 0.0
+    assert scales[-1][0] == 0.0
+    # the law's torques pass through the stop and the stand, then the safe mode's
+    assert all(np.array_equal(out, law) for out, law in taus[: t0 + end])
+    assert not any(np.array_equal(out, law) for out, law in taus[t0 + end :])
+    assert sup.phase(0, t0 + 1) == "policy_stop" and sup.phase(0, t0 + stop) == "stand"
+    assert sup.phase(0, t0 + end) == "damping"
+    cmd = sup.command(Command.forward(1.0))
+    assert cmd.v_xy[0, 0] == 0.0 and Command.forward(1.0).v_xy[0, 0] == 1.0
+
+
+def test_another_fault_in_a_policy_stop_starts_the_safe_mode_at_once(trot):
+    meas0, ticks, robot = trot
+    sup = DefaultSupervisor(robot, STOP)
+    sup.reset(meas0, RATES)
+    locked, tilt = _dead_motor(2, 0.002), state_edit(
+        gravity=np.array([[np.sin(0.8), 0.0, -np.cos(0.8)]]))  # fmt: skip
+    taus, _ = _run(sup, ticks, lambda i, x: tilt(i, locked(i, x)) if i >= AT + 40 else locked(
+        i, x))  # fmt: skip
+    rec = sup.record()
+    assert rec["policy_stop"] and rec["escalation"].startswith("fall: tilt")
+    assert np.array_equal(*taus[AT + 39]) and not np.array_equal(*taus[AT + 40])
+    assert sup.phase(0, AT + 40) == "damping"
 
 
 def test_without_torque_readings_the_motor_detector_is_quiet(trot):

@@ -63,6 +63,18 @@ class SupervisorConfig(BaseModel):
     )
     motor_min_torque: float = Field(2.0, ge=0, le=100, description="... of a command over this, Nm")
     motor_s: float = Field(0.02, gt=0, le=1, description="... for this long, s")
+    # a locked joint (its motor short, the joint still): the policy walks on it, so it stops
+    # the gait itself before the safe mode (whose damped stop at speed strikes a hip)
+    locked_stop_s: float = Field(
+        1.0,
+        ge=0,
+        le=10,
+        description="a locked joint: the command ramps to zero over this, s (0: left to the "
+        "policy, untripped)",
+    )
+    locked_stand_s: float = Field(
+        1.0, ge=0, le=10, description="... then the policy stands this long, s"
+    )
     # IMU and estimator
     imu_frozen_s: float = Field(0.01, gt=0, le=1, description="IMU readings unchanged, s")
     imu_quat_tolerance: float = Field(

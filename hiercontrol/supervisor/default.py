@@ -8,6 +8,7 @@ from hiercontrol.interfaces import Supervisor
 from hiercontrol.robots.model import Robot
 from hiercontrol.supervisor.config import SupervisorConfig
 from hiercontrol.supervisor.core import SupervisorCore
+from hiercontrol.types import Command
 
 
 class DefaultSupervisor(SupervisorCore, Supervisor):
@@ -20,3 +21,10 @@ class DefaultSupervisor(SupervisorCore, Supervisor):
 
     def __init__(self, robot: Robot, config: SupervisorConfig | None = None):
         super().__init__(robot, config or SupervisorConfig())
+
+    def command(self, command: Command) -> Command:
+        scale = self.command_scale()
+        if scale is None:
+            return command
+        return Command(v_xy=command.v_xy * scale[:, None], yaw_rate=command.yaw_rate * scale,
+                       yaw=command.yaw)  # fmt: skip

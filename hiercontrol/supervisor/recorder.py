@@ -7,7 +7,7 @@ import numpy as np
 
 from hiercontrol.interfaces import Supervisor, SupervisorInput
 from hiercontrol.rates import Rates
-from hiercontrol.types import Measurement
+from hiercontrol.types import Command, Measurement
 
 
 class TickRecorder(Supervisor):
@@ -37,6 +37,9 @@ class TickRecorder(Supervisor):
 
     def record(self, env: int = 0) -> dict:
         return super().record(env) if self.inner is None else self.inner.record(env)
+
+    def command(self, command: Command) -> Command:
+        return command if self.inner is None else self.inner.command(command)
 
     def phase(self, env: int, tick: int) -> str | None:
         """The inner supervisor's safe-mode phase, where it has one."""

@@ -136,10 +136,12 @@ class Encoders(Detector):
 class Motor(Detector):
     """A motor that no longer delivers: its torque reading (``meas.tau``, a drive's current)
     under ``motor_share`` of the last tick's command while that command is over
-    ``motor_min_torque``, for ``motor_s`` on end, the joint moving meanwhile (over
-    :data:`~hiercontrol.supervisor.detector.STILL` from where it was when the shortfall began: a
-    loose joint; a locked one is left to the policy). Never trips without readings
-    (``meas.tau`` None) or with ``motor_share`` 0."""
+    ``motor_min_torque``, for ``motor_s`` on end. A joint that moved meanwhile (over
+    :data:`~hiercontrol.supervisor.detector.STILL` from where it was when the shortfall began)
+    is loose; one that stayed is locked, and with ``locked_stop_s`` over 0 it fires too,
+    ``locked`` (N,) saying so: the policy, which walks on a locked joint, then stops the gait
+    before the safe mode (:class:`~hiercontrol.supervisor.core.SupervisorCore`). Never trips
+    without readings (``meas.tau`` None) or with ``motor_share`` 0."""
 
     name = "motor"
 
@@ -153,6 +155,8 @@ class Motor(Detector):
         self._quiet = 0  # ... or every joint did
         self._anchor = np.array(meas.q, dtype=float)
         self._spread = np.zeros((self.n, 12))
+        self._stop_locked = c.locked_stop_s > 0
+        self.locked = np.zeros(self.n, bool)  # the last finding per env: a locked joint
 
     def check(self, x: SupervisorInput) -> np.ndarray | None:
         reading, cmd = x.meas.tau, self._cmd
@@ -173,15 +177,21 @@ class Motor(Detector):
                                 0.0)  # fmt: skip
         np.copyto(self._ok, t, where=~short)
         held: np.ndarray = t - self._ok
-        over = (held >= self._limit) & (self._spread > STILL)
+        long = held >= self._limit
+        loose = long & (self._spread > STILL)
+        over = long if self._stop_locked else loose
         if not over.any():
             return None
         hit = np.asarray(over.any(axis=1))
         for i in np.flatnonzero(hit):
-            j = int(np.flatnonzero(over[i])[0])
+            # a loose joint first: the policy cannot stop on one
+            self.locked[i] = locked = not loose[i].any()
+            j = int(np.flatnonzero(over[i] if locked else loose[i])[0])
             self.why[i] = (f"{joint_label(self.robot, j)} motor delivers {reading[i, j]:.2f} Nm "
                            f"of {cmd[i, j]:.2f} for {held[i, j]} ticks (limit "
-                           f"{self._share:g} of the command)")  # fmt: skip
+                           f"{self._share:g} of the command)"
+                           + (", the joint held still (locked): the policy stops the gait"
+                              if locked else ""))  # fmt: skip
         return hit
 
 
