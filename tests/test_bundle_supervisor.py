@@ -141,6 +141,27 @@ def test_a_fault_trips_the_bundle_as_it_trips_hiercontrol_run(
     assert rec["tau"][499, 2] != 0.0 and not rec["tau"][500:, 2].any()
 
 
+def test_a_locked_joint_has_the_bundle_policy_stop_as_hiercontrol_run(bundle, capsys):
+    from hiercontrol.cli import main
+
+    locked = "locked:FR_calf@0.5"
+    proc = script(bundle, "--cmd-vel", "1.0", "--duration", "2", "--fault", locked)
+    got = json.loads(proc.stdout)
+    argv = ["run", "--policy", str(bundle / "policy.onnx"), "--course", "flat", "--cmd-vel", "1.0",
+            "--duration", "2", "--fault", locked, "--supervisor", "default", "--json"]  # fmt: skip
+    assert main(argv) == 0
+    run = json.loads(capsys.readouterr().out)
+    rec = got["supervisor"]
+    for k in ("fired", "reason", "tick", "phase", "policy_stop", "escalation"):
+        assert rec[k] == run["supervisor"][k], k
+    assert rec["reason"] == "motor" and "held still (locked)" in rec["detail"]
+    # 1 s of the command ramping to zero, then the stand (the safe mode would follow at 1 s)
+    assert rec["phases"] == {"policy_stop": rec["tick"], "stand": rec["tick"] + 1000}
+    assert not got["fell"] and not run["fell"]
+    # the policy slowed the robot down: under half the distance of 1 m/s
+    assert got["distance"] < 1.0 and run["distance"] < 1.0
+
+
 def test_a_clean_run_never_fires_and_changes_nothing(bundle, tmp_path):
     on, off = tmp_path / "on.npz", tmp_path / "off.npz"
     watched = json.loads(script(bundle, "--duration", "2", "--out", str(on)).stdout)

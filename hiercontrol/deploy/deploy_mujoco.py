@@ -182,6 +182,7 @@ class MujocoRobot:
         m = self.model
         names = bundle.cfg["joint_names"]
         self.qpos_adr = np.array([m.joint(j).qposadr[0] for j in names])
+        self.jids = np.array([m.joint(j).id for j in names])
 
         def span(name: str, count: int = 1) -> slice:
             adr = m.sensor(name).adr[0]
@@ -248,6 +249,8 @@ class MujocoRobot:
         return state
 
     def apply_torque(self, tau: np.ndarray) -> None:
+        for f in self.faults:
+            tau = f.act(self, tau)
         self.data.ctrl[:12] = tau
         mujoco.mj_step2(self.model, self.data)
         mujoco.mj_step1(self.model, self.data)
@@ -255,10 +258,11 @@ class MujocoRobot:
 
 class SensorFault:
     """``--fault encoder_dropout:JOINT@T[+DUR]``: the joint's encoder reads 0 (position and
-    velocity) over [T, T + DUR), as ``hiercontrol run --fault`` (a drill of the supervisor in
-    simulation; a robot has no such flag)."""
+    velocity) over [T, T + DUR); ``locked:JOINT@T[+DUR]``: the joint held where it was at T,
+    its motor delivering nothing (a jammed gearbox), as ``hiercontrol run --fault`` (drills of
+    the supervisor in simulation; a robot has no such flag)."""
 
-    KINDS = ("encoder_dropout",)
+    KINDS = ("encoder_dropout", "locked")
 
     def __init__(self, text: str, joint_names: list[str]):
         m = re.fullmatch(r"\s*(\w+):(\w+)@([^+]+)(?:\+(.+))?\s*", text)
@@ -281,9 +285,32 @@ class SensorFault:
         return t >= self.start - 1e-9 and (self.duration is None or t < self.start + self.duration)
 
     def sense(self, t: float, state: dict) -> None:
-        if self.active(t):
+        if self.kind == "encoder_dropout" and self.active(t):
             state["q"][self.joint] = 0.0
             state["qd"][self.joint] = 0.0
+
+    def act(self, robot: MujocoRobot, tau: np.ndarray) -> np.ndarray:
+        """The torques the motors deliver: none on a locked joint, held by its limits (a range
+        of 1 mrad about where it stopped, the stiffest stable limit: the library's rule)."""
+        if self.kind != "locked":
+            return tau
+        m, jid = robot.model, robot.jids[self.joint]
+        on = self.active(robot.data.time)
+        if on and not getattr(self, "_held", False):
+            self._range0 = (m.jnt_range[jid].copy(), int(m.jnt_limited[jid]),
+                            m.jnt_solref[jid].copy())  # fmt: skip
+            q = float(robot.data.qpos[robot.qpos_adr[self.joint]])
+            m.jnt_range[jid] = (q - 1e-3, q + 1e-3)
+            m.jnt_limited[jid] = 1
+            m.jnt_solref[jid] = (2 * m.opt.timestep, 1.0)
+            self._held = True
+        elif not on and getattr(self, "_held", False):
+            m.jnt_range[jid], m.jnt_limited[jid], m.jnt_solref[jid] = self._range0
+            self._held = False
+        if on:
+            tau = tau.copy()
+            tau[self.joint] = 0.0
+        return tau
 
 
 #: the folder of the supervisor's code in a bundle (``hiercontrol/supervisor/``'s portable files)
@@ -430,6 +457,32 @@ class Safety:
     def record(self) -> dict:
         return {**self.core.record(0), "phases": dict(self.phases)}
 
+    def command_scale(self) -> float:
+        """The share of the command the policy runs on next (below 1 in a policy stop)."""
+        s = self.core.command_scale()
+        return 1.0 if s is None else float(s[0])
+
+
+class Commander:
+    """The forward command and its reference, scaled down by the supervisor's policy stop (the
+    reference rebuilt for each new command: the trot tables at that speed, as the library's
+    trot reference queried with a lower command)."""
+
+    def __init__(self, bundle: Bundle, kind: str, cmd_vel: float, safety: Safety | None):
+        self.bundle, self.safety, self.cmd_vel = bundle, safety, cmd_vel
+        self.kind = "trot" if kind == "auto" and cmd_vel != 0.0 else kind
+        self.scale, self.cmd = 1.0, cmd_vel
+        self.ref_at = bundle.reference(kind, cmd_vel)
+
+    def update(self) -> None:
+        """Before a control tick: follow the supervisor's scale."""
+        if self.safety is None:
+            return
+        s = self.safety.command_scale()
+        if s != self.scale:
+            self.scale, self.cmd = s, self.cmd_vel * s
+            self.ref_at = self.bundle.reference(self.kind, self.cmd)
+
 
 def make_safety(bundle: Bundle, robot: MujocoRobot, supervise: bool) -> Safety | None:
     """The bundle's supervisor, None where ``deploy.yaml`` has none or ``supervise`` is off."""
@@ -472,13 +525,13 @@ def run(
     cdec = r["physics_hz"] // r["control_hz"]
     pdec = r["physics_hz"] // r["policy_hz"]
     lag = r["latency_steps"]
-    ref_at = bundle.reference(reference, cmd_vel)
     rng = np.random.default_rng(seed)
     noise = bundle.cfg["init_joint_noise"]
-    q0 = ref_at(0)[0] + rng.uniform(-noise, noise, 12)
     robot = MujocoRobot(bundle)
     robot.faults = [SensorFault(f, bundle.cfg["joint_names"]) for f in faults]
     safety = make_safety(bundle, robot, supervise)
+    command = Commander(bundle, reference, cmd_vel, safety)
+    q0 = command.ref_at(0)[0] + rng.uniform(-noise, noise, 12)
     robot.reset(q0, (0.0, 0.0, bundle.cfg["gait"]["h_torso_ref"]))
     pending: deque = deque()
     params: dict = {}  # set at tick 0: the first action acts at once
@@ -492,9 +545,10 @@ def run(
             meas = robot.read_state()
         if i % cdec == 0:
             state = meas
-            ref = ref_at(i // cdec)
+            command.update()
+            ref = command.ref_at(i // cdec)
             if i % pdec == 0:
-                obs = bundle.observation(state, ref, cmd_vel)
+                obs = bundle.observation(state, ref, command.cmd)
                 action, new = bundle.act_full(obs)
                 pending.append((i + (0 if fresh else lag), new))
                 fresh, delivered = False, i
@@ -548,12 +602,13 @@ def run_realtime(
     cdec = r["physics_hz"] // r["control_hz"]
     pdec = r["physics_hz"] // r["policy_hz"]
     lag, dt = r["latency_steps"], 1.0 / r["physics_hz"]
-    ref_at = bundle.reference(reference, cmd_vel)
     rng = np.random.default_rng(seed)
     noise = bundle.cfg["init_joint_noise"]
     robot = MujocoRobot(bundle)
     robot.faults = [SensorFault(f, bundle.cfg["joint_names"]) for f in faults]
     safety = make_safety(bundle, robot, supervise)
+    command = Commander(bundle, reference, cmd_vel, safety)
+    ref_at = command.ref_at
     robot.reset(ref_at(0)[0] + rng.uniform(-noise, noise, 12),
                 (0.0, 0.0, bundle.cfg["gait"]["h_torso_ref"]))  # fmt: skip
     jobs: queue.Queue = queue.Queue()
@@ -589,9 +644,10 @@ def run_realtime(
             meas = robot.read_state()
         if i % cdec == 0:
             state = meas
-            ref = ref_at(i // cdec)
+            command.update()
+            ref = command.ref_at(i // cdec)
             if i % pdec == 0 and i > 0:
-                jobs.put((i + lag, bundle.observation(state, ref, cmd_vel)))
+                jobs.put((i + lag, bundle.observation(state, ref, command.cmd)))
                 waiting[i + lag] = True
             while done:
                 due, (action, params), secs = done.popleft()
