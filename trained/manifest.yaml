@@ -64,6 +64,11 @@ policies:
   command: bash experiments/actuator_ab.sh train narrow_ent0
   headline: course floor 0/50 from starts 100-149 (ground truth); damped course (damping 1 + friction loss 0.1) 10/20
   source: docs/results/actuator_ab/narrow_ent0/course_gt_100-149.json
+- folder: actuator_ab/low_ent0
+  what: actuator A/B arm from the default (iteration 750 + 350), narrow_ent0 with half its damping and friction-loss ranges (U[0, 1.2] Nms/rad, U[0, 0.15] Nm)
+  command: bash experiments/actuator_ab.sh train low_ent0
+  headline: course floor 11/50 = 22 % [13, 35] from starts 100-149 (ground truth); damped course (damping 1 + friction loss 0.1) 5/20
+  source: docs/results/actuator_ab/low_ent0/course_gt_100-149.json
 - folder: finetune/paper
   what: fine-tune A/B arm from the default, the paper's curriculum (eq. 6)
   command: bash experiments/finetune_ab.sh train paper

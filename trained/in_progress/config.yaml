@@ -1,5 +1,5 @@
 # hiercontrol: 0.1.0
-# commit: 093e5c1be9fd225d756d9a87b89a3b909dbde158
+# commit: b86ac42e5d6f86a27b655300a0a670f868e3a8a4
 # mujoco: 4.0.1
 # pin: 4.1.0
 # example-robot-data: 6.0.0
