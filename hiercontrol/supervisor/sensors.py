@@ -157,12 +157,26 @@ class Motor(Detector):
         self._spread = np.zeros((self.n, 12))
         self._stop_locked = c.locked_stop_s > 0
         self.locked = np.zeros(self.n, bool)  # the last finding per env: a locked joint
+        self._one, self._cmd_l = self.n == 1, None
 
     def check(self, x: SupervisorInput) -> np.ndarray | None:
-        reading, cmd = x.meas.tau, self._cmd
-        self._cmd = np.array(x.tau, dtype=float)  # the law may reuse its array
-        if reading is None or cmd is None or not self._share:
-            return None
+        reading = x.meas.tau
+        if self._one:  # the quiet case on Python floats (a dozen numpy calls cost more)
+            cmd_l, self._cmd_l = self._cmd_l, x.tau.ravel().tolist()
+            if reading is None or cmd_l is None or not self._share:
+                return None
+            share, low = self._share, self._min
+            for c, r in zip(cmd_l, reading.ravel().tolist(), strict=True):
+                if abs(c) > low and not abs(r) >= share * abs(c):  # NaN fails >=
+                    break
+            else:
+                self._quiet = x.tick
+                return None
+            cmd = np.array([cmd_l])
+        else:
+            cmd, self._cmd = self._cmd, np.array(x.tau, dtype=float)  # the law may reuse it
+            if reading is None or cmd is None or not self._share:
+                return None
         t, asked = x.tick, np.abs(cmd)
         # NaN in a reading fails >=: short
         short = (asked > self._min) & ~(np.abs(reading) >= self._share * asked)
