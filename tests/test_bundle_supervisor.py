@@ -155,8 +155,8 @@ def test_a_locked_joint_has_the_bundle_policy_stop_as_hiercontrol_run(bundle, ca
     for k in ("fired", "reason", "tick", "phase", "policy_stop", "escalation"):
         assert rec[k] == run["supervisor"][k], k
     assert rec["reason"] == "motor" and "held still (locked)" in rec["detail"]
-    # 1 s of the command ramping to zero, then the stand (the safe mode would follow at 1 s)
-    assert rec["phases"] == {"policy_stop": rec["tick"], "stand": rec["tick"] + 1000}
+    # 0.5 s of the command ramping to zero, then the stand (1 s: the safe mode comes after 2 s)
+    assert rec["phases"] == {"policy_stop": rec["tick"], "stand": rec["tick"] + 500}
     assert not got["fell"] and not run["fell"]
     # the policy slowed the robot down: under half the distance of 1 m/s
     assert got["distance"] < 1.0 and run["distance"] < 1.0

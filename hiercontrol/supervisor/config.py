@@ -64,9 +64,10 @@ class SupervisorConfig(BaseModel):
     motor_min_torque: float = Field(2.0, ge=0, le=100, description="... of a command over this, Nm")
     motor_s: float = Field(0.02, gt=0, le=1, description="... for this long, s")
     # a locked joint (its motor short, the joint still): the policy walks on it, so it stops
-    # the gait itself before the safe mode (whose damped stop at speed strikes a hip)
+    # the gait itself before the safe mode (whose damped stop at speed strikes a hip); 0.5 s
+    # stopped 40 of 40 flat runs at 1 m/s, 1 s 39 of 40, 2 s 18 of 20 (docs/robustness.md)
     locked_stop_s: float = Field(
-        1.0,
+        0.5,
         ge=0,
         le=10,
         description="a locked joint: the command ramps to zero over this, s (0: left to the "
