@@ -15,8 +15,8 @@ from pydantic import ValidationError
 from hiercontrol.interfaces import SupervisorInput
 from hiercontrol.rates import Rates
 from hiercontrol.supervisor import DefaultSupervisor, SafeModeConfig, SupervisorConfig
-from hiercontrol.supervisor.detectors import Encoders as EncoderDetector
 from hiercontrol.supervisor.detectors import (
+    HEIGHT_PHASE,
     EstimatorGate,
     Fall,
     Imu,
@@ -26,6 +26,7 @@ from hiercontrol.supervisor.detectors import (
     Saturation,
     Tracking,
 )
+from hiercontrol.supervisor.detectors import Encoders as EncoderDetector
 from hiercontrol.supervisor.recorder import TickRecorder
 from hiercontrol.supervisor.safe_mode import SafeMode
 from hiercontrol.types import Command
@@ -222,9 +223,12 @@ def test_a_fall_in_progress_fires_on_tilt_height_or_rate(trot):
     tilted = [[np.sin(tilt), 0.0, -np.cos(tilt)]]
     lying = np.tile([0.0, 1.3, -2.69], 4)[None]  # folded: the trunk 11 cm up
     spin = np.array([[16.0, 0.0, 0.0]])  # rad/s
-    for edit in (state_edit(gravity=np.array(tilted)), state_edit(q=lying),
-                 state_edit(base_ang_vel=spin)):  # fmt: skip
-        assert first_fire(Fall, trot, edit) == AT
+    assert first_fire(Fall, trot, state_edit(gravity=np.array(tilted))) == AT
+    assert first_fire(Fall, trot, state_edit(base_ang_vel=spin)) == AT
+    # the height at its next refresh: every HEIGHT_EVERY ticks from HEIGHT_PHASE on, off the
+    # policy tick (AT is one)
+    assert AT % RATES.policy_decimation == 0 and HEIGHT_PHASE % RATES.policy_decimation != 0
+    assert first_fire(Fall, trot, state_edit(q=lying)) == AT + HEIGHT_PHASE
 
 
 def test_torque_saturation_fires_only_when_held(trot):
