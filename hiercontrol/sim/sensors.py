@@ -136,7 +136,7 @@ class SensorModel:
         self._rng = np.random.default_rng(seed)
         self.gyro_bias: np.ndarray | None = None
         self.accel_bias: np.ndarray | None = None
-        self._buf: deque[tuple[np.ndarray, ...]] = deque(maxlen=self.latency_steps + 1)
+        self._buf: deque[tuple[np.ndarray | None, ...]] = deque(maxlen=self.latency_steps + 1)
 
     def standing_gyro(self, meas: Measurement, n: int) -> np.ndarray:
         """(N, n, 3) gyro readings of ``n`` ticks of the robot standing still in ``meas`` (an

@@ -157,7 +157,8 @@ class Motor(Detector):
         self._spread = np.zeros((self.n, 12))
         self._stop_locked = c.locked_stop_s > 0
         self.locked = np.zeros(self.n, bool)  # the last finding per env: a locked joint
-        self._one, self._cmd_l = self.n == 1, None
+        self._one = self.n == 1
+        self._cmd_l: list[float] | None = None
 
     def check(self, x: SupervisorInput) -> np.ndarray | None:
         reading = x.meas.tau
@@ -174,9 +175,10 @@ class Motor(Detector):
                 return None
             cmd = np.array([cmd_l])
         else:
-            cmd, self._cmd = self._cmd, np.array(x.tau, dtype=float)  # the law may reuse it
-            if reading is None or cmd is None or not self._share:
+            last, self._cmd = self._cmd, np.array(x.tau, dtype=float)  # the law may reuse it
+            if reading is None or last is None or not self._share:
                 return None
+            cmd = last
         t, asked = x.tick, np.abs(cmd)
         # NaN in a reading fails >=: short
         short = (asked > self._min) & ~(np.abs(reading) >= self._share * asked)
