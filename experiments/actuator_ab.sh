@@ -10,7 +10,7 @@
 #                                                     # resumes its own run if stopped, then
 #                                                     # its checkpoint -> trained/actuator_ab/ARM
 #   bash experiments/actuator_ab.sh eval ARM [PART]   # ARM off|on|narrow|ent0|narrow_ent0|low_ent0|
-#                                                     # low_ent0_long|base
+#                                                     # low_ent0_long|lowfric_ent0|base
 #                                                     # -> docs/results/actuator_ab/ARM/; PART one of
 #                                                     # course perturbed model flat cell ekf fast
 #                                                     # (default: all, each skipped once written)
@@ -38,6 +38,8 @@ LOW=(env.randomization.joint_damping=[0,1.2] env.randomization.frictionloss=[0,0
      "${NARROW[@]:2}")
 # arm `low_ent0_long`: `low_ent0` trained on from its iteration 1100 (with its optimiser state):
 # whether the randomised arms' course comes back with budget (their curricula were still rising)
+# arm `lowfric_ent0`: `low_ent0` with the ground friction drawn from U[0.15, 0.7] (Table 2:
+# U[0.3, 0.7]): the course's slippery patch is 0.15, where low_ent0 fell in 22 of 50 runs
 what=${1:?train}
 arm=${2:?off or on}
 last=${3:-1100}
@@ -45,8 +47,9 @@ case $arm in off) extra=() ;; on) extra=("${ON[@]}") ;; narrow) extra=("${NARROW
   ent0) extra=(ppo.entropy_coef=0) ;;
   narrow_ent0) extra=("${NARROW[@]}" ppo.entropy_coef=0) ;;
   low_ent0|low_ent0_long) extra=("${LOW[@]}" ppo.entropy_coef=0) ;;
+  lowfric_ent0) extra=("${LOW[@]}" env.randomization.friction=[0.15,0.7] ppo.entropy_coef=0) ;;
   base) [[ $what == eval ]] || { echo "base is the shipped default: eval only" >&2; exit 2; } ;;
-  *) echo "unknown arm $arm: off, on, narrow, ent0, narrow_ent0, low_ent0 or low_ent0_long (or base, for eval)" >&2; exit 2 ;; esac
+  *) echo "unknown arm $arm: off, on, narrow, ent0, narrow_ent0, low_ent0, low_ent0_long or lowfric_ent0 (or base, for eval)" >&2; exit 2 ;; esac
 run=runs/actuator/$arm
 if [[ $what == train ]]; then
   mkdir -p runs/actuator
