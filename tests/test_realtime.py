@@ -368,3 +368,18 @@ def test_the_traced_policy_acts_as_the_policy_bit_for_bit(dep, rng):
     obs = rng.normal(0.0, 3.0, (64, dep.policy.obs_dim))
     assert np.array_equal(traced.act(obs), dep.policy.act(obs))
     assert traced.obs_dim == dep.policy.obs_dim and traced.action_dim == dep.policy.action_dim
+
+
+def test_the_timed_supervisor_hands_on_the_inner_ones_command():
+    """The real-time wrapper times the inner supervisor and hands its command on (a policy
+    stop lowers it), not the base class's unchanged one."""
+    from hiercontrol.evaluation.realtime import TimedSupervisor
+    from hiercontrol.supervisor.recorder import TickRecorder
+    from hiercontrol.types import Command
+
+    class Halving(TickRecorder):
+        def command(self, command: Command) -> Command:
+            return Command(v_xy=command.v_xy / 2, yaw_rate=command.yaw_rate, yaw=command.yaw)
+
+    out = TimedSupervisor(Halving(), 10).command(Command.forward(1.0))
+    assert out.v_xy[0, 0] == 0.5

@@ -338,6 +338,22 @@ def test_a_locked_joint_has_the_policy_stop_the_gait_then_the_safe_mode(trot):
     assert cmd.v_xy[0, 0] == 0.0 and Command.forward(1.0).v_xy[0, 0] == 1.0
 
 
+def test_a_second_locked_joint_in_a_policy_stop_starts_the_safe_mode(trot):
+    # the locked joint the stop is for keeps firing and is no reason; another one is
+    meas0, ticks, robot = trot
+    sup = DefaultSupervisor(robot, STOP)
+    sup.reset(meas0, RATES)
+    calf, thigh = _dead_motor(2, 0.002), _dead_motor(10, 0.002)
+    _run(sup, ticks, lambda i, x: thigh(i, calf(i, x)) if i >= AT + 40 else calf(i, x))
+    rec = sup.record()
+    assert rec["policy_stop"] and "FR_calf" in rec["detail"]
+    assert rec["escalation"].startswith("motor: RL_thigh held still")
+    only = DefaultSupervisor(robot, STOP)
+    only.reset(meas0, RATES)
+    _run(only, ticks, calf)
+    assert only.record()["escalation"] is None
+
+
 def test_another_fault_in_a_policy_stop_starts_the_safe_mode_at_once(trot):
     meas0, ticks, robot = trot
     sup = DefaultSupervisor(robot, STOP)

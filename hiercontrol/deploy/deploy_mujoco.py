@@ -480,7 +480,11 @@ class Commander:
             return
         s = self.safety.command_scale()
         if s != self.scale:
-            self.scale, self.cmd = s, self.cmd_vel * s
+            vx = self.bundle.tables["trot_vx"]  # a grid without 0 stops at its slowest speed
+            self.scale = s
+            self.cmd = self.cmd_vel * s
+            if self.kind == "trot":
+                self.cmd = float(np.clip(self.cmd, vx[0], vx[-1]))
             self.ref_at = self.bundle.reference(self.kind, self.cmd)
 
 

@@ -122,6 +122,9 @@ class TimedSupervisor(Supervisor):
     def record(self, env: int = 0) -> dict:
         return self.inner.record(env)
 
+    def command(self, command: Command) -> Command:  # the base's would hide the inner one's
+        return self.inner.command(command)
+
     def __getattr__(self, name: str):  # a supervisor's own extras (DefaultSupervisor.phase)
         return getattr(self.inner, name)
 

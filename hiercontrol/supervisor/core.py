@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .detector import SupervisedRobot
+from .detector import SupervisedRobot, joint_label
 from .detectors import DETECTORS, Encoders, Motor
 from .safe_mode import SafeMode
 
@@ -58,6 +58,7 @@ class SupervisorCore:
         self.safe_tick = np.full(n, -1, np.int64)  # the tick the safe mode began
         self._by_policy = np.zeros(n, bool)  # tripped into a policy stop (a locked joint)
         self._stopping = np.zeros(n, bool)  # ... and still in it
+        self._stop_joint = np.zeros(n, np.int64)  # ... for this locked joint
         self._any_stop = False
         c = self.config
         self._stop_ticks = max(1, round(c.locked_stop_s / self.dt))
@@ -112,6 +113,7 @@ class SupervisorCore:
             self.trip_tick[i] = tick.tick
             if detector is self._motor and self._motor.locked[i]:
                 self._by_policy[i] = self._stopping[i] = self._any_stop = True
+                self._stop_joint[i] = self._motor.joint[i]
             else:
                 self.safe_tick[i] = tick.tick
             log.warning("supervisor: env %d tripped at tick %d (t=%.3f s): %s: %s",
@@ -122,10 +124,19 @@ class SupervisorCore:
     def _escalate(self, envs: np.ndarray, detector, tick: SupervisorInput) -> None:
         """A detector fired on envs in a policy stop: the safe mode now (the locked joint
         that put them there keeps firing, and is no reason)."""
-        if detector is self._motor:
-            envs = envs & ~self._motor.locked
+        others = None
+        if detector is self._motor:  # the locked joint the stop is for is no reason; any other is
+            others = self._motor.found.copy()
+            others[np.arange(others.shape[0]), self._stop_joint] = False
+            envs = envs & (~self._motor.locked | others.any(axis=1))
         for i in np.flatnonzero(envs):
-            self.escalation[i] = f"{detector.name}: {detector.describe(i)}"
+            why = detector.describe(i)
+            if others is not None and self._motor.locked[i]:
+                names = ", ".join(
+                    joint_label(self.robot, int(j)) for j in np.flatnonzero(others[i])
+                )
+                why = f"{names} held still short of its command too (locked)"
+            self.escalation[i] = f"{detector.name}: {why}"
             log.warning("supervisor: env %d leaves its policy stop at tick %d (t=%.3f s): %s",
                         i, tick.tick, tick.time, self.escalation[i])  # fmt: skip
         if envs.any():

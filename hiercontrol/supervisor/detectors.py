@@ -84,8 +84,8 @@ _PARAM_NAMES = ("params.kp", "params.kd", "params.tau_ff", "params.q_offset")
 class Fall(Detector):
     """A fall in progress: tilt past ``max_tilt_deg``, roll-pitch rate past ``max_tilt_rate``,
     or torso height over its lowest foot (along gravity, from the joint kinematics,
-    ``robot.foot_kinematics()``; refreshed every :data:`HEIGHT_EVERY` ticks from tick
-    :data:`HEIGHT_PHASE` on, a collapse being slower) under ``min_height``."""
+    ``robot.foot_kinematics()``; at the first tick, then every :data:`HEIGHT_EVERY` ticks from
+    tick :data:`HEIGHT_PHASE` on, a collapse being slower) under ``min_height``."""
 
     name = "fall"
 
@@ -110,7 +110,7 @@ class Fall(Detector):
 
     def check(self, x: SupervisorInput) -> np.ndarray | None:
         s, c = x.state, self.config
-        if self._calls % HEIGHT_EVERY == HEIGHT_PHASE:
+        if self._calls % HEIGHT_EVERY == HEIGHT_PHASE or not self._calls:
             self._h = self.height(s.gravity, s.q)
             self._low = not self._h.min() >= c.min_height
         self._calls += 1

@@ -135,7 +135,8 @@ class Encoders(Detector):
 
 class Motor(Detector):
     """A motor that no longer delivers: its torque reading (``meas.tau``, a drive's current)
-    under ``motor_share`` of the last tick's command while that command is over
+    under ``motor_share`` of the last tick's command (the one it answers without sensor
+    latency; with some, an older one: the hold spans many ticks) while that command is over
     ``motor_min_torque``, for ``motor_s`` on end. A joint that moved meanwhile (over
     :data:`~hiercontrol.supervisor.detector.STILL` from where it was when the shortfall began)
     is loose; one that stayed is locked, and with ``locked_stop_s`` over 0 it fires too,
@@ -157,6 +158,8 @@ class Motor(Detector):
         self._spread = np.zeros((self.n, 12))
         self._stop_locked = c.locked_stop_s > 0
         self.locked = np.zeros(self.n, bool)  # the last finding per env: a locked joint
+        self.joint = np.zeros(self.n, np.int64)  # ... and its (first) joint
+        self.found = np.zeros((self.n, 12), bool)  # ... and all its joints
         self._one = self.n == 1
         self._cmd_l: list[float] | None = None
 
@@ -199,10 +202,11 @@ class Motor(Detector):
         if not over.any():
             return None
         hit = np.asarray(over.any(axis=1))
+        self.found = over  # the joints of this finding, per env
         for i in np.flatnonzero(hit):
             # a loose joint first: the policy cannot stop on one
             self.locked[i] = locked = not loose[i].any()
-            j = int(np.flatnonzero(over[i] if locked else loose[i])[0])
+            j = self.joint[i] = int(np.flatnonzero(over[i] if locked else loose[i])[0])
             self.why[i] = (f"{joint_label(self.robot, j)} motor delivers {reading[i, j]:.2f} Nm "
                            f"of {cmd[i, j]:.2f} for {held[i, j]} ticks (limit "
                            f"{self._share:g} of the command)"
