@@ -69,6 +69,11 @@ policies:
   command: bash experiments/actuator_ab.sh train low_ent0
   headline: course floor 11/50 = 22 % [13, 35] from starts 100-149 (ground truth); damped course (damping 1 + friction loss 0.1) 5/20
   source: docs/results/actuator_ab/low_ent0/course_gt_100-149.json
+- folder: actuator_ab/low_ent0_long
+  what: actuator A/B arm low_ent0 trained on from its iteration 1100 to 1450 (the same terms, its optimiser state)
+  command: bash experiments/actuator_ab.sh train low_ent0_long 1450
+  headline: course floor 15/50 = 30 % [19, 44] from starts 100-149 (ground truth); damped course (damping 1 + friction loss 0.1) 2/20
+  source: docs/results/actuator_ab/low_ent0_long/course_gt_100-149.json
 - folder: finetune/paper
   what: fine-tune A/B arm from the default, the paper's curriculum (eq. 6)
   command: bash experiments/finetune_ab.sh train paper
