@@ -1,5 +1,5 @@
 # hiercontrol: 0.1.0
-# commit: b86ac42e5d6f86a27b655300a0a670f868e3a8a4
+# commit: 1447fbaf552fa4ca32c451cb6684dbe5abd546c3
 # mujoco: 4.0.1
 # pin: 4.1.0
 # example-robot-data: 6.0.0
@@ -76,7 +76,7 @@ env:
     gravity_feedforward: true
   randomization:
     friction:
-    - 0.3
+    - 0.15
     - 0.7
     gravity_roll:
     - -0.1
