@@ -60,6 +60,7 @@ class SupervisorCore:
         self._stopping = np.zeros(n, bool)  # ... and still in it
         self._stop_joint = np.zeros(n, np.int64)  # ... for this locked joint
         self._any_stop = False
+        self._any_by_policy = False  # a bool: command_scale() asks at every tick
         c = self.config
         self._stop_ticks = max(1, round(c.locked_stop_s / self.dt))
         self._stop_end = self._stop_ticks + round(c.locked_stand_s / self.dt)
@@ -102,7 +103,7 @@ class SupervisorCore:
         """(N,) share of the command the policy runs on at the next tick: 1, ramping to 0 over
         ``locked_stop_s`` for an env in a policy stop (and 0 from then on); None (all 1) while
         no env was tripped into one."""
-        if not self._by_policy.any():
+        if not self._any_by_policy:
             return None
         ramp = np.clip((self.last_tick + 1 - self.trip_tick) / self._stop_ticks, 0.0, 1.0)
         return np.where(self._by_policy, 1.0 - ramp, 1.0)
@@ -112,7 +113,8 @@ class SupervisorCore:
             self.reason[i], self.detail[i] = reason, detector.describe(i)
             self.trip_tick[i] = tick.tick
             if detector is self._motor and self._motor.locked[i]:
-                self._by_policy[i] = self._stopping[i] = self._any_stop = True
+                self._by_policy[i] = self._stopping[i] = True
+                self._any_stop = self._any_by_policy = True
                 self._stop_joint[i] = self._motor.joint[i]
             else:
                 self.safe_tick[i] = tick.tick
