@@ -10,7 +10,7 @@
 #                                                     # resumes its own run if stopped, then
 #                                                     # its checkpoint -> trained/actuator_ab/ARM
 #   bash experiments/actuator_ab.sh eval ARM [PART]   # ARM off|on|narrow|ent0|narrow_ent0|low_ent0|
-#                                                     # low_ent0_long|lowfric_ent0|base
+#                                                     # low_ent0_long|lowfric_ent0|noise_ent0|base
 #                                                     # -> docs/results/actuator_ab/ARM/; PART one of
 #                                                     # course perturbed model flat cell ekf fast
 #                                                     # (default: all, each skipped once written)
@@ -40,6 +40,12 @@ LOW=(env.randomization.joint_damping=[0,1.2] env.randomization.frictionloss=[0,0
 # whether the randomised arms' course comes back with budget (their curricula were still rising)
 # arm `lowfric_ent0`: `low_ent0` with the ground friction drawn from U[0.15, 0.7] (Table 2:
 # U[0.3, 0.7]): the course's slippery patch is 0.15, where low_ent0 fell in 22 of 50 runs
+# arm `noise_ent0`: `ent0` with the actor's observation carrying the deployed estimator's error
+# (uniform half-widths, std = s / sqrt 3): base velocity 0.2 m/s (std 0.12: the EKF's course
+# RMSE 0.10), gyro 0.02 rad/s, gravity 0.05 (tilt std 1.7 deg), encoders 0.002 rad and 0.2 rad/s
+# (the sensor model's 0.001 and 0.1): the EKF course's falls, against `ent0`
+NOISE=(env.obs_noise.base_lin_vel=0.2 env.obs_noise.base_ang_vel=0.02 env.obs_noise.gravity=0.05
+       env.obs_noise.joint_pos=0.002 env.obs_noise.joint_vel=0.2)
 what=${1:?train}
 arm=${2:?off or on}
 last=${3:-1100}
@@ -48,8 +54,9 @@ case $arm in off) extra=() ;; on) extra=("${ON[@]}") ;; narrow) extra=("${NARROW
   narrow_ent0) extra=("${NARROW[@]}" ppo.entropy_coef=0) ;;
   low_ent0|low_ent0_long) extra=("${LOW[@]}" ppo.entropy_coef=0) ;;
   lowfric_ent0) extra=("${LOW[@]}" env.randomization.friction=[0.15,0.7] ppo.entropy_coef=0) ;;
+  noise_ent0) extra=("${NOISE[@]}" ppo.entropy_coef=0) ;;
   base) [[ $what == eval ]] || { echo "base is the shipped default: eval only" >&2; exit 2; } ;;
-  *) echo "unknown arm $arm: off, on, narrow, ent0, narrow_ent0, low_ent0, low_ent0_long or lowfric_ent0 (or base, for eval)" >&2; exit 2 ;; esac
+  *) echo "unknown arm $arm: off, on, narrow, ent0, narrow_ent0, low_ent0, low_ent0_long, lowfric_ent0 or noise_ent0 (or base, for eval)" >&2; exit 2 ;; esac
 run=runs/actuator/$arm
 if [[ $what == train ]]; then
   mkdir -p runs/actuator

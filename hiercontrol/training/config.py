@@ -20,6 +20,7 @@ from hiercontrol.rates import Rates
 from hiercontrol.references.config import TrotConfig
 from hiercontrol.terrains.periodic import TerrainConfig
 from hiercontrol.training.curriculum import CurriculumConfig
+from hiercontrol.training.obs_noise import ObservationNoiseConfig
 from hiercontrol.training.randomization import RandomizationConfig
 from hiercontrol.training.rewards import RewardConfig
 
@@ -44,6 +45,7 @@ class EnvConfig(_Strict):
     terrain: TerrainConfig = TerrainConfig()
     reference: TrotConfig = TrotConfig()
     randomization: RandomizationConfig = RandomizationConfig()
+    obs_noise: ObservationNoiseConfig = ObservationNoiseConfig()  # paper: none
     reward: RewardConfig = RewardConfig()
     curriculum: CurriculumConfig = CurriculumConfig()
     max_joint_speed: float = Field(100.0, gt=0, description="rad/s beyond which a state diverged")

@@ -33,6 +33,7 @@ from hiercontrol.sim.batched import BatchedSim
 from hiercontrol.terrains.periodic import add_terrain
 from hiercontrol.training.config import EnvConfig
 from hiercontrol.training.curriculum import Curriculum
+from hiercontrol.training.obs_noise import ObservationNoise
 from hiercontrol.training.randomization import PRIVILEGED_MIRROR_SIGN, Randomizer
 from hiercontrol.training.rewards import RewardInputs, compute_reward, soft_limits
 from hiercontrol.training.terrain_bank import TerrainBank
@@ -103,6 +104,7 @@ class HierEnv(VecEnv):
         )
         self.dr = self.randomizer.sample(n, self.rng)
         self.curriculum = Curriculum(n, cfg.curriculum, self.rng)
+        self.obs_noise = ObservationNoise(cfg.obs_noise)
         self.soft = soft_limits(self.robot.q_lower, self.robot.q_upper, self.robot.qd_limit)
         self.touch = self.robot.body_touch_sensors(m)
         f0 = m.sensor(f"touch_{self.robot.foot_names[0]}").adr[0]
@@ -399,9 +401,14 @@ class HierEnv(VecEnv):
         priv = xp.concat([terms[name] for name, _ in CRITIC_TERMS], axis=1)
         parts = [obs, priv, self.last_action] if self.cfg.critic_pending_action else [obs, priv]
         critic = xp.concat(parts, axis=1)
+        actor = obs
+        if self.cfg.obs_noise.enabled:  # the actor's only: the critic keeps the truth
+            noise = self.obs_noise.sample(self.rng, self.num_envs)
+            actor = obs + (torch.as_tensor(noise, dtype=obs.dtype, device=obs.device) if dev
+                           else noise)  # fmt: skip
         return TensorDict(
             {
-                "policy": torch.as_tensor(obs, dtype=torch.float32),
+                "policy": torch.as_tensor(actor, dtype=torch.float32),
                 "critic": torch.as_tensor(critic, dtype=torch.float32),
             },
             batch_size=[self.num_envs],
