@@ -22,7 +22,18 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "docs" / "results" / "actuator_ab"
-ARMS = ("base", "off", "on", "ent0", "narrow_ent0", "low_ent0", "low_ent0_long", "lowfric_ent0")
+ARMS = (
+    "base",
+    "off",
+    "on",
+    "ent0",
+    "narrow_ent0",
+    "low_ent0",
+    "low_ent0_long",
+    "lowfric_ent0",
+    "noise_ent0",
+    "push_low_ent0",
+)
 
 
 def arms(out: Path) -> tuple[str, ...]:

@@ -74,6 +74,11 @@ policies:
   command: bash experiments/actuator_ab.sh train low_ent0_long 1450
   headline: course floor 15/50 = 30 % [19, 44] from starts 100-149 (ground truth); damped course (damping 1 + friction loss 0.1) 2/20
   source: docs/results/actuator_ab/low_ent0_long/course_gt_100-149.json
+- folder: actuator_ab/lowfric_ent0
+  what: actuator A/B arm low_ent0 with the ground friction drawn from U[0.15, 0.7] (Table 2 U[0.3, 0.7]), from the default's iteration 750
+  command: bash experiments/actuator_ab.sh train lowfric_ent0
+  headline: course floor 8/50 = 16 % [8, 29] from starts 100-149 (ground truth); damped course 0/20; EKF course 6/20
+  source: docs/results/actuator_ab/lowfric_ent0/course_gt_100-149.json
 - folder: finetune/paper
   what: fine-tune A/B arm from the default, the paper's curriculum (eq. 6)
   command: bash experiments/finetune_ab.sh train paper

@@ -182,7 +182,7 @@ actor:
     gains: 0.4
     feedforward: 0.1
 runner:
-  iterations: 350
+  iterations: 20
   num_steps_per_env: 24
   save_interval: 10
   hidden_dims:
