@@ -10,7 +10,8 @@
 #                                                     # resumes its own run if stopped, then
 #                                                     # its checkpoint -> trained/actuator_ab/ARM
 #   bash experiments/actuator_ab.sh eval ARM [PART]   # ARM off|on|narrow|ent0|narrow_ent0|low_ent0|
-#                                                     # low_ent0_long|lowfric_ent0|noise_ent0|base
+#                                                     # low_ent0_long|lowfric_ent0|noise_ent0|
+#                                                     # push_low_ent0|base
 #                                                     # -> docs/results/actuator_ab/ARM/; PART one of
 #                                                     # course perturbed model flat cell ekf fast
 #                                                     # (default: all, each skipped once written)
@@ -46,6 +47,10 @@ LOW=(env.randomization.joint_damping=[0,1.2] env.randomization.frictionloss=[0,0
 # (the sensor model's 0.001 and 0.1): the EKF course's falls, against `ent0`
 NOISE=(env.obs_noise.base_lin_vel=0.2 env.obs_noise.base_ang_vel=0.02 env.obs_noise.gravity=0.05
        env.obs_noise.joint_pos=0.002 env.obs_noise.joint_vel=0.2)
+# arm `push_low_ent0`: `low_ent0` with pushes (a base velocity change of U[-0.5, 0.5] m/s in x
+# and y and U[-0.5, 0.5] rad/s about each axis, 4 s apart on average): the randomised arms fall
+# on the slippery patch 0.5 m after the floating blocks, not 2 m after (slippery_probe.sh)
+PUSH=(env.push.interval_s=4 env.push.lin_vel=0.5 env.push.ang_vel=0.5)
 what=${1:?train}
 arm=${2:?off or on}
 last=${3:-1100}
@@ -55,8 +60,9 @@ case $arm in off) extra=() ;; on) extra=("${ON[@]}") ;; narrow) extra=("${NARROW
   low_ent0|low_ent0_long) extra=("${LOW[@]}" ppo.entropy_coef=0) ;;
   lowfric_ent0) extra=("${LOW[@]}" env.randomization.friction=[0.15,0.7] ppo.entropy_coef=0) ;;
   noise_ent0) extra=("${NOISE[@]}" ppo.entropy_coef=0) ;;
+  push_low_ent0) extra=("${LOW[@]}" "${PUSH[@]}" ppo.entropy_coef=0) ;;
   base) [[ $what == eval ]] || { echo "base is the shipped default: eval only" >&2; exit 2; } ;;
-  *) echo "unknown arm $arm: off, on, narrow, ent0, narrow_ent0, low_ent0, low_ent0_long, lowfric_ent0 or noise_ent0 (or base, for eval)" >&2; exit 2 ;; esac
+  *) echo "unknown arm $arm: off, on, narrow, ent0, narrow_ent0, low_ent0, low_ent0_long, lowfric_ent0, noise_ent0 or push_low_ent0 (or base, for eval)" >&2; exit 2 ;; esac
 run=runs/actuator/$arm
 if [[ $what == train ]]; then
   mkdir -p runs/actuator

@@ -21,6 +21,7 @@ from hiercontrol.references.config import TrotConfig
 from hiercontrol.terrains.periodic import TerrainConfig
 from hiercontrol.training.curriculum import CurriculumConfig
 from hiercontrol.training.obs_noise import ObservationNoiseConfig
+from hiercontrol.training.push import PushConfig
 from hiercontrol.training.randomization import RandomizationConfig
 from hiercontrol.training.rewards import RewardConfig
 
@@ -46,6 +47,7 @@ class EnvConfig(_Strict):
     reference: TrotConfig = TrotConfig()
     randomization: RandomizationConfig = RandomizationConfig()
     obs_noise: ObservationNoiseConfig = ObservationNoiseConfig()  # paper: none
+    push: PushConfig = PushConfig()  # paper: none
     reward: RewardConfig = RewardConfig()
     curriculum: CurriculumConfig = CurriculumConfig()
     max_joint_speed: float = Field(100.0, gt=0, description="rad/s beyond which a state diverged")
@@ -73,6 +75,8 @@ class EnvConfig(_Strict):
     def _device_needs_warp(self) -> EnvConfig:
         if self.backend == "mujoco" and self.device != "cpu":
             raise ValueError(f"device={self.device!r} needs backend='warp' (C MuJoCo runs on CPU)")
+        if self.backend == "warp" and self.push.enabled:
+            raise ValueError("push.interval_s > 0 needs backend='mujoco' (Warp has no push yet)")
         return self
 
     @field_validator("law")

@@ -34,6 +34,7 @@ from hiercontrol.terrains.periodic import add_terrain
 from hiercontrol.training.config import EnvConfig
 from hiercontrol.training.curriculum import Curriculum
 from hiercontrol.training.obs_noise import ObservationNoise
+from hiercontrol.training.push import push
 from hiercontrol.training.randomization import PRIVILEGED_MIRROR_SIGN, Randomizer
 from hiercontrol.training.rewards import RewardInputs, compute_reward, soft_limits
 from hiercontrol.training.terrain_bank import TerrainBank
@@ -118,6 +119,8 @@ class HierEnv(VecEnv):
         self.distance = self._zeros(n)  # forward distance this episode (wrap-aware)
         self.ep_return = self._zeros(n)  # sum of rewards this episode
         self.diverged_total = 0
+        self.pushes = 0
+        self._base_qvel = 1 + m.nq + int(m.jnt_dofadr[m.body("base").jntadr[0]])  # in state
         self._all_ids = self._ids(np.arange(n))
         self._mirror: dict[str, Array] = {}  # device path: per-env host values the step reads
         self._reset(np.arange(n))
@@ -139,6 +142,9 @@ class HierEnv(VecEnv):
         else:
             a = np.clip(actions.detach().cpu().numpy().astype(np.float64), -1.0, 1.0)
         xp = namespace(a)
+        if self.cfg.push.enabled:  # felt in this window, seen at the next observation
+            self.pushes += push(self.cfg.push, self.sim.state, self._base_qvel, self.step_dt,
+                                self.rng).size  # fmt: skip
         res = self.window.run(a, self.t, self.command())
         self.last_action = a
         self.t += self.step_dt
@@ -183,6 +189,8 @@ class HierEnv(VecEnv):
         self.diverged_total += h["diverged"]
         log["Env/reward"] = h["reward"]
         log["Env/diverged_total"] = float(self.diverged_total)
+        if self.cfg.push.enabled:
+            log["Env/pushes"] = float(self.pushes)
         log["Env/box_fallbacks"] = float(self.terrain.box_fallbacks)
         log["Env/forward_velocity"] = h["forward_velocity"]
         for k, v in self.curriculum.stats().items():
