@@ -48,9 +48,9 @@ LOW=(env.randomization.joint_damping=[0,1.2] env.randomization.frictionloss=[0,0
 NOISE=(env.obs_noise.base_lin_vel=0.2 env.obs_noise.base_ang_vel=0.02 env.obs_noise.gravity=0.05
        env.obs_noise.joint_pos=0.002 env.obs_noise.joint_vel=0.2)
 # arm `push_low_ent0`: `low_ent0` with pushes (a base velocity change of U[-0.5, 0.5] m/s in x
-# and y and U[-0.5, 0.5] rad/s about each axis, 4 s apart on average): the randomised arms fall
+# and y and U[-1, 1] rad/s about each axis, 4 s apart on average): the randomised arms fall
 # on the slippery patch 0.5 m after the floating blocks, not 2 m after (slippery_probe.sh)
-PUSH=(env.push.interval_s=4 env.push.lin_vel=0.5 env.push.ang_vel=0.5)
+PUSH=(env.push.interval_s=4 env.push.lin_vel=0.5 env.push.ang_vel=1.0)
 what=${1:?train}
 arm=${2:?off or on}
 last=${3:-1100}
