@@ -79,6 +79,11 @@ policies:
   command: bash experiments/actuator_ab.sh train lowfric_ent0
   headline: course floor 8/50 = 16 % [8, 29] from starts 100-149 (ground truth); damped course 0/20; EKF course 6/20
   source: docs/results/actuator_ab/lowfric_ent0/course_gt_100-149.json
+- folder: actuator_ab/noise_ent0
+  what: A/B arm ent0 with the actor's observation carrying the deployed estimator's error (env.obs_noise), from the default's iteration 750
+  command: bash experiments/actuator_ab.sh train noise_ent0
+  headline: course floor 30/50 = 60 % [46, 72] from starts 100-149 (ground truth); EKF course 8/20; damped course 0/20
+  source: docs/results/actuator_ab/noise_ent0/course_gt_100-149.json
 - folder: finetune/paper
   what: fine-tune A/B arm from the default, the paper's curriculum (eq. 6)
   command: bash experiments/finetune_ab.sh train paper
