@@ -2,24 +2,28 @@
 the slippery patch, after the blocks (``experiments/courses/blocks_slippery.yaml``) against
 the same stretch of flat run-up without them (``slippery.yaml``), per policy.
 
-    .venv/bin/python experiments/blocks_exit_probe.py [STARTS] POLICY...  # default 100-119
-        # POLICY: default or trained/actuator_ab/ARM/checkpoint.pt
+    .venv/bin/python experiments/blocks_exit_probe.py [STARTS] POLICY... > OUT.jsonl
+        # STARTS default 100-119; POLICY: default or trained/actuator_ab/ARM/checkpoint.pt
 
 Prints, per policy and course, the median over the starts of each quantity's largest
 magnitude in that stretch (body roll and pitch rates, yaw rate, world sideways and vertical
-velocity, roll and pitch) and the share of starts that fall on the patch.
+velocity, roll and pitch) and the starts that fall on the patch (stderr), and a JSON line
+each with the versions, commit and policy hash (stdout).
 """
 
 from __future__ import annotations
 
+import json
 import sys
 
 import numpy as np
 
+from hiercontrol.deploy.compose import policy_sha256
 from hiercontrol.evaluation import supervision as sup_mod
 from hiercontrol.evaluation.course_eval import where
 from hiercontrol.evaluation.run_setup import RunSetup, run
 from hiercontrol.robots.conventions import quat_to_matrix
+from hiercontrol.versions import versions
 
 COURSES = {  # the stretch [x0, x1) before the patch
     "blocks_slippery": (7.0, 7.5),
@@ -70,7 +74,13 @@ def main(starts: list[int], policies: list[str]) -> None:
                 fell += bool(out.get("fell")) and where(out) == "slippery"
             med = np.median(np.array(peaks), axis=0)
             cells = ", ".join(f"{n} {v:.2f}" for n, v in zip(NAMES, med, strict=True))
-            print(f"{policy} | {course} | {cells} | slippery falls {fell}/{len(starts)}")
+            print(f"{policy} | {course} | {cells} | slippery falls {fell}/{len(starts)}",
+                  file=sys.stderr)  # fmt: skip
+            rec = {"policy": policy, "policy_sha256": policy_sha256(policy), "course": course,
+                   "stretch": [x0, x1], "starts": f"{starts[0]}-{starts[-1]}",
+                   "median_peak": dict(zip(NAMES, med.round(4).tolist(), strict=True)),
+                   "slippery_falls": fell, "n": len(starts), "versions": versions()}  # fmt: skip
+            print(json.dumps(rec), flush=True)
     sup_mod.supervision = original
 
 
