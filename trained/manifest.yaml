@@ -84,6 +84,11 @@ policies:
   command: bash experiments/actuator_ab.sh train noise_ent0
   headline: course floor 30/50 = 60 % [46, 72] from starts 100-149 (ground truth); EKF course 8/20; damped course 0/20
   source: docs/results/actuator_ab/noise_ent0/course_gt_100-149.json
+- folder: actuator_ab/push_low_ent0
+  what: A/B arm low_ent0 with pushes (env.push 4 s apart, 0.5 m/s, 1 rad/s), from the default's iteration 750
+  command: bash experiments/actuator_ab.sh train push_low_ent0
+  headline: course floor 20/50 = 40 % [28, 54] from starts 100-149 (ground truth); damped course 0/20; EKF course 4/20
+  source: docs/results/actuator_ab/push_low_ent0/course_gt_100-149.json
 - folder: finetune/paper
   what: fine-tune A/B arm from the default, the paper's curriculum (eq. 6)
   command: bash experiments/finetune_ab.sh train paper
