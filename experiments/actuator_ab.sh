@@ -11,7 +11,7 @@
 #                                                     # its checkpoint -> trained/actuator_ab/ARM
 #   bash experiments/actuator_ab.sh eval ARM [PART]   # ARM off|on|narrow|ent0|narrow_ent0|low_ent0|
 #                                                     # low_ent0_long|lowfric_ent0|noise_ent0|
-#                                                     # push_low_ent0|base
+#                                                     # push_low_ent0|push2_low_ent0|base
 #                                                     # -> docs/results/actuator_ab/ARM/; PART one of
 #                                                     # course perturbed model flat cell ekf fast
 #                                                     # (default: all, each skipped once written)
@@ -51,6 +51,9 @@ NOISE=(env.obs_noise.base_lin_vel=0.2 env.obs_noise.base_ang_vel=0.02 env.obs_no
 # and y and U[-1, 1] rad/s about each axis, 4 s apart on average): the randomised arms fall
 # on the slippery patch 0.5 m after the floating blocks, not 2 m after (slippery_probe.sh)
 PUSH=(env.push.interval_s=4 env.push.lin_vel=0.5 env.push.ang_vel=1.0)
+# arm `push2_low_ent0`: `push_low_ent0` with pushes twice as often (2 s apart) and twice the
+# angular change (U[-2, 2] rad/s): the blocks' exit probe did not move with the first pushes
+PUSH2=(env.push.interval_s=2 env.push.lin_vel=0.5 env.push.ang_vel=2.0)
 what=${1:?train}
 arm=${2:?off or on}
 last=${3:-1100}
@@ -61,8 +64,9 @@ case $arm in off) extra=() ;; on) extra=("${ON[@]}") ;; narrow) extra=("${NARROW
   lowfric_ent0) extra=("${LOW[@]}" env.randomization.friction=[0.15,0.7] ppo.entropy_coef=0) ;;
   noise_ent0) extra=("${NOISE[@]}" ppo.entropy_coef=0) ;;
   push_low_ent0) extra=("${LOW[@]}" "${PUSH[@]}" ppo.entropy_coef=0) ;;
+  push2_low_ent0) extra=("${LOW[@]}" "${PUSH2[@]}" ppo.entropy_coef=0) ;;
   base) [[ $what == eval ]] || { echo "base is the shipped default: eval only" >&2; exit 2; } ;;
-  *) echo "unknown arm $arm: off, on, narrow, ent0, narrow_ent0, low_ent0, low_ent0_long, lowfric_ent0, noise_ent0 or push_low_ent0 (or base, for eval)" >&2; exit 2 ;; esac
+  *) echo "unknown arm $arm: off, on, narrow, ent0, narrow_ent0, low_ent0, low_ent0_long, lowfric_ent0, noise_ent0, push_low_ent0 or push2_low_ent0 (or base, for eval)" >&2; exit 2 ;; esac
 run=runs/actuator/$arm
 if [[ $what == train ]]; then
   mkdir -p runs/actuator
