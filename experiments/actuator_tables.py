@@ -33,6 +33,7 @@ ARMS = (
     "lowfric_ent0",
     "noise_ent0",
     "push_low_ent0",
+    "push2_low_ent0",
 )
 
 
