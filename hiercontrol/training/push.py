@@ -1,11 +1,11 @@
 """Pushes: a random change of the base's velocity at random times, the recovery event.
 
 The paper's training has none. On the course, what the floating blocks leave in the base's
-motion fells the randomised policies on the slippery patch 0.5 m later and not 2 m later
-(docs/training.md): a policy trained only on undisturbed gaits has not learnt to recover in
-a few steps. Each env is pushed at a policy step with probability ``dt / interval_s`` (Poisson
-times, mean ``interval_s`` apart); a push adds U[-v, v] to the base's world-frame x and y
-velocity and U[-w, w] to its body-frame angular velocity (legged_gym's ``push_robots``, mjlab's
+motion fells the randomised policies on the slippery patch 0.5 m later and not 2 m later: a
+recovery event is the lever tried on it (what it did: docs/training.md). Each env is pushed at
+a policy step with probability ``dt / interval_s`` (Poisson times, mean ``interval_s`` apart);
+a push adds U[-v, v] to the base's world-frame x and y velocity and U[-w, w] to its
+body-frame angular velocity (legged_gym's ``push_robots``, mjlab's
 ``push_by_setting_velocity``). ``interval_s = 0`` (the default) pushes never and draws nothing.
 """
 
