@@ -262,3 +262,60 @@ def test_config_errors():
         CurriculumConfig(len_fail=0.95)
     with pytest.raises(ValidationError, match="v_stepp"):
         CurriculumConfig(v_stepp=0.3)
+
+
+def test_focus_holds_a_fixed_share_at_the_target():
+    cfg = CurriculumConfig(focus_share=0.25, focus_v=(2.0, 2.4), focus_h=(0.05, 0.07))
+    cur = Curriculum(512, cfg, rng=0)
+    assert cur.focus.sum() == 128
+    # the same envs in every run, whatever the training seed; spread over the 4 terrain kinds
+    np.testing.assert_array_equal(Curriculum(512, cfg, rng=9).focus, cur.focus)
+    assert np.bincount(np.flatnonzero(cur.focus) % 4, minlength=4).min() >= 20
+    f = cur.focus
+    for _ in range(5):  # every episode a success: eq. 6 would raise the command, not here
+        cur.update(np.arange(512), 1000, 1000, cur.v_cmd + 1.0)
+        assert ((cur.v_cmd[f] >= 2.0) & (cur.v_cmd[f] <= 2.4)).all()
+        assert ((cur.h[f] >= 0.05) & (cur.h[f] <= 0.07)).all()
+    assert np.unique(cur.v_cmd[f]).size == 128  # drawn per env, not one value
+    # the other envs follow eq. 6: five successes of 0.3 +- 0.1 each, up to their caps
+    assert (cur.v_cmd[~f] >= np.minimum(1.5, cur.v_max_j[~f]) - 1e-12).all()
+
+
+def test_focus_off_changes_nothing():
+    a, b = Curriculum(64, rng=3), Curriculum(64, CurriculumConfig(focus_share=0.0), rng=3)
+    for cur in (a, b):
+        for _ in range(3):
+            cur.update(np.arange(64), 1000, 1000, cur.v_cmd)
+    np.testing.assert_array_equal(a.v_cmd, b.v_cmd)
+    np.testing.assert_array_equal(a.h, b.h)
+    assert not b.focus.any()
+
+
+def test_focus_on_resume():
+    # a state from a run without focus: the focused envs move to the focus at once
+    plain = Curriculum(64, rng=1)
+    plain.update(np.arange(64), 1000, 1000, 0.0)  # all fail: low commands
+    cfg = CurriculumConfig(focus_share=0.5)
+    cur = Curriculum(64, cfg, rng=2)
+    cur.load_state_dict(plain.state_dict())
+    f = cur.focus
+    assert ((cur.v_cmd[f] >= 2.0) & (cur.h[f] >= 0.05)).all()
+    np.testing.assert_array_equal(cur.v_cmd[~f], plain.v_cmd[~f])
+    # a state of the same config resumes exactly
+    cur.update(np.arange(0, 64, 3), 1000, 1000, 1.0)
+    other = Curriculum(64, cfg, rng=5)
+    other.load_state_dict(cur.state_dict())
+    np.testing.assert_array_equal(other.v_cmd, cur.v_cmd)
+    for c in (cur, other):
+        c.update(np.arange(64), 1000, 1000, 2.0)
+    np.testing.assert_array_equal(other.v_cmd, cur.v_cmd)
+    np.testing.assert_array_equal(other.h, cur.h)
+
+
+def test_focus_config_errors():
+    with pytest.raises(ValidationError, match="focus_share"):
+        CurriculumConfig(focus_share=1.5)
+    with pytest.raises(ValidationError, match=r"focus_v=\(2.5, 2.0\)"):
+        CurriculumConfig(focus_v=(2.5, 2.0))
+    with pytest.raises(ValidationError, match=r"focus_h=.*<= 0.1"):
+        CurriculumConfig(focus_h=(0.05, 0.2))

@@ -14,6 +14,12 @@ and keeps ``v_init``/``h_init`` fixed.
 alone (+1 past ``len_success``, -1 short of ``len_fail``), so an env that survives its terrain
 but trails its command keeps the terrain hard while its command comes down; the paper's eq. 6
 moves both by eq. 5's score, which ties the terrain to the command.
+
+``focus_share`` (a lever, off by default) holds a share of the envs at a fixed target: at
+every episode end each of them draws its command from ``focus_v`` and its height from
+``focus_h`` instead of eq. 6 (the deployment's 2.2 m/s on 6 cm, which the paper's curriculum
+rarely combines: its fast envs ride low terrain). The focused envs are a fixed set drawn by
+their own seed, so every run and resume holds the same ones.
 """
 
 from __future__ import annotations
@@ -48,6 +54,11 @@ class CurriculumConfig(BaseModel):
     h_score: Literal["paper", "survival"] = Field(
         "paper", description="what moves h: eq. 5's score (paper) or the episode length alone"
     )
+    focus_share: float = Field(
+        0.0, ge=0.0, le=1.0, description="share of envs held at focus_v x focus_h (0: none)"
+    )
+    focus_v: tuple[float, float] = Field((2.0, 2.4), description="U[lo, hi] command, m/s")
+    focus_h: tuple[float, float] = Field((0.05, 0.07), description="U[lo, hi] height, m")
 
     @model_validator(mode="after")
     def _consistent(self) -> CurriculumConfig:
@@ -62,6 +73,12 @@ class CurriculumConfig(BaseModel):
             raise ValueError(f"v_init={self.v_init} must not exceed v_max={self.v_max}")
         if self.h_init > self.h_max:
             raise ValueError(f"h_init={self.h_init} must not exceed h_max={self.h_max}")
+        for name, (lo, hi), top in (
+            ("focus_v", self.focus_v, self.v_max),
+            ("focus_h", self.focus_h, self.h_max),
+        ):
+            if not 0.0 <= lo <= hi <= top:
+                raise ValueError(f"{name}=({lo}, {hi}) must satisfy 0 <= lo <= hi <= {top}")
         return self
 
 
@@ -130,6 +147,17 @@ def survival_score(
     return np.where(ok, 1, np.where(short, -1, 0)).astype(np.int64)
 
 
+FOCUS_SEED = 0  # picks the focused envs, apart from the training seed
+
+
+def focus_envs(n_env: int, share: float) -> np.ndarray:
+    """(n_env,) bool: the ``round(share * n_env)`` envs held at the focus, a fixed random set
+    (spread over the terrain kinds, which cycle with the env index)."""
+    mask = np.zeros(n_env, dtype=bool)
+    mask[np.random.default_rng(FOCUS_SEED).permutation(n_env)[: round(share * n_env)]] = True
+    return mask
+
+
 _ARRAYS = {"v_cmd": float, "h": float, "v_max_j": float, "h_max_j": float}
 _FLAGS = ("reached_v", "reached_h")
 
@@ -159,6 +187,16 @@ class Curriculum:
         self.h = np.minimum(c.h_init, self.h_max_j)
         self.reached_v = self.v_cmd >= self.v_max_j
         self.reached_h = self.h >= self.h_max_j
+        self.focus = focus_envs(self.n_env, c.focus_share if c.enabled else 0.0)
+        self._hold_focus(np.flatnonzero(self.focus), self.rng)
+
+    def _hold_focus(self, ids: np.ndarray, rng: np.random.Generator) -> None:
+        """Draw the focus command and height for the focused envs among ``ids``."""
+        ids = ids[self.focus[ids]]
+        if ids.size:
+            c = self.cfg
+            self.v_cmd[ids] = rng.uniform(*c.focus_v, ids.size)
+            self.h[ids] = rng.uniform(*c.focus_h, ids.size)
 
     def _ids(self, env_ids: np.ndarray) -> np.ndarray:
         ids = np.asarray(env_ids)
@@ -204,6 +242,7 @@ class Curriculum:
         self.h[ids] = np.maximum(np.minimum(self.h[ids] + dh, self.h_max_j[ids]), 0.0)
         self.reached_v[ids] |= self.v_cmd[ids] >= self.v_max_j[ids]
         self.reached_h[ids] |= self.h[ids] >= self.h_max_j[ids]
+        self._hold_focus(ids, rng)
         return p
 
     @property
@@ -245,6 +284,14 @@ class Curriculum:
             setattr(self, name, arr)
         if "rng_state" in state:
             self.rng.bit_generator.state = state["rng_state"]
+        # A state from a run without this focus: its focused envs start at the focus at once
+        # (a state of this config is left as it is, so a resume continues exactly).
+        c = self.cfg
+        off = self.focus & ~(
+            (self.v_cmd >= c.focus_v[0]) & (self.v_cmd <= c.focus_v[1])
+            & (self.h >= c.focus_h[0]) & (self.h <= c.focus_h[1])
+        )  # fmt: skip
+        self._hold_focus(np.flatnonzero(off), self.rng)
 
     def stats(self) -> dict[str, float]:
         """Means, quantiles and shares for logging (prefix the keys as the logger likes)."""
