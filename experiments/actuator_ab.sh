@@ -11,7 +11,8 @@
 #                                                     # its checkpoint -> trained/actuator_ab/ARM
 #   bash experiments/actuator_ab.sh eval ARM [PART]   # ARM off|on|narrow|ent0|narrow_ent0|low_ent0|
 #                                                     # low_ent0_long|lowfric_ent0|noise_ent0|
-#                                                     # push_low_ent0|push2_low_ent0|base
+#                                                     # push_low_ent0|push2_low_ent0|
+#                                                     # focus_ent0|base
 #                                                     # -> docs/results/actuator_ab/ARM/; PART one of
 #                                                     # course perturbed model flat cell ekf fast
 #                                                     # (default: all, each skipped once written)
@@ -54,6 +55,11 @@ PUSH=(env.push.interval_s=4 env.push.lin_vel=0.5 env.push.ang_vel=1.0)
 # arm `push2_low_ent0`: `push_low_ent0` with pushes twice as often (2 s apart) and twice the
 # angular change (U[-2, 2] rad/s): the blocks' exit probe did not move with the first pushes
 PUSH2=(env.push.interval_s=2 env.push.lin_vel=0.5 env.push.ang_vel=2.0)
+# arm `focus_ent0`: `ent0` with a quarter of the envs held at the course's condition (command
+# U[2.0, 2.4] m/s on terrain U[5, 7] cm at every episode): the paper's curriculum ran its fast
+# envs on 3.3 cm, and most course falls are toe catches on the 6 cm stairs at 2.2 m/s
+FOCUS=(env.curriculum.focus_share=0.25 "env.curriculum.focus_v=[2.0,2.4]"
+       "env.curriculum.focus_h=[0.05,0.07]")
 what=${1:?train}
 arm=${2:?off or on}
 last=${3:-1100}
@@ -65,8 +71,9 @@ case $arm in off) extra=() ;; on) extra=("${ON[@]}") ;; narrow) extra=("${NARROW
   noise_ent0) extra=("${NOISE[@]}" ppo.entropy_coef=0) ;;
   push_low_ent0) extra=("${LOW[@]}" "${PUSH[@]}" ppo.entropy_coef=0) ;;
   push2_low_ent0) extra=("${LOW[@]}" "${PUSH2[@]}" ppo.entropy_coef=0) ;;
+  focus_ent0) extra=("${FOCUS[@]}" ppo.entropy_coef=0) ;;
   base) [[ $what == eval ]] || { echo "base is the shipped default: eval only" >&2; exit 2; } ;;
-  *) echo "unknown arm $arm: off, on, narrow, ent0, narrow_ent0, low_ent0, low_ent0_long, lowfric_ent0, noise_ent0, push_low_ent0 or push2_low_ent0 (or base, for eval)" >&2; exit 2 ;; esac
+  *) echo "unknown arm $arm: off, on, narrow, ent0, narrow_ent0, low_ent0, low_ent0_long, lowfric_ent0, noise_ent0, push_low_ent0, push2_low_ent0 or focus_ent0 (or base, for eval)" >&2; exit 2 ;; esac
 run=runs/actuator/$arm
 if [[ $what == train ]]; then
   mkdir -p runs/actuator

@@ -34,6 +34,7 @@ ARMS = (
     "noise_ent0",
     "push_low_ent0",
     "push2_low_ent0",
+    "focus_ent0",
 )
 
 
