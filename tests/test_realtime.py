@@ -7,6 +7,7 @@ policies here are slowed in ticks of the loop, not in seconds, so the counts are
 
 from __future__ import annotations
 
+import ctypes
 import json
 import os
 import threading
@@ -383,3 +384,42 @@ def test_the_timed_supervisor_hands_on_the_inner_ones_command():
 
     out = TimedSupervisor(Halving(), 10).command(Command.forward(1.0))
     assert out.v_xy[0, 0] == 0.5
+
+
+def _locked_kb() -> int:
+    with open("/proc/self/status") as f:
+        return next(int(line.split()[1]) for line in f if line.startswith("VmLck:"))
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/status"), reason="Linux's /proc")
+def test_lock_memory_locks_the_process_for_the_run_and_counts_page_faults(capsys, monkeypatch):
+    from hiercontrol.cli import main
+    from hiercontrol.evaluation import rt_os
+
+    seen, lock = [], rt_os.lock_memory
+    monkeypatch.setattr(rt_os, "lock_memory", lambda: (lock(), seen.append(_locked_kb())))
+
+    rc = main(["run", "--realtime", "--realtime-config", "lock_memory=true", "--course", "flat",
+               "--duration", "0.3", "--json"])  # fmt: skip
+    out = capsys.readouterr()
+    if rc != 0:  # an unprivileged process with a small RLIMIT_MEMLOCK: refused by name
+        assert "lock_memory: mlockall failed" in out.err and "RLIMIT_MEMLOCK" in out.err
+        return
+    rt = json.loads(out.out)["realtime"]
+    assert rt["lock_memory"] is True
+    assert seen and seen[0] > 100_000  # the whole process (torch, MuJoCo): hundreds of MB
+    assert rt["page_faults_minor"] >= 0 and rt["page_faults_major"] >= 0
+    assert _locked_kb() == 0  # unlocked after the run
+
+
+def test_lock_memory_refused_names_what_it_needs(monkeypatch):
+    from hiercontrol.evaluation import rt_os
+
+    class NoLock:
+        def mlockall(self, flags):
+            ctypes.set_errno(1)  # EPERM
+            return -1
+
+    monkeypatch.setattr(rt_os, "_libc", NoLock)
+    with pytest.raises(ValueError, match=r"lock_memory: mlockall failed \(.*\).*CAP_IPC_LOCK"):
+        rt_os.lock_memory()

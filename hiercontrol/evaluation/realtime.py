@@ -12,7 +12,9 @@ controller hands each policy tick's observation and never waits for (see
 are pinned to different cores, the garbage collector is frozen and off, torch keeps one thread,
 an MLP policy runs as a TorchScript trace and (for a thread) a thread waiting for the GIL gets
 it within 200 µs (Python's default: 5 ms). The offline monitors (fall cause, estimator error:
-about 170 µs of each tick here) stay out of the loop. Each is a :class:`RealtimeConfig` field;
+about 170 µs of each tick here) stay out of the loop; ``lock_memory`` keeps the process's pages
+resident (``mlockall``), and the record counts the page faults, preemptions and hypervisor steal
+of the run. Each is a :class:`RealtimeConfig` field;
 docs/evaluation.md says what each buys. The controller's step is timed apart from the rest of
 the tick (the simulator's share).
 
@@ -33,6 +35,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from hiercontrol.controller import MultiRateController
+from hiercontrol.evaluation import rt_os
 from hiercontrol.interfaces import Policy, Supervisor, SupervisorInput
 from hiercontrol.policies.mlp import MLPPolicy
 from hiercontrol.policies.process import ProcessPolicy
@@ -97,6 +100,11 @@ class RealtimeConfig(BaseModel):
         description="the nice value of the 1 kHz thread and of the policy worker it starts "
         "(under -0 needs CAP_SYS_NICE); None: as started. Unlike SCHED_FIFO it leaves the "
         "kernel's real-time throttling out of a spinning loop",
+    )
+    lock_memory: bool = Field(
+        False,
+        description="mlockall for the run: no page of the process is paged out or faulted in "
+        "lazily while the loop runs (Linux; needs CAP_IPC_LOCK or a raised RLIMIT_MEMLOCK)",
     )
 
 
@@ -186,11 +194,14 @@ class RealtimeRun:
         self._preempted1: int | None = None
         self._steal0: int | None = None
         self._steal1: int | None = None
+        self._faults0: tuple[int, int] | None = None
+        self._faults1: tuple[int, int] | None = None
+        self._locked = False
 
     def __enter__(self) -> RealtimeRun:
         cfg = self.config
         self.loadavg = os.getloadavg()
-        self._preempted0, self._steal0 = _preemptions(), _steal_ms()
+        self._preempted0, self._steal0 = rt_os.preemptions(), rt_os.steal_ms()
         self._saved = (os.sched_getaffinity(0), sys.getswitchinterval(), gc.isenabled())
         try:
             if self.loop_cpu is not None:
@@ -207,12 +218,16 @@ class RealtimeRun:
                     os.setpriority(os.PRIO_PROCESS, 0, cfg.nice)
                 except PermissionError as e:
                     raise ValueError(f"nice {cfg.nice} needs CAP_SYS_NICE (root)") from e
+            if cfg.lock_memory:
+                rt_os.lock_memory()
+                self._locked = True
             if cfg.gc != "on":
                 gc.collect()
                 gc.freeze()  # never scanned again; nor copied on write by a forked worker
             if cfg.gc == "off":
                 gc.disable()
             self.policy.start()
+            self._faults0 = rt_os.page_faults()  # the worker's start and the lock before it
             if cfg.switch_interval_us is not None:
                 sys.setswitchinterval(cfg.switch_interval_us * 1e-6)
         except BaseException:
@@ -221,7 +236,8 @@ class RealtimeRun:
         return self
 
     def __exit__(self, *exc) -> None:
-        self._preempted1, self._steal1 = _preemptions(), _steal_ms()
+        self._preempted1, self._steal1 = rt_os.preemptions(), rt_os.steal_ms()
+        self._faults1 = rt_os.page_faults()
         affinity, interval, enabled = self._saved
         if enabled:
             gc.enable()
@@ -236,6 +252,9 @@ class RealtimeRun:
                 pass
             self._nice = None
         os.sched_setaffinity(0, affinity)
+        if self._locked:
+            rt_os.unlock_memory()
+            self._locked = False
         self.policy.close()
 
     # -- Pacer -----------------------------------------------------------------------------
@@ -284,6 +303,7 @@ class RealtimeRun:
         lat, wrk, own = _us(late), _us(work), _us(self.ctrl_work[1 : n + 1])
         sim_share = _us(work - self.ctrl_work[1 : n + 1])
         sup = _us(self.supervisor.ns[1 : n + 1]) if self.supervisor is not None else None
+        f0, f1 = self._faults0, self._faults1 or rt_os.page_faults()
         inf, turn = _us(np.array(pol.inference_ns)), _us(np.array(pol.turnaround_ns))
         # by the tick's place in the policy period (0: the policy tick): where the work piles up
         phase = np.arange(1, n + 1) % self.decimation
@@ -320,8 +340,10 @@ class RealtimeRun:
             "overrun_ticks": overrun_ticks,  # the first OVERRUNS_KEPT
             # what took the loop's CPU from it: its involuntary context switches, and the
             # hypervisor's steal time over all CPUs (Linux; None where unknown)
-            "preemptions": _delta(self._preempted0, self._preempted1 or _preemptions()),
-            "steal_ms": _delta(self._steal0, self._steal1 or _steal_ms()),
+            "preemptions": rt_os.delta(self._preempted0, self._preempted1 or rt_os.preemptions()),
+            "steal_ms": rt_os.delta(self._steal0, self._steal1 or rt_os.steal_ms()),
+            "page_faults_minor": rt_os.delta(f0 and f0[0], f1 and f1[0]),
+            "page_faults_major": rt_os.delta(f0 and f0[1], f1 and f1[1]),
             # the benchmark-style figure: the share of the period the loop's slow ticks use
             "work_p99_to_period": None if wrk["p99"] is None else round(wrk["p99"] / us, 4),
             "actions": len(pol.inference_ns) + 1,  # and the first, inferred at tick 0
@@ -348,29 +370,6 @@ class RealtimeRun:
 OVERRUNS_KEPT = 50
 
 
-def _preemptions() -> int | None:
-    try:
-        import resource
-
-        return resource.getrusage(resource.RUSAGE_SELF).ru_nivcsw
-    except (ImportError, OSError):
-        return None
-
-
-def _steal_ms() -> int | None:
-    """The machine's CPU time stolen by the hypervisor so far, ms (Linux's /proc/stat)."""
-    try:
-        with open("/proc/stat") as f:
-            fields = f.readline().split()
-        return int(fields[8]) * 1000 // os.sysconf("SC_CLK_TCK")
-    except (OSError, IndexError, ValueError):
-        return None
-
-
-def _delta(a: int | None, b: int | None) -> int | None:
-    return None if a is None or b is None else b - a
-
-
 def format_summary(rt: dict) -> str:
     """The ``realtime`` record as a few lines for people."""
 
@@ -391,7 +390,8 @@ def format_summary(rt: dict) -> str:
         "  overruns by tick of the policy period (0: the policy tick): "
         + (", ".join(f"{k}: {v}" for k, v in enumerate(rt["overruns_by_phase"]) if v) or "none")
         + f"; the loop preempted {rt.get('preemptions')} times, {rt.get('steal_ms')} ms stolen "
-        "by the hypervisor",
+        f"by the hypervisor, {rt.get('page_faults_minor')} minor and "
+        f"{rt.get('page_faults_major')} major page faults",
         f"  supervisor     p50 {f('supervisor_p50_us')}  p99 {f('supervisor_p99_us')}  "
         f"max {f('supervisor_max_us')} µs per tick",
         f"  policy {rt.get('policy_runner', 'thread'):7s} inference p50 "
