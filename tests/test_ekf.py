@@ -18,7 +18,7 @@ from hiercontrol.estimators import (
 )
 from hiercontrol.estimators.ekf import FAULTS
 from hiercontrol.estimators.ekf_math import leg_chains
-from hiercontrol.estimators.metrics import EstimatorErrorMonitor
+from hiercontrol.estimators.metrics import EstimatorErrorMonitor, ObservationErrorTrace
 from hiercontrol.evaluation.episode import run_episode
 from hiercontrol.joint_laws import make_law
 from hiercontrol.policies import NominalPolicy
@@ -241,10 +241,24 @@ def test_standing_robot_estimate_converges(a1):
 
 def test_trot_estimate_meets_the_velocity_target(a1):
     sensors = SensorModel(SensorNoiseConfig.default())
-    res, est = run_loop(a1, TrotReference(a1), 3.0, sensors, [EstimatorErrorMonitor()])
+    trace = ObservationErrorTrace()
+    res, est = run_loop(a1, TrotReference(a1), 3.0, sensors, [EstimatorErrorMonitor(), trace])
     assert not res.fell and res.mean_forward_velocity > 0.5
     assert res.extra["estimator_velocity_rmse"] <= TARGET_VELOCITY_RMSE
     assert all(v == [0] for v in est.health["counts"].values())  # clean sensors: no faults
+    # the trace: one row per policy tick (50 Hz), the same error sampled at the policy's rate
+    assert trace.trace.shape == (150, 9) and trace.trace.dtype == np.float32
+    rmse = np.sqrt((trace.trace[:, :3].astype(float) ** 2).sum(1).mean())
+    assert 0.6 < rmse / res.extra["estimator_velocity_rmse"] < 1.6
+
+
+def test_the_error_trace_of_the_truth_is_zero(a1):
+    from hiercontrol.estimators import GroundTruthEstimator
+
+    trace = ObservationErrorTrace()
+    run_episode(a1, GroundTruthEstimator(), TrotReference(a1), _law(a1), NominalPolicy(12), 1.0,
+                0.5, monitors=[trace])  # fmt: skip
+    assert trace.trace.shape == (25, 9) and np.abs(trace.trace).max() < 1e-6
 
 
 class Faults:

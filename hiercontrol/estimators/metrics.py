@@ -108,3 +108,41 @@ class EstimatorErrorMonitor:
             out["estimator_yaw_rate_rmse"] = round(float(rms[3]), 6)
             out["estimator_velocity_max_error"] = round(self._max_vel, 6)
         return out
+
+
+class ObservationErrorTrace:
+    """Records, at every policy tick, the estimate's error in the observation fields it feeds
+    the policy: body-frame linear velocity (3), angular velocity (3) and gravity direction (3),
+    estimate minus the truth of the instant it describes (as :class:`EstimatorErrorMonitor`).
+
+    A ``Monitor``; ``trace`` is the (ticks, 9) float32 array, what
+    :mod:`hiercontrol.training.error_replay` replays onto a training observation.
+    """
+
+    COLUMNS = ("base_lin_vel", "base_ang_vel", "gravity")
+
+    def __init__(self) -> None:
+        self._rows: list[np.ndarray] = []
+        self._truth: tuple[np.ndarray, float, np.ndarray, np.ndarray] | None = None
+
+    def reset(self, sim, ctrl) -> None:
+        self._rows = []
+        self._truth = EstimatorErrorMonitor._read(sim)
+
+    def step(self, sim, ctrl) -> bool:
+        state, truth = ctrl.state, self._truth
+        tick = ctrl.step_count - 1  # the step just taken, whose estimate the policy may read
+        if state is not None and truth is not None and tick % ctrl.rates.policy_decimation == 0:
+            vel, _, grav, omega = truth
+            self._rows.append(np.concatenate([state.base_lin_vel[0] - vel,
+                                              state.base_ang_vel[0] - omega,
+                                              state.gravity[0] - grav]))  # fmt: skip
+        self._truth = EstimatorErrorMonitor._read(sim)
+        return False
+
+    @property
+    def trace(self) -> np.ndarray:
+        return np.asarray(self._rows, dtype=np.float32).reshape(-1, 9)
+
+    def summary(self) -> dict:
+        return {}

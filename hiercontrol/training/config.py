@@ -20,6 +20,7 @@ from hiercontrol.rates import Rates
 from hiercontrol.references.config import TrotConfig
 from hiercontrol.terrains.periodic import TerrainConfig
 from hiercontrol.training.curriculum import CurriculumConfig
+from hiercontrol.training.error_replay import ErrorReplayConfig
 from hiercontrol.training.obs_noise import ObservationNoiseConfig
 from hiercontrol.training.push import PushConfig
 from hiercontrol.training.randomization import RandomizationConfig
@@ -47,6 +48,7 @@ class EnvConfig(_Strict):
     reference: TrotConfig = TrotConfig()
     randomization: RandomizationConfig = RandomizationConfig()
     obs_noise: ObservationNoiseConfig = ObservationNoiseConfig()  # paper: none
+    error_replay: ErrorReplayConfig = ErrorReplayConfig()  # paper: none
     push: PushConfig = PushConfig()  # paper: none
     reward: RewardConfig = RewardConfig()
     curriculum: CurriculumConfig = CurriculumConfig()

@@ -33,6 +33,7 @@ from hiercontrol.sim.batched import BatchedSim
 from hiercontrol.terrains.periodic import add_terrain
 from hiercontrol.training.config import EnvConfig
 from hiercontrol.training.curriculum import Curriculum
+from hiercontrol.training.error_replay import ErrorReplay
 from hiercontrol.training.obs_noise import ObservationNoise
 from hiercontrol.training.push import push
 from hiercontrol.training.randomization import PRIVILEGED_MIRROR_SIGN, Randomizer
@@ -106,6 +107,7 @@ class HierEnv(VecEnv):
         self.dr = self.randomizer.sample(n, self.rng)
         self.curriculum = Curriculum(n, cfg.curriculum, self.rng)
         self.obs_noise = ObservationNoise(cfg.obs_noise)
+        self.error_replay = ErrorReplay(cfg.error_replay, n)
         self.soft = soft_limits(self.robot.q_lower, self.robot.q_upper, self.robot.qd_limit)
         self.touch = self.robot.body_touch_sensors(m)
         f0 = m.sensor(f"touch_{self.robot.foot_names[0]}").adr[0]
@@ -318,6 +320,7 @@ class HierEnv(VecEnv):
         )
         self.sim.reset_envs(ids, q, base)
         self.window.reset(dev_ids)
+        self.error_replay.reset(ids, self.rng)
         self._upload(ids)
 
     @property
@@ -410,8 +413,11 @@ class HierEnv(VecEnv):
         parts = [obs, priv, self.last_action] if self.cfg.critic_pending_action else [obs, priv]
         critic = xp.concat(parts, axis=1)
         actor = obs
-        if self.cfg.obs_noise.enabled:  # the actor's only: the critic keeps the truth
-            noise = self.obs_noise.sample(self.rng, self.num_envs)
+        noisy, replay = self.cfg.obs_noise.enabled, self.cfg.error_replay.enabled
+        if noisy or replay:  # the actor's only: the critic keeps the truth
+            noise = self.obs_noise.sample(self.rng, self.num_envs) if noisy else 0.0
+            if replay:
+                noise = noise + self.error_replay.sample()
             actor = obs + (torch.as_tensor(noise, dtype=obs.dtype, device=obs.device) if dev
                            else noise)  # fmt: skip
         return TensorDict(
