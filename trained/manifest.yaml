@@ -89,6 +89,11 @@ policies:
   command: bash experiments/actuator_ab.sh train push_low_ent0
   headline: course floor 20/50 = 40 % [28, 54] from starts 100-149 (ground truth); damped course 0/20; EKF course 4/20
   source: docs/results/actuator_ab/push_low_ent0/course_gt_100-149.json
+- folder: actuator_ab/push2_low_ent0
+  what: A/B arm low_ent0 with pushes (env.push 2 s apart, 0.5 m/s, 2 rad/s), from the default's iteration 750
+  command: bash experiments/actuator_ab.sh train push2_low_ent0
+  headline: course floor 13/50 = 26 % [16, 40] from starts 100-149 (ground truth); slippery patch alone 7/20
+  source: docs/results/actuator_ab/push2_low_ent0/course_gt_100-149.json
 - folder: finetune/paper
   what: fine-tune A/B arm from the default, the paper's curriculum (eq. 6)
   command: bash experiments/finetune_ab.sh train paper

@@ -1,5 +1,5 @@
 # hiercontrol: 0.1.0
-# commit: 7f236892a9662ce723df8ee8a3e266a755a11cc8
+# commit: 122417ca481f1cd45fb8201b8f7e9bf17bc94224
 # mujoco: 4.0.1
 # pin: 4.1.0
 # example-robot-data: 6.0.0
@@ -192,7 +192,7 @@ actor:
     gains: 0.4
     feedforward: 0.1
 runner:
-  iterations: 350
+  iterations: 160
   num_steps_per_env: 24
   save_interval: 10
   hidden_dims:
