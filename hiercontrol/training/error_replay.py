@@ -58,7 +58,7 @@ class ErrorReplay:
 
     def __init__(self, cfg: ErrorReplayConfig, num_envs: int):
         self.cfg = cfg
-        traces = load_traces(cfg.path) if cfg.enabled else [np.zeros((1, 9))]
+        traces = load_traces(cfg.path) if cfg.enabled and cfg.path else [np.zeros((1, 9))]
         self.lengths = np.array([len(t) for t in traces])
         self.starts = np.concatenate([[0], np.cumsum(self.lengths)[:-1]])
         self.rows = np.concatenate(traces)  # every trace, one after another
