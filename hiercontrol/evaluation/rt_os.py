@@ -46,6 +46,7 @@ def steal_ms() -> int | None:
 
 
 def delta(a: int | None, b: int | None) -> int | None:
+    """``b - a``, None when either is unknown."""
     return None if a is None or b is None else b - a
 
 
