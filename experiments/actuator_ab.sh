@@ -12,7 +12,8 @@
 #   bash experiments/actuator_ab.sh eval ARM [PART]   # ARM off|on|narrow|ent0|narrow_ent0|low_ent0|
 #                                                     # low_ent0_long|lowfric_ent0|noise_ent0|
 #                                                     # push_low_ent0|push2_low_ent0|
-#                                                     # focus_ent0|replay_ent0|base
+#                                                     # focus_ent0|focus_low_ent0|
+#                                                     # replay_ent0|base
 #                                                     # -> docs/results/actuator_ab/ARM/; PART one of
 #                                                     # course perturbed model flat cell ekf fast
 #                                                     # (default: all, each skipped once written)
@@ -60,6 +61,8 @@ PUSH2=(env.push.interval_s=2 env.push.lin_vel=0.5 env.push.ang_vel=2.0)
 # envs on 3.3 cm, and most course falls are toe catches on the 6 cm stairs at 2.2 m/s
 FOCUS=(env.curriculum.focus_share=0.25 "env.curriculum.focus_v=[2.0,2.4]"
        "env.curriculum.focus_h=[0.05,0.07]")
+# arm `focus_low_ent0`: `focus_ent0` on `low_ent0`'s actuator and contact randomisation: the
+# stairs that the focus kept, on the damped course that the nominal model never crosses
 # arm `replay_ent0`: `ent0` with the EKF's recorded error on the actor's observation (base
 # velocity, angular velocity, gravity at every policy tick of 20 course runs of the default,
 # trained/estimator_error/ekf_course.json), where `noise_ent0`'s white noise did not help
@@ -76,9 +79,10 @@ case $arm in off) extra=() ;; on) extra=("${ON[@]}") ;; narrow) extra=("${NARROW
   push_low_ent0) extra=("${LOW[@]}" "${PUSH[@]}" ppo.entropy_coef=0) ;;
   push2_low_ent0) extra=("${LOW[@]}" "${PUSH2[@]}" ppo.entropy_coef=0) ;;
   focus_ent0) extra=("${FOCUS[@]}" ppo.entropy_coef=0) ;;
+  focus_low_ent0) extra=("${LOW[@]}" "${FOCUS[@]}" ppo.entropy_coef=0) ;;
   replay_ent0) extra=("${REPLAY[@]}" ppo.entropy_coef=0) ;;
   base) [[ $what == eval ]] || { echo "base is the shipped default: eval only" >&2; exit 2; } ;;
-  *) echo "unknown arm $arm: off, on, narrow, ent0, narrow_ent0, low_ent0, low_ent0_long, lowfric_ent0, noise_ent0, push_low_ent0, push2_low_ent0, focus_ent0 or replay_ent0 (or base, for eval)" >&2; exit 2 ;; esac
+  *) echo "unknown arm $arm: off, on, narrow, ent0, narrow_ent0, low_ent0, low_ent0_long, lowfric_ent0, noise_ent0, push_low_ent0, push2_low_ent0, focus_ent0, focus_low_ent0 or replay_ent0 (or base, for eval)" >&2; exit 2 ;; esac
 run=runs/actuator/$arm
 if [[ $what == train ]]; then
   mkdir -p runs/actuator

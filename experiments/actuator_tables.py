@@ -35,6 +35,7 @@ ARMS = (
     "push_low_ent0",
     "push2_low_ent0",
     "focus_ent0",
+    "focus_low_ent0",
     "replay_ent0",
 )
 
