@@ -94,6 +94,11 @@ policies:
   command: bash experiments/actuator_ab.sh train push2_low_ent0
   headline: course floor 13/50 = 26 % [16, 40] from starts 100-149 (ground truth); slippery patch alone 7/20
   source: docs/results/actuator_ab/push2_low_ent0/course_gt_100-149.json
+- folder: actuator_ab/focus_ent0
+  what: A/B arm ent0 with a quarter of the envs held at 2.0-2.4 m/s on 5-7 cm (env.curriculum.focus_share=0.25), from the default's iteration 750
+  command: bash experiments/actuator_ab.sh train focus_ent0
+  headline: course floor 37/50 = 74 % [60, 84] from starts 100-149 (ground truth), no stairs fall; damped course 0/20; EKF course 10/20
+  source: docs/results/actuator_ab/focus_ent0/course_gt_100-149.json
 - folder: finetune/paper
   what: fine-tune A/B arm from the default, the paper's curriculum (eq. 6)
   command: bash experiments/finetune_ab.sh train paper
