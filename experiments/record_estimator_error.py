@@ -24,6 +24,7 @@ from hiercontrol.deploy import load_deployment
 from hiercontrol.deploy.compose import policy_sha256
 from hiercontrol.estimators import make_estimator
 from hiercontrol.estimators.metrics import ObservationErrorTrace
+from hiercontrol.evaluation.course_eval import parse_starts
 from hiercontrol.evaluation.course_run import run_course
 from hiercontrol.sim.sensors import SensorModel, SensorNoiseConfig
 from hiercontrol.versions import versions
@@ -31,14 +32,9 @@ from hiercontrol.versions import versions
 FALL_TRIM = 25  # policy ticks (0.5 s) cut before a fall
 
 
-def seeds(text: str) -> list[int]:
-    lo, _, hi = text.partition("-")
-    return list(range(int(lo), int(hi or lo) + 1))
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("seeds", type=seeds)
+    ap.add_argument("seeds", type=parse_starts)
     ap.add_argument("out", type=Path, help="path without suffix: OUT.npz and OUT.json")
     ap.add_argument("--policy", default="default")
     args = ap.parse_args()

@@ -119,8 +119,6 @@ class ObservationErrorTrace:
     :mod:`hiercontrol.training.error_replay` replays onto a training observation.
     """
 
-    COLUMNS = ("base_lin_vel", "base_ang_vel", "gravity")
-
     def __init__(self) -> None:
         self._rows: list[np.ndarray] = []
         self._truth: tuple[np.ndarray, float, np.ndarray, np.ndarray] | None = None
